@@ -1,0 +1,19 @@
+"""iwr-calib: kinematic model and calibration toolkit for the IWR serial-parallel hybrid robot.
+
+Conventions (used everywhere in the package)
+--------------------------------------------
+* Units are SI inside: metres and radians.  Millimetres and degrees appear only at the edges
+  (CSV reading with ``units="mm-deg"``, printed tables), always by an explicit option.
+* Poses are 4x4 homogeneous matrices ``T_A_B`` = pose of frame B expressed in frame A
+  (``p_A = T_A_B @ p_B``).  Batches carry leading dimensions: ``(N, 4, 4)``.
+* Quaternions are ``(qx, qy, qz, qw)``, scalar last, as in Pinocchio/Eigen.
+* Frames: ``M`` the measurement frame (laser tracker, wire system), ``S`` the robot base frame
+  (the POE reference: the tool frame at q = 0 with all legs 0.350 m for the ``iwr`` geometry),
+  ``H`` the hexapod base frame {5} (carrying the universal joints A_i), ``T`` the tool frame on
+  the moving platform (carrying the spherical joints B_i).
+* Joint readings: carriage ``q1..q4`` (m, m, rad, rad) and leg lengths ``l1..l6`` (m, distance
+  between the joint centres A_i and B_i as reported by the leg sensors).  The model value of a
+  joint is ``reading + offset``.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,35 @@
+"""Errors that are the user's to fix.
+
+Every error a user can cause (a bad file, a bad option, data that cannot support the requested
+fit) is raised as a :class:`UserError`, whose message is one line that says what is wrong and
+where.  The command line prints that line and exits with status 2; anything else is a bug and
+shows a traceback.
+"""
+
+from __future__ import annotations
+
+
+class UserError(Exception):
+    """A problem with the user's input; ``str(err)`` is one self-contained line."""
+
+    exit_code = 2
+
+
+class InputError(UserError):
+    """A data file (CSV) is malformed; the message names the file, row and column."""
+
+
+class ConfigError(UserError):
+    """A robot configuration or calibration file is malformed, of another version or robot."""
+
+
+class DataError(UserError):
+    """The data are well formed but cannot support the requested computation."""
+
+
+class ClosureError(UserError):
+    """The kinematic loops of a configuration could not be closed (outside the workspace)."""
+
+
+class OutputError(UserError):
+    """An output would overwrite an input or an existing file (use ``--force``)."""

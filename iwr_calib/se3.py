@@ -1,0 +1,163 @@
+"""Batched rigid-body algebra in numpy (leading batch dimensions allowed everywhere).
+
+Twists are ordered ``[v, omega]`` (linear first), as in Pinocchio's ``Motion``; a local twist
+``xi`` perturbs a pose on the right: ``T @ exp(xi)``.  Quaternions are ``[x, y, z, w]``.
+These mirror ``pinocchio.exp6/log6/log3`` (tests check that) but work on arrays of poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrices ``[w]x`` of vectors ``w (..., 3)`` -> ``(..., 3, 3)``."""
+    w = np.asarray(w, dtype=float)
+    S = np.zeros(w.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -w[..., 2], w[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = w[..., 2], -w[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -w[..., 1], w[..., 0]
+    return S
+
+
+def _exp_coeffs(theta: np.ndarray):
+    """a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3, with series near 0."""
+    t2 = theta * theta
+    small = theta < 1e-4
+    ts = np.where(small, 1.0, theta)
+    a = np.where(small, 1 - t2 / 6 + t2 * t2 / 120, np.sin(ts) / ts)
+    b = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - np.cos(ts)) / ts**2)
+    c = np.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (ts - np.sin(ts)) / ts**3)
+    return a, b, c
+
+
+def exp3(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``exp([w]x)`` of rotation vectors ``w (..., 3)`` (rad)."""
+    w = np.asarray(w, dtype=float)
+    theta = np.linalg.norm(w, axis=-1)
+    a, b, _ = _exp_coeffs(theta)
+    W = skew(w)
+    return np.eye(3) + a[..., None, None] * W + b[..., None, None] * (W @ W)
+
+
+def exp6(xi: np.ndarray) -> np.ndarray:
+    """Poses ``exp(xi)`` of twists ``xi = [v, w] (..., 6)`` -> ``(..., 4, 4)``."""
+    xi = np.asarray(xi, dtype=float)
+    v, w = xi[..., :3], xi[..., 3:]
+    theta = np.linalg.norm(w, axis=-1)
+    a, b, c = _exp_coeffs(theta)
+    W = skew(w)
+    W2 = W @ W
+    R = np.eye(3) + a[..., None, None] * W + b[..., None, None] * W2
+    V = np.eye(3) + b[..., None, None] * W + c[..., None, None] * W2
+    T = np.zeros(xi.shape[:-1] + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = np.einsum("...ij,...j->...i", V, v)
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def log3(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (rad) of rotation matrices ``R (..., 3, 3)``; robust near 0 and pi."""
+    R = np.asarray(R, dtype=float)
+    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
+    theta = np.arccos(cos)
+    vee = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    sin = np.sin(theta)
+    small = theta < 1e-6
+    near_pi = theta > np.pi - 1e-4
+    scale = np.where(small, 0.5 + theta**2 / 12, theta / (2 * np.where(small | near_pi, 1.0, sin)))
+    w = scale[..., None] * vee
+    if np.any(near_pi):
+        # axis from the symmetric part: R = I + 2 n n^T - ... at theta ~ pi
+        idx = np.nonzero(near_pi)
+        Rp = R[idx]
+        B = (Rp + np.swapaxes(Rp, -1, -2)) / 2 - np.eye(3) * np.cos(theta[idx])[..., None, None]
+        k = np.argmax(np.diagonal(B, axis1=-2, axis2=-1), axis=-1)
+        n = B[np.arange(len(k)), k] / np.sqrt(np.maximum(B[np.arange(len(k)), k, k], 1e-300))[..., None]
+        sign = np.sign(np.einsum("...i,...i->...", n, vee[idx]))
+        sign = np.where(sign == 0, 1.0, sign)
+        w[idx] = (n * (sign * theta[idx])[..., None])
+    return w
+
+
+def log6(T: np.ndarray) -> np.ndarray:
+    """Twists ``[v, w]`` with ``exp6(log6(T)) = T`` for poses ``T (..., 4, 4)``."""
+    T = np.asarray(T, dtype=float)
+    w = log3(T[..., :3, :3])
+    theta = np.linalg.norm(w, axis=-1)
+    a, b, _ = _exp_coeffs(theta)
+    W = skew(w)
+    small = theta < 1e-4
+    ts = np.where(small, 1.0, theta)
+    coef = np.where(small, 1 / 12 + theta**2 / 720, (1 - a / (2 * np.where(small, 1.0, b))) / ts**2)
+    Vinv = np.eye(3) - 0.5 * W + coef[..., None, None] * (W @ W)
+    v = np.einsum("...ij,...j->...i", Vinv, T[..., :3, 3])
+    return np.concatenate([v, w], axis=-1)
+
+
+def inv(T: np.ndarray) -> np.ndarray:
+    """Inverse of poses ``T (..., 4, 4)``."""
+    T = np.asarray(T, dtype=float)
+    Ti = np.zeros_like(T)
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    Ti[..., :3, :3] = Rt
+    Ti[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, T[..., :3, 3])
+    Ti[..., 3, 3] = 1.0
+    return Ti
+
+
+def transform_points(T: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``T @ p`` for poses ``(..., 4, 4)`` and points ``(..., k, 3)`` -> ``(..., k, 3)``."""
+    return np.einsum("...ij,...kj->...ki", T[..., :3, :3], p) + T[..., None, :3, 3]
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices of unit quaternions ``[x, y, z, w] (..., 4)``."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - z * w)
+    R[..., 0, 2] = 2 * (x * z + y * w)
+    R[..., 1, 0] = 2 * (x * y + z * w)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - x * w)
+    R[..., 2, 0] = 2 * (x * z - y * w)
+    R[..., 2, 1] = 2 * (y * z + x * w)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``[x, y, z, w]`` (w >= 0) of rotation matrices ``(..., 3, 3)``."""
+    w = log3(R)
+    theta = np.linalg.norm(w, axis=-1)
+    half = theta / 2
+    s = np.where(theta < 1e-12, 0.5 - theta**2 / 48, np.sin(half) / np.where(theta < 1e-12, 1.0, theta))
+    q = np.concatenate([w * s[..., None], np.cos(half)[..., None]], axis=-1)
+    return q * np.where(q[..., 3:] < 0, -1.0, 1.0)
+
+
+def pose_from_position_quat(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Poses ``(..., 4, 4)`` from positions ``(..., 3)`` (m) and quaternions ``xyzw``."""
+    p = np.asarray(p, dtype=float)
+    T = np.zeros(p.shape[:-1] + (4, 4))
+    T[..., :3, :3] = quat_to_matrix(q)
+    T[..., :3, 3] = p
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def rotation_error(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
+    """Angle (rad) of the rotation between ``R_a`` and ``R_b`` (..., 3, 3)."""
+    return np.linalg.norm(log3(np.einsum("...ji,...jk->...ik", R_a, R_b)), axis=-1)
+
+
+def axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotations about a fixed unit ``axis (3,)`` by ``angle (...)`` (rad) -> ``(..., 3, 3)``."""
+    angle = np.asarray(angle, dtype=float)
+    K = skew(np.asarray(axis, dtype=float))
+    s, c = np.sin(angle)[..., None, None], np.cos(angle)[..., None, None]
+    return np.eye(3) + s * K + (1 - c) * (K @ K)

@@ -1,0 +1,43 @@
+# IWR geometry: the CAD robot behind the thesis' Solidworks data (thesis Ch. 5, Tables 11-12).
+# The thesis prints hexapod coordinates (Tables 3/8) that are not those of its CAD model; these
+# values reproduce the CAD data at the 0.01 mm noise floor of the wire rounding.
+# Units: SI (m, rad). Frames: see README "Conventions".
+format: iwr-calib/robot
+version: 1
+robot: iwr
+name: iwr
+description: CAD robot behind the thesis' Solidworks data (default geometry)
+# Pose of the robot base frame S in the measurement frame M (nominal: M = S).
+base: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}
+carriage:
+  # Chain order. origin = placement of the joint frame in the parent joint frame (q1: in S).
+  # Model joint value = reading + offset.  Ranges are for the readings.
+  # The q1 direction and the q3 axis are from thesis Table 7 (the Solidworks data never move them).
+  joints:
+    - {name: q1, type: prismatic, axis: x, xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [0.0, 0.3]}
+    - {name: q2, type: prismatic, axis: z, xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [-0.8, 0.0]}
+    - {name: q3, type: revolute, axis: y, xyz: [0.0, 0.0, -0.62878], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [0.0, 3.141592653589793]}
+    - {name: q4, type: revolute, axis: x, xyz: [0.0, -0.31326, 0.252], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [0.0, 1.5707963267948966]}
+  # Pose of the hexapod base frame H ({5}) in the q4 joint frame; H sits 0.25994 m below S at q = 0.
+  tip: {xyz: [0.0, 0.31326, 0.11684], rpy: [0.0, 0.0, 0.0]}
+hexapod:
+  # Universal-joint centres A_i in H and spherical-joint centres B_i in the tool frame T (m).
+  A:
+    - [0.085000, 0.320230, 0.0]
+    - [-0.085000, 0.320230, 0.0]
+    - [-0.319827, -0.086503, 0.0]
+    - [-0.234827, -0.233727, 0.0]
+    - [0.234827, -0.233727, 0.0]
+    - [0.319827, -0.086503, 0.0]
+  B:
+    - [0.088759, 0.085886, 0.0]
+    - [-0.088759, 0.085886, 0.0]
+    - [-0.118759, 0.033924, 0.0]
+    - [-0.030000, -0.119810, 0.0]
+    - [0.030000, -0.119810, 0.0]
+    - [0.118759, 0.033924, 0.0]
+  # Model leg length (distance A_i-B_i) = reading + offset (m).
+  leg_offsets: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+  leg_range: [0.350, 0.600]
+  # Pose of T in H at the home configuration (all passive joints zero, loops closed).
+  home: {xyz: [0.0, 0.0, 0.25994], rpy: [0.0, 0.0, 0.0]}
