@@ -1,0 +1,86 @@
+"""Structured identities of kinematic parameters.
+
+A parameter is named by the element it perturbs, what kind of perturbation it is, and along
+which axis, never by a string to be matched: ``Parameter("A3", "point", "x")`` is the x
+coordinate error of universal joint A_3 (in H), ``Parameter("q2", "placement", "rx")`` a
+rotation error about the local x axis of joint q2's placement.
+
+Kinds and axes:
+
+* ``placement``: a right-multiplied twist ``exp([v, w])`` of a placement; axes tx ty tz (m),
+  rx ry rz (rad).  Elements ``base`` (S in M), ``q1..q4`` (joint placements), ``tip`` (H in q4).
+* ``offset``: joint or leg offset, model value = reading + offset.  Elements ``q1..q4``
+  (m or rad), ``l1..l6`` (m).  Axis ``""``.
+* ``point``: coordinate error of a joint centre; elements ``A1..A6`` (in H), ``B1..B6`` (in T);
+  axes x y z (m).
+* ``dh``: Paul-convention DH parameter of carriage link 1..4 (element ``link1..link4``); axes
+  theta, alpha (rad), d, a (m).
+* ``twist``: component of a POE joint twist in S (element ``q1..q4``); axes vx vy vz (m for
+  revolute joints, unitless for prismatic ones), wx wy wz (unitless).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+_DESCR = {"tx": "x translation", "ty": "y translation", "tz": "z translation",
+          "rx": "rotation about x", "ry": "rotation about y", "rz": "rotation about z"}
+_ELEMENT = {"base": "the robot base S (in M)", "tip": "the carriage tip (H in the q4 frame)"}
+
+
+@dataclass(frozen=True, order=True)
+class Parameter:
+    """One kinematic parameter: ``element``, ``kind``, ``axis`` (see the module docstring)."""
+
+    element: str
+    kind: str
+    axis: str = ""
+
+    @property
+    def name(self) -> str:
+        """Stable text key, e.g. ``A3.point.x``; used in files, never parsed for meaning."""
+        return ".".join(p for p in (self.element, self.kind, self.axis) if p)
+
+    @property
+    def unit(self) -> str:
+        if self.kind == "placement":
+            return "rad" if self.axis.startswith("r") else "m"
+        if self.kind == "offset":
+            return "rad" if self.element in ("q3", "q4") else "m"
+        if self.kind == "point":
+            return "m"
+        if self.kind == "dh":
+            return "rad" if self.axis in ("theta", "alpha") else "m"
+        if self.kind == "twist":
+            return "1" if self.axis.startswith("w") else "m|1"
+        return ""
+
+    @property
+    def is_angle(self) -> bool:
+        return self.unit == "rad"
+
+    def describe(self) -> str:
+        """Words for reports: ``"x of A_3 (universal joint of leg 3, in H)"``."""
+        e, k, a = self.element, self.kind, self.axis
+        if k == "point":
+            side = "universal joint" if e[0] == "A" else "spherical joint"
+            frame = "H" if e[0] == "A" else "T"
+            return f"{a} of {e[0]}_{e[1:]} ({side} of leg {e[1:]}, in {frame})"
+        if k == "offset":
+            return f"offset of {'leg ' + e[1:] if e[0] == 'l' else 'joint ' + e}"
+        if k == "placement":
+            where = _ELEMENT.get(e, f"the placement of joint {e}")
+            return f"{_DESCR[a]} of {where}"
+        if k == "dh":
+            return f"DH {a} of carriage link {e[4:]}"
+        if k == "twist":
+            return f"twist component {a} of joint {e}"
+        return self.name
+
+    def to_dict(self) -> dict:
+        return {"element": self.element, "kind": self.kind, "axis": self.axis, "name": self.name,
+                "unit": self.unit}
+
+    @staticmethod
+    def from_dict(d: dict) -> "Parameter":
+        return Parameter(str(d["element"]), str(d["kind"]), str(d.get("axis", "")))

@@ -1,0 +1,43 @@
+"""Closed-form registration of the robot base frame S in the measurement frame M.
+
+With the nominal geometry the tool positions predicted in S (forward kinematics of the
+readings) and the measured positions in M are two point sets related by ``T_M_S``; Horn/Kabsch
+(SVD) gives it in closed form.  Calibration starts from this estimate so a measurement frame
+hundreds of millimetres away (the Solidworks data) or a 1 mm base offset does not stop the fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kinematics as K
+from .errors import DataError
+from .geometry import Geometry
+
+
+def kabsch(p_src: np.ndarray, p_dst: np.ndarray) -> np.ndarray:
+    """Rigid transform ``T (4,4)`` minimising sum |T p_src - p_dst|^2 (points (N,3), N >= 3)."""
+    p_src, p_dst = np.asarray(p_src, float), np.asarray(p_dst, float)
+    cs, cd = p_src.mean(0), p_dst.mean(0)
+    H = (p_src - cs).T @ (p_dst - cd)
+    U, s, Vt = np.linalg.svd(H)
+    if s[1] < 1e-9 * max(s[0], 1e-300):
+        raise DataError("cannot register the measurement frame: the measured tool positions are (nearly) "
+                        "collinear; measure at least 3 well-spread poses")
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = cd - R @ cs
+    return T
+
+
+def register_base(geom: Geometry, q: np.ndarray, legs: np.ndarray, position_M: np.ndarray) -> np.ndarray:
+    """Estimate ``T_M_S`` from readings and measured tool positions (closed form)."""
+    g0 = geom.copy(base=np.eye(4))
+    fk = K.tool_poses(g0, q, legs, raise_on_failure=False)
+    ok = fk.converged
+    if ok.sum() < 3:
+        raise DataError(f"cannot register the measurement frame: only {int(ok.sum())} poses could be closed "
+                        "with the nominal geometry (need 3)")
+    return kabsch(fk.T_M_T[ok, :3, 3], np.asarray(position_M)[ok])

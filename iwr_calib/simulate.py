@@ -1,0 +1,76 @@
+"""Simulated calibration experiments (thesis Ch. 4.1 and 4.3).
+
+A "true" robot is the nominal one perturbed by an error vector (the thesis' preset errors of
+Tables 3/7/8, or random errors at given tolerances).  Random configurations inside the
+workspace give the true tool poses; the leg readings follow from the true robot (inverse
+kinematics), and the measured poses carry measurement noise (the thesis' laser tracker:
+0.003 mm and 3e-6 rad standard deviations per axis).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import errormodels as EM
+from . import kinematics as K
+from . import presets
+from . import se3
+from .errors import UserError
+from .objectives import LASER_TRACKER, Dataset, Noise
+from .workspace import sample_configurations
+
+
+@dataclass
+class Experiment:
+    """A simulated experiment: truth, identification and validation datasets."""
+
+    model: EM.ErrorModel
+    theta_true: np.ndarray
+    true_geometry: object
+    identification: Dataset
+    validation: Dataset
+    validation_truth: np.ndarray   # true tool poses of the validation set (N, 4, 4)
+    identification_truth: np.ndarray
+    noise: Noise | None
+
+
+def true_errors(model: EM.ErrorModel, errors: str, rng: np.random.Generator) -> np.ndarray:
+    """``"thesis"`` (Tables 3/7/8), ``"random"`` (uniform within the tolerances) or ``"none"``."""
+    if errors == "thesis":
+        return presets.thesis_errors(model)
+    if errors == "random":
+        return rng.uniform(-1, 1, model.n) * presets.tolerances(model)
+    if errors == "none":
+        return np.zeros(model.n)
+    raise UserError(f"unknown errors {errors!r}: thesis, random or none")
+
+
+def add_noise(T: np.ndarray, noise: Noise | None, rng: np.random.Generator) -> np.ndarray:
+    """Measured poses: position noise in M and rotation noise about the tool axes."""
+    if noise is None:
+        return T.copy()
+    n = len(T)
+    out = T @ se3.exp6(np.column_stack([np.zeros((n, 3)), rng.normal(0, noise.rotation, (n, 3))]))
+    out[:, :3, 3] += rng.normal(0, noise.position, (n, 3))
+    return out
+
+
+def simulate(robot, *, model: str = "full", errors: str = "random", n_identification: int = 50,
+             n_validation: int = 25, noise: Noise | None = LASER_TRACKER, seed: int = 0,
+             theta_true: np.ndarray | None = None) -> Experiment:
+    """Simulate an experiment on ``robot``; the truth is ``model.geometry(theta_true)``."""
+    rng = np.random.default_rng(seed)
+    em = EM.make_error_model(model, robot.geometry, robot.config)
+    theta = true_errors(em, errors, rng) if theta_true is None else np.asarray(theta_true, dtype=float)
+    g_true = em.geometry(theta)
+    cfg = sample_configurations(g_true, robot.ranges, n_identification + n_validation, rng)
+    legs = K.leg_lengths(g_true, cfg.q, cfg.T_M_T)
+    measured = add_noise(cfg.T_M_T, noise, rng)
+    ident = slice(0, n_identification)
+    valid = slice(n_identification, None)
+    d_id = Dataset(q=cfg.q[ident], legs=legs[ident], T_M_T=measured[ident])
+    d_va = Dataset(q=cfg.q[valid], legs=legs[valid], T_M_T=measured[valid])
+    return Experiment(model=em, theta_true=theta, true_geometry=g_true, identification=d_id, validation=d_va,
+                      validation_truth=cfg.T_M_T[valid], identification_truth=cfg.T_M_T[ident], noise=noise)
