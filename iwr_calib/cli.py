@@ -361,6 +361,12 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_solidworks(args) -> int:
+    from .solidworks import run_solidworks
+
+    return run_solidworks(data=args.data, out_dir=args.out, model=args.model, force=args.force, as_json=args.json)
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -456,6 +462,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, help="output directory")
     s.set_defaults(func=cmd_report)
 
+    s = sub.add_parser("solidworks", help="reproduce the thesis' Solidworks validation (Ch. 5.3)")
+    s.add_argument("--data", default=None, help="Solidworks CSV (default: the embedded data/solidworks_ch5.csv)")
+    s.add_argument("--out", default="out/solidworks", help="output directory")
+    s.add_argument("--model", choices=("full", "poe60"), default="full")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--force", action="store_true")
+    s.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    s.set_defaults(func=cmd_solidworks)
+
     s = sub.add_parser("demo", help="simulate, calibrate and validate the thesis' POE experiment")
     s.add_argument("--out", default="out")
     s.add_argument("--seed", type=int, default=0)
@@ -472,6 +487,8 @@ def main(argv: list[str] | None = None) -> int:
     debug = args.debug or "--debug" in argv
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:
+        return 0
     except UserError as err:
         if debug:
             raise
