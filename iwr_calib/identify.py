@@ -94,9 +94,11 @@ def _robust_scale(r: np.ndarray) -> float:
 class _Fitter:
     """Least squares on a subset ``idx`` of an error model's parameters."""
 
-    def __init__(self, obj: Objective, em: EM.ErrorModel, idx: list[int]):
+    def __init__(self, obj: Objective, em: EM.ErrorModel, idx: list[int], prior_std: np.ndarray | None = None):
         self.obj, self.em, self.idx = obj, em, np.asarray(idx, dtype=int)
         self.nfev = 0
+        # Gaussian prior N(0, prior_std^2) on the (kept) parameters, as extra residuals
+        self.prior = None if prior_std is None else np.asarray(prior_std, dtype=float)[self.idx]
 
     def full(self, x: np.ndarray, base: np.ndarray) -> np.ndarray:
         th = np.array(base, dtype=float)
@@ -104,12 +106,16 @@ class _Fitter:
         return th
 
     def lm(self, theta0: np.ndarray, loss: str = "linear", f_scale: float = 1.0, max_nfev: int = 100):
+        prior = self.prior
+
         def fun(x):
             self.nfev += 1
-            return self.obj.residuals(self.em.geometry(self.full(x, theta0)))
+            r = self.obj.residuals(self.em.geometry(self.full(x, theta0)))
+            return r if prior is None else np.concatenate([r, x / prior])
 
         def jac(x):
-            return self.obj.jacobian(self.em, self.full(x, theta0))[:, self.idx]
+            J = self.obj.jacobian(self.em, self.full(x, theta0))[:, self.idx]
+            return J if prior is None else np.vstack([J, np.diag(1.0 / prior)])
 
         res = least_squares(fun, theta0[self.idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
                             ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
@@ -180,7 +186,7 @@ def _pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
 def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "auto", method: str = "lm",
               noise: Noise = LASER_TRACKER, register: str | bool = "auto", loss: str = "linear",
               reject_outliers: bool = True, outlier_threshold: float = 6.0, de: DEOptions | None = None,
-              progress=None, rtol: float = 1e-8) -> Calibration:
+              progress=None, rtol: float = 1e-8, prior: str | np.ndarray | None = None) -> Calibration:
     """Calibrate ``robot`` on ``data``; see the module docstring for the steps.
 
     ``objective``: ``inverse`` (legs; needs full poses), ``forward`` (poses or positions) or
@@ -208,7 +214,16 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         raise DataError(f"{data.n} poses give {obj.m} residuals for {len(idx)} identifiable parameters of model "
                         f"{model!r} ({kind} objective, {obj.per_pose} per pose): need at least {need} poses, "
                         f"preferably {3 * need} spread over the workspace")
-    fitter = _Fitter(obj, em, idx)
+    prior_std = None
+    if isinstance(prior, str):
+        if prior != "tolerances":
+            raise UserError(f"unknown prior {prior!r} (tolerances or none)")
+        from .presets import tolerances
+
+        prior_std = tolerances(em)
+    elif prior is not None:
+        prior_std = np.asarray(prior, dtype=float)
+    fitter = _Fitter(obj, em, idx, prior_std)
     history: list = []
     if method in ("de", "de+lm"):
         theta, _ = _de(fitter, theta, de or DEOptions(), progress, history)
@@ -222,8 +237,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         for _ in range(3):
             s = _robust_scale(r)
             sub_obj = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
-            sub = _Fitter(sub_obj, em, idx)
-            theta_r, _ = sub.lm(theta, loss="soft_l1", f_scale=3 * s)
+            sub = _Fitter(sub_obj, em, idx, prior_std)
+            theta_r, _ = sub.lm(theta, loss="soft_l1", f_scale=3 * s, max_nfev=30)
             r_all = obj.residuals(em.geometry(theta_r))
             s = _robust_scale(r_all[np.repeat(keep, obj.per_pose)])
             z = np.max(np.abs(r_all.reshape(data.n, obj.per_pose)), axis=1) / s
@@ -235,7 +250,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                 raise DataError(f"{int((~keep).sum())} of {data.n} poses look like outliers; too few are left "
                                 "to calibrate (check the data)")
             sub_obj = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
-            theta, _ = _Fitter(sub_obj, em, idx).lm(theta)
+            theta, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta)
             r = obj.residuals(em.geometry(theta))
         if not keep.all():
             phys = _pose_residuals_physical(obj, r)
@@ -247,6 +262,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     used = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
     r_used = used.residuals(em.geometry(theta))
     J = used.jacobian(em, theta)[:, idx]
+    if prior_std is not None:
+        J = np.vstack([J, np.diag(1.0 / prior_std[idx])])
     dof = max(used.m - len(idx), 1)
     chi2 = float(r_used @ r_used)
     s2 = chi2 / dof
@@ -261,7 +278,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     fit = {"n_poses": int(data.n), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
            "chi2": chi2, "reduced_chi2": s2, "rms_weighted": float(np.sqrt(np.mean(r_used**2))),
            "seconds": time.perf_counter() - t_start, "function_evaluations": fitter.nfev,
-           "registered_base": bool(do_register)}
+           "registered_base": bool(do_register), "prior": None if prior is None else
+           (prior if isinstance(prior, str) else "custom")}
     if kind == "inverse":
         fit["legs_rms_m"] = float(np.sqrt(np.mean(phys**2)))
         fit["legs_max_m"] = float(np.max(np.abs(phys)))

@@ -58,6 +58,7 @@ class Dataset:
     source: str | None = None
     sha256: str | None = None
     extra: dict = field(default_factory=dict)
+    wires: np.ndarray | None = None
 
     def __post_init__(self):
         self.q = np.atleast_2d(np.asarray(self.q, dtype=float))
@@ -87,7 +88,8 @@ class Dataset:
         return Dataset(q=self.q[idx], legs=self.legs[idx], T_M_T=None if self.T_M_T is None else self.T_M_T[idx],
                        position=None if self.position is None else self.position[idx], rows=self.rows[idx],
                        source=self.source, sha256=self.sha256,
-                       extra={k: np.asarray(v)[idx] for k, v in self.extra.items()})
+                       extra={k: np.asarray(v)[idx] for k, v in self.extra.items()},
+                       wires=None if self.wires is None else self.wires[idx])
 
     @staticmethod
     def from_measurements(meas, wire_system=None) -> "Dataset":
@@ -103,7 +105,8 @@ class Dataset:
 
             T = pose_from_wires(wire_system or load_wire_system(), meas.wires)
         return Dataset(q=meas.q, legs=meas.legs, T_M_T=T, position=pos, rows=np.asarray(meas.rows),
-                       source=meas.source, sha256=meas.sha256, extra=dict(getattr(meas, "extra", {}) or {}))
+                       source=meas.source, sha256=meas.sha256, extra=dict(getattr(meas, "extra", {}) or {}),
+                       wires=getattr(meas, "wires", None))
 
 
 def adjoint(T: np.ndarray) -> np.ndarray:
