@@ -2,13 +2,17 @@
 
 :func:`calibrate` is the whole pipeline:
 
+0. for the forward objective, leave out (and list in ``fit["unclosed_rows"]``) the poses whose
+   loops cannot be closed; refuse data with too few poses for the parameters that the joints
+   they move could identify (the message says how many poses of which kind are needed);
 1. register the base frame in closed form (:mod:`iwr_calib.registration`) when the model has
    base parameters or is ``poe60`` (``register="auto"``), so far-away measurement frames work;
 2. analyse identifiability at the nominal geometry and keep the base parameters only;
 3. fit: ``lm`` (trust-region least squares with analytic Jacobians), ``de`` (differential
    evolution, scipy, population evaluated in one vectorized call), ``de+lm`` (DE polished by LM);
-4. reject outliers (robust soft-L1 fit, then an explicit test on the robust residual scale) and
-   refit without them;
+4. reject outliers (robust soft-L1 fit, then an explicit test: a pose whose largest studentized
+   residual exceeds ``outlier_threshold`` robust sigmas) and refit without them; the rejected
+   poses (or, with ``reject_outliers=False``, the flagged ones) are listed with their residuals;
 5. standard deviations from the linearised covariance at the optimum.
 """
 
@@ -21,6 +25,7 @@ import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
 from . import errormodels as EM
+from . import kinematics as K
 from .errors import DataError, UserError
 from .geometry import Geometry
 from .identifiability import Identifiability, analyse
@@ -91,6 +96,53 @@ def _robust_scale(r: np.ndarray) -> float:
     return float(max(1.4826 * mad, 1e-12))
 
 
+#: Smallest robust residual scale used by the outlier test, in units of the stated noise: with
+#: noise-free data (residuals at rounding level) nothing below 0.6 stated sigmas is flagged.
+_OUTLIER_SIGMA_FLOOR = 0.1
+
+
+def _outlier_scores(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, keep: np.ndarray):
+    """Per-pose outlier scores at ``theta``: the largest studentized residual of each pose.
+
+    Residuals of the poses in the fit (``keep``) are divided by sqrt(1 - h), those of the poses
+    left out by sqrt(1 + h) (h: leverage of the linearised fit on the kept poses), so a clean pose
+    scores like |N(0, 1)| whether it was used or not, however few redundant poses there are.  The
+    scale is the robust (MAD) scale of the kept poses' studentized residuals, at least
+    ``_OUTLIER_SIGMA_FLOOR``.  Returns ``(scores (N,), residuals (m,), scale)``.
+    """
+    k = obj.per_pose
+    r = obj.residuals(em.geometry(theta))
+    J = obj.jacobian(em, theta)[:, idx]
+    rows = np.repeat(keep, k)
+    _, s, Vt = np.linalg.svd(J[rows], full_matrices=False)
+    good = s > (s[0] * 1e-10 if s.size else 0.0)
+    h = np.sum((J @ (Vt[good].T / s[good])) ** 2, axis=1)
+    t = r / np.where(rows, np.sqrt(np.clip(1.0 - h, 1e-6, None)), np.sqrt(1.0 + h))
+    sigma = max(_robust_scale(t[rows]), _OUTLIER_SIGMA_FLOOR)
+    return np.max(np.abs(t.reshape(obj.data.n, k)), axis=1) / sigma, r, sigma
+
+
+def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noise, rtol: float):
+    """``(rank, per_pose, need)``: the number of parameters plenty of poses would identify with the
+    joints these data move (each over its span in the data), the residuals per pose and the
+    fewest poses that give more residuals than that; ``None`` when it cannot be worked out."""
+    from .workspace import sample_configurations
+
+    per_pose = 6 if (kind == "inverse" or data.has_pose) else 3
+    ranges = dict(robot.ranges)
+    for k in range(4):
+        ranges[f"q{k + 1}"] = (float(np.min(data.q[:, k])), float(np.max(data.q[:, k])))
+    try:
+        cfg = sample_configurations(em.nominal, ranges, max(40, 3 * (em.n // per_pose + 1)), 0)
+        syn = Dataset(q=cfg.q, legs=cfg.legs, T_M_T=cfg.T_M_T) if per_pose == 6 else \
+            Dataset(q=cfg.q, legs=cfg.legs, position=cfg.T_M_T[:, :3, 3])
+        syn_obj = Objective(syn, kind, noise)
+        rank = analyse(syn_obj.jacobian(em, em.zero()), em.parameters, rtol=rtol).rank
+    except (UserError, np.linalg.LinAlgError):
+        return None
+    return rank, per_pose, rank // per_pose + 1
+
+
 class _Fitter:
     """Least squares on a subset ``idx`` of an error model's parameters."""
 
@@ -101,7 +153,9 @@ class _Fitter:
         self.prior = None if prior_std is None else np.asarray(prior_std, dtype=float)[self.idx]
 
     def full(self, x: np.ndarray, base: np.ndarray) -> np.ndarray:
-        th = np.array(base, dtype=float)
+        """Full parameter vector(s) with the kept entries set to ``x`` ((k,) or (P, k))."""
+        x = np.asarray(x, dtype=float)
+        th = np.array(np.broadcast_to(base, x.shape[:-1] + np.shape(base)), dtype=float)
         th[..., self.idx] = x
         return th
 
@@ -199,6 +253,25 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     kind = objective if objective != "auto" else ("inverse" if data.has_pose else "forward")
     em = EM.make_error_model(model, robot.geometry, robot.config)
     nominal = robot.geometry
+    n_given = data.n
+    unclosed: list = []
+    if kind == "forward":  # poses whose loops cannot be closed are left out (and listed), not fatal
+        closed = K.tool_poses(nominal, data.q, data.legs, raise_on_failure=False).converged
+        if not closed.all():
+            unclosed = [int(x) for x in data.rows[~closed]]
+            if not closed.any():
+                raise DataError(f"the loops of none of the {data.n} poses could be closed with the nominal "
+                                "geometry (readings outside the workspace?)")
+            data = data.subset(np.nonzero(closed)[0])
+    if prior is None:
+        needed = _poses_needed(robot, data, em, kind, noise, rtol)
+        if needed is not None and data.n * needed[1] <= needed[0]:
+            rank_s, per, need = needed
+            what = "full 6-DOF pose (x,y,z,qx,qy,qz,qw or wires r1..r6)" if per == 6 else "position (x,y,z)"
+            raise DataError(f"{data.n} pose(s) are too few for model {model!r} ({kind} objective): with the joints "
+                            f"these data move it has {rank_s} identifiable parameters and each measured {what} "
+                            f"gives {per} residuals; need at least {need} poses, preferably {3 * need} or more "
+                            "spread over the workspace")
     has_base = any(p.element == "base" for p in em.parameters)
     do_register = (has_base or model == "poe60") if register == "auto" else bool(register)
     if do_register:
@@ -229,36 +302,36 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         theta, _ = _de(fitter, theta, de or DEOptions(), progress, history)
     if method in ("lm", "de+lm"):
         theta, res = fitter.lm(theta)
-    r = obj.residuals(em.geometry(theta))
-    # outliers: robust refit, explicit test, refit without them
+    # outliers: robust (soft-L1) refit, explicit test on studentized residuals, refit without them
     keep = np.ones(data.n, dtype=bool)
     outliers: list = []
-    if reject_outliers and data.n > 3:
-        for _ in range(3):
-            s = _robust_scale(r)
+    units = "m (legs)" if kind == "inverse" else "m (x,y,z), rad (rx,ry,rz)"
+    # the test needs redundancy: at least two poses' worth of residuals beyond the parameters
+    testable = data.n > 3 and obj.m - len(idx) >= 2 * obj.per_pose
+    z, r, sigma = (None, None, None)
+    if reject_outliers and testable:
+        for _ in range(5):
+            _, _, sigma = _outlier_scores(obj, em, idx, theta, keep)
             sub_obj = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
-            sub = _Fitter(sub_obj, em, idx, prior_std)
-            theta_r, _ = sub.lm(theta, loss="soft_l1", f_scale=3 * s, max_nfev=30)
-            r_all = obj.residuals(em.geometry(theta_r))
-            s = _robust_scale(r_all[np.repeat(keep, obj.per_pose)])
-            z = np.max(np.abs(r_all.reshape(data.n, obj.per_pose)), axis=1) / s
+            theta_r, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta, loss="soft_l1", f_scale=3 * sigma,
+                                                                  max_nfev=30)
+            z, _, _ = _outlier_scores(obj, em, idx, theta_r, keep)
             new_keep = z <= outlier_threshold
             if np.array_equal(new_keep, keep):
                 break
             keep = new_keep
             if keep.sum() * obj.per_pose <= len(idx):
                 raise DataError(f"{int((~keep).sum())} of {data.n} poses look like outliers; too few are left "
-                                "to calibrate (check the data)")
+                                "to calibrate (check the data and --noise)")
             sub_obj = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
-            theta, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta)
-            r = obj.residuals(em.geometry(theta))
-        if not keep.all():
-            phys = _pose_residuals_physical(obj, r)
-            zz = np.max(np.abs(r.reshape(data.n, obj.per_pose)), axis=1) / _robust_scale(r[np.repeat(keep, obj.per_pose)])
-            for j in np.nonzero(~keep)[0]:
-                outliers.append({"row": int(data.rows[j]), "score": float(zz[j]),
-                                 "residuals": [float(x) for x in phys[j]],
-                                 "units": "m (legs)" if kind == "inverse" else "m (x,y,z), rad (rx,ry,rz)"})
+            theta, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta_r)
+    if testable:
+        z, r, sigma = _outlier_scores(obj, em, idx, theta, keep)
+        phys = _pose_residuals_physical(obj, r)
+        flagged = ~keep if reject_outliers else z > outlier_threshold
+        for j in np.nonzero(flagged)[0]:
+            outliers.append({"row": int(data.rows[j]), "score": float(z[j]), "rejected": bool(not keep[j]),
+                             "residuals": [float(x) for x in phys[j]], "units": units})
     used = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
     r_used = used.residuals(em.geometry(theta))
     J = used.jacobian(em, theta)[:, idx]
@@ -275,11 +348,14 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     std = np.full(em.n, np.nan)
     std[idx] = std_id
     phys = _pose_residuals_physical(used, r_used)
-    fit = {"n_poses": int(data.n), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
+    fit = {"n_poses": int(n_given), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
            "chi2": chi2, "reduced_chi2": s2, "rms_weighted": float(np.sqrt(np.mean(r_used**2))),
            "seconds": time.perf_counter() - t_start, "function_evaluations": fitter.nfev,
            "registered_base": bool(do_register), "prior": None if prior is None else
            (prior if isinstance(prior, str) else "custom")}
+    fit["unclosed_rows"] = unclosed
+    fit["outlier_test"] = ({"threshold": float(outlier_threshold), "scale": float(sigma), "rejecting": bool(reject_outliers)}
+                           if testable else None)
     if kind == "inverse":
         fit["legs_rms_m"] = float(np.sqrt(np.mean(phys**2)))
         fit["legs_max_m"] = float(np.max(np.abs(phys)))
