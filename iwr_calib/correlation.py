@@ -14,6 +14,10 @@ module makes that step explicit and reproducible, from a correlation matrix ``C`
   that the data do not determine; its eigenvector names the parameters involved;
 * **proposed drops**: greedily drop the parameter with the highest ``R^2`` (among the ones not
   protected by ``keep``), recompute on the remaining set, until every ``R^2 < r2_threshold``.
+  Dropping a parameter means fixing it (the reduced model), so the remaining parameters are
+  *conditioned* on the dropped ones (Schur complement of the correlation matrix) rather than
+  marginalised: with exactly unidentifiable combinations the marginal correlations of the
+  remaining parameters stay near +-1 and would make the greedy drop far too many.
 
 :func:`compare_with_null_space` checks such a proposal against an SVD null-space basis of the
 identification Jacobian (from an identifiability analysis): fixing the dropped parameters removes
@@ -82,12 +86,14 @@ class CorrelationAnalysis:
     kept: list[str]
     r2_after: dict[str, float]
     explanations: list[str] = field(default_factory=list)
+    mode: str = "conditional"
 
     def to_json_dict(self) -> dict[str, Any]:
         """Plain JSON types (``inf`` condition number -> ``None``)."""
         cn = self.condition_number
         return {
             "names": list(self.names),
+            "mode": self.mode,
             "rho_threshold": self.rho_threshold,
             "r2_threshold": self.r2_threshold,
             "pairs": [{"a": a, "b": b, "rho": r} for a, b, r in self.pairs],
@@ -153,6 +159,22 @@ def _check_corr(corr: ArrayLike, names: Sequence[str] | None) -> tuple[np.ndarra
     c = np.clip((c + c.T) / 2.0, -1.0, 1.0)
     np.fill_diagonal(c, 1.0)
     return c, nm
+
+
+_TINY_VAR = 1e-13  # conditional variance (in units of the marginal one) treated as zero
+
+
+def _corr_of(S: np.ndarray) -> np.ndarray:
+    """Correlation matrix of a covariance; zero-variance rows become uncorrelated."""
+    dg = np.clip(np.diag(S), 0.0, None)
+    ok = dg > _TINY_VAR
+    sd = np.where(ok, np.sqrt(np.where(ok, dg, 1.0)), 1.0)
+    cc = S / np.outer(sd, sd)
+    cc[~ok, :] = 0.0
+    cc[:, ~ok] = 0.0
+    cc = np.clip((cc + cc.T) / 2.0, -1.0, 1.0)
+    np.fill_diagonal(cc, 1.0)
+    return cc
 
 
 def _check_threshold(name: str, v: float) -> float:
@@ -222,6 +244,7 @@ def analyze_correlation(
     eig_threshold: float | None = None,
     min_component: float = 0.2,
     keep: Sequence[str] = (),
+    mode: str = "conditional",
 ) -> CorrelationAnalysis:
     """Find correlated groups and near-linear dependencies; propose parameters to drop.
 
@@ -243,10 +266,22 @@ def analyze_correlation(
         Eigenvector components below this magnitude are left out of a dependency's description.
     keep
         Names that are never proposed for dropping (e.g. parameters known to be identifiable).
+    mode
+        ``"conditional"`` (default): after each drop the remaining parameters are conditioned on
+        the dropped one, i.e. judged as in the refitted reduced model where it is fixed.
+        ``"marginal"``: ``R^2`` is recomputed on the sub-matrix of ``corr`` (the dropped
+        parameter is marginalised).  They agree for isolated correlated pairs; with exactly
+        unidentifiable combinations (posterior variance dominated by null directions) the
+        marginal mode drops all but one parameter of every null direction, the conditional mode
+        one parameter per null direction.  With a dependence like ``z2 ~ (z0 + z1) / sqrt 2``
+        the conditional mode drops two (fixing ``z2`` makes ``z0``, ``z1`` anti-correlated), the
+        marginal mode one.
 
     The greedy drop removes the parameter with the highest ``R^2`` (ties, within 1e-9, go to the
-    parameter listed last, so earlier parameters are preferred), recomputes ``R^2`` on the
-    remaining parameters, and stops when all are below ``r2_threshold``.  If only ``keep``
+    parameter listed last, so earlier parameters are preferred), conditions the remaining ones on
+    it (the dropped parameter is fixed in the refined model), recomputes their ``R^2`` and stops
+    when all are below ``r2_threshold``.  ``r2_after`` holds those conditional ``R^2`` of the
+    kept parameters; ``r2`` the unconditional ones of all.  If only ``keep``
     parameters remain above the threshold they stay, and the explanation says so.
     """
     c, nm = _check_corr(corr, names)
@@ -259,6 +294,8 @@ def analyze_correlation(
     if unknown:
         raise CorrelationOptionError(f"keep names unknown parameters: {', '.join(unknown)}")
     protected = {nm.index(k) for k in keep}
+    if mode not in ("conditional", "marginal"):
+        raise CorrelationOptionError(f"mode must be 'conditional' or 'marginal', got {mode!r}")
     n = len(nm)
 
     pairs, groups = correlated_groups(c, nm, rho_threshold=rt)
@@ -274,14 +311,18 @@ def analyze_correlation(
         sel.sort()
         deps.append(Dependency(float(max(ev[k], 0.0)), [nm[i] for i in sel], [float(v[i]) for i in sel]))
 
+    # Greedy drop on the *conditional* correlation: dropping a parameter fixes it (the reduced
+    # model), so the remaining parameters are conditioned on it (Schur complement), not
+    # marginalised over it.  S is the covariance of the standardised active parameters.
     active = list(range(n))
+    S = c.copy()
     drops: list[str] = []
     drop_r2: list[float] = []
     expl: list[str] = []
     blocked = False
     while len(active) > 1:
-        sub = c[np.ix_(active, active)]
-        r2 = multiple_correlation(sub)
+        cc = _corr_of(S)
+        r2 = multiple_correlation(cc)
         if not np.any(r2 >= r2t):
             break
         cand = [(float(r2[a]), a) for a in range(len(active)) if active[a] not in protected and r2[a] >= r2t]
@@ -297,23 +338,29 @@ def analyze_correlation(
                 blocked = True
                 break
             p_worst = int(np.argmax(r2))
-            P = np.linalg.pinv(sub)
+            P = np.linalg.pinv(cc)
             pc = [abs(P[p_worst, a]) / np.sqrt(max(P[p_worst, p_worst] * P[a, a], 1e-300)) for a in free]
             a = free[int(np.argmax(pc))]
             best = float(r2[a])
             reason = f" (to decorrelate the protected {nm[active[p_worst]]}, R^2={r2[p_worst]:.4f})"
-        i = active.pop(a)
-        drops.append(nm[i])
-        drop_r2.append(best)
-        # name the remaining parameters that explain it best (largest |rho| with it)
-        others = sorted(active, key=lambda j: -abs(c[i, j]))[:3]
-        partners = ", ".join(f"{nm[j]} (rho={c[i, j]:+.3f})" for j in others)
+        i = active[a]
+        rest = [k for k in range(len(active)) if k != a]
+        others = sorted(rest, key=lambda k: -abs(cc[a, k]))[:3]
+        partners = ", ".join(f"{nm[active[k]]} (rho={cc[a, k]:+.3f})" for k in others)
         expl.append(
             f"drop {nm[i]}: R^2={best:.4f} with the other remaining parameters{reason}; "
             f"most correlated with {partners}"
         )
+        drops.append(nm[i])
+        drop_r2.append(best)
+        # condition the others on the dropped parameter (or, in marginal mode, just remove it)
+        if mode == "conditional" and S[a, a] > _TINY_VAR:
+            S = S - np.outer(S[:, a], S[a, :]) / S[a, a]
+        S = S[np.ix_(rest, rest)]
+        S = (S + S.T) / 2.0
+        active.pop(a)
     kept = [nm[i] for i in active]
-    r2_after_arr = multiple_correlation(c[np.ix_(active, active)]) if active else np.zeros(0)
+    r2_after_arr = multiple_correlation(_corr_of(S)) if active else np.zeros(0)
     r2_after = {nm[i]: float(v) for i, v in zip(active, r2_after_arr)}
 
     head: list[str] = []
@@ -348,6 +395,7 @@ def analyze_correlation(
         kept=kept,
         r2_after=r2_after,
         explanations=head + expl,
+        mode=mode,
     )
 
 
@@ -362,9 +410,10 @@ def compare_with_null_space(
 
     ``null_basis`` is ``(n, k)``: its columns span the (numerical) null space of the
     identification Jacobian, rows in the order of ``names`` (e.g. the last right-singular
-    vectors of an SVD).  The dropped set covers the null space iff ``null[dropped, :]`` has
-    rank ``k`` (singular values above ``tol`` times the largest, and above ``tol`` absolutely):
-    then no null direction lies entirely in the kept parameters.  ``uncovered`` is an
+    vectors of an SVD, in any units: rows are normalised first).  The dropped set covers the
+    null space iff ``null[dropped, :]`` has rank ``k`` (singular values of the row-normalised,
+    column-orthonormalised sub-matrix above ``tol``): then no null direction lies entirely in
+    the kept parameters, and fixing the dropped parameters makes the model identifiable.  ``uncovered`` is an
     ``(n, r)`` orthonormal basis of the null directions that the drop does not remove
     (``r = k - rank``).  ``extra_drops`` counts dropped parameters beyond ``k`` (correlated
     but not strictly unidentifiable ones).
@@ -388,9 +437,14 @@ def compare_with_null_space(
             True, 0, 0, drop_names, np.zeros((len(nm), 0)), len(drop_names),
             ["the null space is empty: every parameter is identifiable"],
         )
-    # orthonormalise the basis so that the rank test is scale independent
-    Q, sv_n, _ = np.linalg.svd(N, full_matrices=False)
-    Q = Q[:, sv_n > tol * max(float(sv_n.max()), 1e-300)]
+    # Row-normalise (parameters may be in different units: m, rad) and orthonormalise the
+    # columns, so that the rank test is independent of units and of the basis chosen.
+    rn = np.linalg.norm(N, axis=1)
+    Dr = np.where(rn > 0.0, 1.0 / np.where(rn > 0.0, rn, 1.0), 0.0)
+    U, sv_n, Vn = np.linalg.svd(N * Dr[:, None], full_matrices=False)
+    keep_cols = sv_n > tol * max(float(sv_n.max()), 1e-300)
+    Q = U[:, keep_cols]
+    to_n = Vn[keep_cols].T / sv_n[keep_cols]  # Q = (Dr N) @ to_n
     k = Q.shape[1]
     idx = [nm.index(d) for d in drop_names]
     sub = Q[idx, :]
@@ -401,7 +455,9 @@ def compare_with_null_space(
         sv = np.zeros(0)
         Vt = np.eye(k)
         rank = 0
-    uncovered = Q @ Vt[rank:].T
+    # null directions not removed by the drop, back in the caller's units, orthonormalised
+    unc = N @ (to_n @ Vt[rank:].T)
+    uncovered = np.linalg.qr(unc)[0] if unc.shape[1] else unc
     spans = rank == k
     extra = max(len(idx) - k, 0)
     if spans:

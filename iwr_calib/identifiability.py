@@ -28,13 +28,28 @@ _DROP_ORDER = {("tip", "placement"): 0, ("q1", "offset"): 1, ("q2", "offset"): 1
                ("q4", "offset"): 2}
 
 
+def _joint_number(element: str) -> int | None:
+    return int(element[1]) if len(element) == 2 and element[0] == "q" and element[1].isdigit() else None
+
+
 def _drop_rank(p: Parameter, index: int) -> tuple:
+    """Preference for holding a parameter at nominal (lower = held first).  Names outside the
+    IWR's (e.g. a serial robot's joints) fall back to the kind of parameter."""
+    k = _joint_number(p.element)
     if (p.element, p.kind) in _DROP_ORDER:
         r = _DROP_ORDER[(p.element, p.kind)]
-    elif p.kind == "placement" and p.element.startswith("q"):
-        r = 3 + (4 - int(p.element[1])) * 0.1   # later joints first
+    elif p.element == "tip" or p.element == "tool":
+        r = 0
+    elif p.kind == "offset" and k is not None:
+        r = 1.5
+    elif p.kind == "placement" and k is not None:
+        r = 3 + (4 - k) * 0.1   # later joints first
     elif p.kind in ("twist", "dh"):
         r = 3
+    elif p.kind == "offset" and p.element.startswith("l") and p.element[1:].isdigit():
+        r = 7
+    elif p.kind in ("placement", "offset"):
+        r = 3.5
     elif p.element == "base":
         r = 4
     elif p.kind == "point" and p.element.startswith("A"):
@@ -43,6 +58,8 @@ def _drop_rank(p: Parameter, index: int) -> tuple:
         r = 6
     else:
         r = 7
+    if p.element == "base":
+        r = 4
     return (r, index)
 
 
@@ -60,6 +77,7 @@ class Identifiability:
     column_norms: np.ndarray
     observability: dict = field(default_factory=dict)
     rtol: float = 1e-8
+    notes: dict = field(default_factory=dict)   # parameter name -> why it has no effect
 
     @property
     def n_parameters(self) -> int:
@@ -76,7 +94,8 @@ class Identifiability:
             vec = self.null_space[:, j]
             p = self.parameters[d]
             if self.column_norms[d] == 0:
-                out.append(f"{p.name} ({p.describe()}) has no effect on these measurements (is that joint never moved?)")
+                why = self.notes.get(p.name, "a joint that never moves, or a direction the model normalises away")
+                out.append(f"{p.name} ({p.describe()}) has no effect on these measurements ({why})")
                 continue
             terms = [(i, vec[i]) for i in np.argsort(-np.abs(vec)) if i != d and abs(vec[i]) > threshold]
             if not terms:
@@ -109,9 +128,14 @@ def observability_indices(s: np.ndarray, m: int) -> dict:
 
 def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8) -> Identifiability:
     """Identifiability from the Jacobian ``J (m, n)`` of the weighted residuals."""
-    J = np.asarray(J, dtype=float)
+    J = np.array(J, dtype=float)
     m, n = J.shape
     norms = np.linalg.norm(J, axis=0)
+    # columns that are zero up to round-off (a joint that never moves, a point on an axis) are
+    # exactly zero: scaling them to unit norm would turn round-off into rank
+    tiny = norms <= 1e-10 * max(norms.max(initial=0.0), 1e-300)
+    J[:, tiny] = 0.0
+    norms[tiny] = 0.0
     scale = np.where(norms > 0, norms, 1.0)
     Js = J / scale
     Js[:, norms == 0] = 0.0

@@ -281,6 +281,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     theta = em.zero()
     J0 = obj.jacobian(em, theta)
     ident = analyse(J0, em.parameters, rtol=rtol)
+    ident.notes.update(idle_joint_notes(em, data))
     idx = ident.identifiable
     if obj.m <= len(idx):
         need = int(np.floor(len(idx) / obj.per_pose)) + 1
@@ -308,29 +309,32 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     units = "m (legs)" if kind == "inverse" else "m (x,y,z), rad (rx,ry,rz)"
     # the test needs redundancy: at least two poses' worth of residuals beyond the parameters
     testable = data.n > 3 and obj.m - len(idx) >= 2 * obj.per_pose
-    z, r, sigma = (None, None, None)
-    if reject_outliers and testable:
-        for _ in range(5):
-            _, _, sigma = _outlier_scores(obj, em, idx, theta, keep)
-            sub_obj = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
-            theta_r, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta, loss="soft_l1", f_scale=3 * sigma,
-                                                                  max_nfev=30)
-            z, _, _ = _outlier_scores(obj, em, idx, theta_r, keep)
-            new_keep = z <= outlier_threshold
-            if np.array_equal(new_keep, keep):
-                break
-            keep = new_keep
-            if keep.sum() * obj.per_pose <= len(idx):
-                raise DataError(f"{int((~keep).sum())} of {data.n} poses look like outliers; too few are left "
-                                "to calibrate (check the data and --noise)")
-            sub_obj = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
-            theta, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta_r)
+    sigma = None
     if testable:
-        z, r, sigma = _outlier_scores(obj, em, idx, theta, keep)
+        ok, theta_t = keep.copy(), theta
+        for _ in range(5):
+            _, _, sigma = _outlier_scores(obj, em, idx, theta_t, ok)
+            sub_obj = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)
+            theta_r, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta_t, loss="soft_l1", f_scale=3 * sigma,
+                                                                  max_nfev=30)
+            z, _, _ = _outlier_scores(obj, em, idx, theta_r, ok)
+            new_ok = z <= outlier_threshold
+            if np.array_equal(new_ok, ok):
+                break
+            ok = new_ok
+            if ok.sum() * obj.per_pose <= len(idx):
+                raise DataError(f"{int((~ok).sum())} of {data.n} poses look like outliers; too few are left "
+                                "to calibrate (check the data and the stated noise)")
+            sub_obj = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)
+            theta_t, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta_r)
+        # scores and residuals of the fit without the outliers; with reject_outliers=False the
+        # poses it leaves out are only flagged and the result keeps every pose
+        z, r, sigma = _outlier_scores(obj, em, idx, theta_t, ok)
+        if reject_outliers:
+            keep, theta = ok, theta_t
         phys = _pose_residuals_physical(obj, r)
-        flagged = ~keep if reject_outliers else z > outlier_threshold
-        for j in np.nonzero(flagged)[0]:
-            outliers.append({"row": int(data.rows[j]), "score": float(z[j]), "rejected": bool(not keep[j]),
+        for j in np.nonzero(~ok)[0]:
+            outliers.append({"row": int(data.rows[j]), "score": float(z[j]), "rejected": bool(reject_outliers),
                              "residuals": [float(x) for x in phys[j]], "units": units})
     used = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
     r_used = used.residuals(em.geometry(theta))
@@ -367,6 +371,18 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                        noise=noise, parameters=em.parameters, theta=theta, std=std, identifiability=ident,
                        nominal=nominal, geometry=em.geometry(theta), fit=fit, outliers=outliers, history=history,
                        provenance={"source": data.source, "sha256": data.sha256})
+
+
+def idle_joint_notes(em: EM.ErrorModel, data: Dataset) -> dict:
+    """Why some parameters cannot act on these data: joints that never move, POE normalisation."""
+    notes = {}
+    idle = {f"q{k + 1}" for k in range(4) if np.ptp(data.q[:, k]) == 0}
+    for p in em.parameters:
+        if p.element in idle:
+            notes[p.name] = f"joint {p.element} never moves in these data"
+        elif p.kind == "twist":
+            notes[p.name] = "only the unit axis of a twist matters: the model normalises this component away"
+    return notes
 
 
 def error_model_of(cal: Calibration) -> EM.ErrorModel:

@@ -51,7 +51,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import fft as _fft
-from scipy import special, stats
+from scipy import special
 
 from iwr_calib.errors import ClosureError, DataError, InputError, UserError
 

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 _DESCR = {"tx": "x translation", "ty": "y translation", "tz": "z translation",
           "rx": "rotation about x", "ry": "rotation about y", "rz": "rotation about z"}
-_ELEMENT = {"base": "the robot base S (in M)", "tip": "the carriage tip (H in the q4 frame)"}
+_ELEMENT = {"base": "the robot base S (in M)", "tip": "the carriage tip (H in the q4 frame)",
+            "tool": "the tool frame"}
 
 
 @dataclass(frozen=True, order=True)
@@ -35,6 +36,7 @@ class Parameter:
     element: str
     kind: str
     axis: str = ""
+    joint_type: str = ""   # "revolute"/"prismatic" for joint offsets of robots other than the IWR
 
     @property
     def name(self) -> str:
@@ -46,6 +48,8 @@ class Parameter:
         if self.kind == "placement":
             return "rad" if self.axis.startswith("r") else "m"
         if self.kind == "offset":
+            if self.joint_type:
+                return "rad" if self.joint_type == "revolute" else "m"
             return "rad" if self.element in ("q3", "q4") else "m"
         if self.kind == "point":
             return "m"
@@ -78,9 +82,11 @@ class Parameter:
         return self.name
 
     def to_dict(self) -> dict:
-        return {"element": self.element, "kind": self.kind, "axis": self.axis, "name": self.name,
-                "unit": self.unit}
+        d = {"element": self.element, "kind": self.kind, "axis": self.axis, "name": self.name, "unit": self.unit}
+        if self.joint_type:
+            d["joint_type"] = self.joint_type
+        return d
 
     @staticmethod
     def from_dict(d: dict) -> "Parameter":
-        return Parameter(str(d["element"]), str(d["kind"]), str(d.get("axis", "")))
+        return Parameter(str(d["element"]), str(d["kind"]), str(d.get("axis", "")), str(d.get("joint_type", "")))

@@ -21,13 +21,18 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 
 def _exp_coeffs(theta: np.ndarray):
-    """a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3, with series near 0."""
+    """a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3, with series near 0.
+
+    b is evaluated as 2 sin^2(t/2) / t^2 (no cancellation); the series are used below 1e-2,
+    where their truncation error is below 1e-17.
+    """
     t2 = theta * theta
-    small = theta < 1e-4
+    small = theta < 1e-2
     ts = np.where(small, 1.0, theta)
-    a = np.where(small, 1 - t2 / 6 + t2 * t2 / 120, np.sin(ts) / ts)
-    b = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - np.cos(ts)) / ts**2)
-    c = np.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (ts - np.sin(ts)) / ts**3)
+    half = np.sin(ts / 2) / ts
+    a = np.where(small, 1 - t2 / 6 + t2 * t2 / 120 - t2**3 / 5040, np.sin(ts) / ts)
+    b = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720 - t2**3 / 40320, 2 * half * half)
+    c = np.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040 - t2**3 / 362880, (ts - np.sin(ts)) / ts**3)
     return a, b, c
 
 
@@ -60,25 +65,28 @@ def exp6(xi: np.ndarray) -> np.ndarray:
 def log3(R: np.ndarray) -> np.ndarray:
     """Rotation vectors (rad) of rotation matrices ``R (..., 3, 3)``; robust near 0 and pi."""
     R = np.asarray(R, dtype=float)
-    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
-    theta = np.arccos(cos)
+    shape = R.shape[:-2]
+    R = R.reshape((-1, 3, 3))
     vee = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
-    sin = np.sin(theta)
+    sin = 0.5 * np.linalg.norm(vee, axis=-1)
+    cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1)
+    theta = np.arctan2(sin, cos)            # accurate everywhere, unlike arccos near 0 and pi
     small = theta < 1e-6
-    near_pi = theta > np.pi - 1e-4
+    near_pi = theta > np.pi - 1e-2
     scale = np.where(small, 0.5 + theta**2 / 12, theta / (2 * np.where(small | near_pi, 1.0, sin)))
     w = scale[..., None] * vee
     if np.any(near_pi):
-        # axis from the symmetric part: R = I + 2 n n^T - ... at theta ~ pi
+        # axis from the symmetric part: (R + R^T)/2 - cos(theta) I = (1 - cos theta) n n^T
         idx = np.nonzero(near_pi)
         Rp = R[idx]
-        B = (Rp + np.swapaxes(Rp, -1, -2)) / 2 - np.eye(3) * np.cos(theta[idx])[..., None, None]
+        B = (Rp + np.swapaxes(Rp, -1, -2)) / 2 - np.eye(3) * cos[idx][..., None, None]
         k = np.argmax(np.diagonal(B, axis1=-2, axis2=-1), axis=-1)
-        n = B[np.arange(len(k)), k] / np.sqrt(np.maximum(B[np.arange(len(k)), k, k], 1e-300))[..., None]
+        n = B[np.arange(len(k)), k]
+        n = n / np.linalg.norm(n, axis=-1, keepdims=True)
         sign = np.sign(np.einsum("...i,...i->...", n, vee[idx]))
         sign = np.where(sign == 0, 1.0, sign)
-        w[idx] = (n * (sign * theta[idx])[..., None])
-    return w
+        w[idx] = n * (sign * theta[idx])[..., None]
+    return w.reshape(shape + (3,))
 
 
 def log6(T: np.ndarray) -> np.ndarray:
@@ -88,9 +96,10 @@ def log6(T: np.ndarray) -> np.ndarray:
     theta = np.linalg.norm(w, axis=-1)
     a, b, _ = _exp_coeffs(theta)
     W = skew(w)
-    small = theta < 1e-4
+    small = theta < 1e-2
     ts = np.where(small, 1.0, theta)
-    coef = np.where(small, 1 / 12 + theta**2 / 720, (1 - a / (2 * np.where(small, 1.0, b))) / ts**2)
+    coef = np.where(small, 1 / 12 + theta**2 / 720 + theta**4 / 30240,
+                    (1 - a / (2 * np.where(small, 1.0, b))) / ts**2)
     Vinv = np.eye(3) - 0.5 * W + coef[..., None, None] * (W @ W)
     v = np.einsum("...ij,...j->...i", Vinv, T[..., :3, 3])
     return np.concatenate([v, w], axis=-1)

@@ -41,7 +41,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .errors import DataError, OutputError, UserError
+from .errors import DataError, OutputError
 
 _VIEWER_JS = None  # cached text of meshcat's main.min.js
 
@@ -54,6 +54,17 @@ ERROR_COLOR = 0xFF3000
 DEFAULT_ERROR_SCALE = 100.0
 
 
+def _import_meshcat():
+    """``import meshcat``, without the DeprecationWarning its server module's pyzmq import gives."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="zmq.eventloop.ioloop is deprecated", category=DeprecationWarning)
+        import meshcat
+        import meshcat.geometry  # noqa: F401
+        import meshcat.servers.tree  # noqa: F401
+        import meshcat.servers.zmqserver  # noqa: F401
+    return meshcat
+
+
 # ----------------------------------------------------------------------------- recorder window
 class SceneRecorder:
     """A meshcat "window" that records commands instead of sending them to a server.
@@ -64,6 +75,7 @@ class SceneRecorder:
     """
 
     def __init__(self, title: str = "iwr-calib", legend: Sequence[tuple[str, str]] = ()) -> None:
+        _import_meshcat()
         from meshcat.servers.tree import SceneTree
 
         self._SceneTree = SceneTree
@@ -152,6 +164,7 @@ def viewer_js() -> str:
     """The text of meshcat's bundled viewer (three.js + MeshCat), to inline in a page."""
     global _VIEWER_JS
     if _VIEWER_JS is None:
+        _import_meshcat()
         from meshcat.servers.zmqserver import VIEWER_ROOT
 
         _VIEWER_JS = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
@@ -172,6 +185,7 @@ _PAGE = """<!DOCTYPE html>
     background: rgba(255, 255, 255, 0.85); border-radius: 4px; color: #111;
     font: 13px/1.35 sans-serif; pointer-events: none; }}
   #iwr-legend b {{ font-size: 14px; }}
+  #iwr-error {{ margin-top: 4px; color: #b00000; font-weight: bold; }}
   #iwr-legend .sw {{ display: inline-block; width: 11px; height: 11px; margin-right: 6px;
     vertical-align: -1px; border: 1px solid #444; }}
 </style>
@@ -183,8 +197,16 @@ _PAGE = """<!DOCTYPE html>
 {viewer_js}
 </script>
 <script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-(function () {{
+var viewer = null;
+try {{
+  viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+}} catch (e) {{
+  var msg = document.createElement("div");
+  msg.id = "iwr-error";
+  msg.textContent = "This browser cannot draw the 3-D scene (WebGL unavailable?): " + e;
+  document.getElementById("iwr-legend").appendChild(msg);
+}}
+if (viewer) (function () {{
   var commands = [
 {commands}
   ];
@@ -360,7 +382,7 @@ class RobotScene:
     """
 
     def __init__(self, title: str = "iwr-calib", *, grid: bool = True) -> None:
-        import meshcat
+        meshcat = _import_meshcat()
 
         self.title = title
         self.recorder = SceneRecorder(title)
@@ -423,17 +445,17 @@ class RobotScene:
         q = np.asarray(q, dtype=float)
         if q.shape != (robot.model.nq,):
             raise DataError(f"configuration of robot {robot.name!r} needs {robot.model.nq} values, got {q.shape}")
+        if not 0 < opacity <= 1:
+            raise DataError(f"opacity must be in (0, 1], got {opacity}")
         root = f"{_safe_name(name)}/{_safe_name(label)}"
         if root in self._names:
             raise DataError(f"the scene already has a robot {root!r}: give each configuration its own label")
         self._names.add(root)
         vm = _visual_model(robot, color=color, opacity=None if opacity >= 1 else opacity)
         viz = MeshcatVisualizer(robot.model, None, vm)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            viz.initViewer(viewer=self.vis)
-            viz.loadViewerModel(rootNodeName=root)
-            viz.display(q)
+        viz.initViewer(viewer=self.vis)
+        viz.loadViewerModel(rootNodeName=root)
+        viz.display(q)
         data = viz.data
         pin.framesForwardKinematics(robot.model, data, q)
         self._bounds.add([data.oMf[i].translation for i in range(robot.model.nframes)])
@@ -632,4 +654,4 @@ def show_robot(config="iwr", readings=None, out: str | Path = "robot.html", **op
 
 
 __all__ = ["RobotScene", "SceneRecorder", "robot_scene", "write_robot_html", "show_robot", "scene_html",
-           "viewer_js", "UserError"]
+           "viewer_js"]

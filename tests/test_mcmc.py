@@ -112,6 +112,16 @@ def test_diagnostics_and_acceptance(post: Posterior) -> None:
     assert info["covariance_updates"] > 100
 
 
+def test_plain_adaptive_metropolis_without_dr(lin: Linear) -> None:
+    p = adaptive_metropolis(lin.residuals, lin.theta_hat, n_samples=24_000, sigma=SIGMA, seed=6,
+                            delayed_rejection=False, freeze_after_burn_in=True)
+    assert p.info["dr_acceptance"] is None and p.info["sampler"] == "am"
+    assert np.all(np.abs(p.std / lin.std - 1.0) < 0.10)
+    assert np.allclose(p.acceptance_rate, p.info["stage1_acceptance"], atol=0.05)
+    # the frozen proposal is the covariance adapted during the burn-in: close to the exact one
+    assert np.allclose(p.proposal_cov, lin.cov, rtol=0.3, atol=0.3 * np.outer(lin.std, lin.std))
+
+
 def test_one_vectorized_call_per_stage(lin: Linear) -> None:
     lin.calls.clear()
     p = adaptive_metropolis(lin.residuals, lin.theta_hat, n_samples=2000, n_chains=5, sigma=SIGMA,
@@ -147,7 +157,7 @@ def test_laplace_covariance_from_finite_differences(lin: Linear) -> None:
 
 
 def test_unknown_sigma_recovered() -> None:
-    lin = Linear(seed=5, m=400)
+    lin = Linear(seed=1, m=400)
     p = adaptive_metropolis(lin.residuals, lin.theta_hat, n_samples=24_000, sigma=None, seed=1)
     assert p.sigma2 is not None and p.sigma2.shape == p.log_post.shape
     s_mean = float(np.sqrt(p.sigma2).mean())
@@ -164,7 +174,7 @@ def test_unknown_sigma_recovered() -> None:
 
 
 def test_informative_noise_prior_pulls_sigma() -> None:
-    lin = Linear(seed=5, m=400)
+    lin = Linear(seed=1, m=400)
     p = adaptive_metropolis(lin.residuals, lin.theta_hat, n_samples=8000, sigma=None,
                             s0=2 * SIGMA, n0=400.0, seed=1)
     # with n0 = m pseudo-observations at 2 sigma, E[sigma^2] ~ (4 + 1) / 2 sigma^2
@@ -266,7 +276,7 @@ def test_same_seed_same_samples(lin: Linear) -> None:
 
 
 def test_save_load_round_trip(post: Posterior, tmp_path) -> None:
-    lin = Linear(seed=5, m=400)
+    lin = Linear(seed=1, m=400)
     p2 = adaptive_metropolis(lin.residuals, lin.theta_hat, n_samples=2000, sigma=None, seed=1)
     for p in (post, p2):
         path = tmp_path / "post.npz"
@@ -387,8 +397,12 @@ def test_correlation_multiple_dependence_without_strong_pairs() -> None:
     assert pairs == [] and groups == []
     r2 = multiple_correlation(C)
     assert np.all(r2[:3] > 0.99) and np.all(r2[3:] < 0.01)
-    a = analyze_correlation(C, rho_threshold=0.9)
+    a = analyze_correlation(C, rho_threshold=0.9, mode="marginal")
     assert a.drops == ["theta2"]  # ties broken towards the later parameter
+    assert all(v < 0.05 for v in a.r2_after.values())
+    # fixing theta2 pins theta0 + theta1: in the refitted reduced model they are anti-correlated
+    ac = analyze_correlation(C, rho_threshold=0.9)
+    assert ac.mode == "conditional" and ac.drops == ["theta2", "theta1"]
     dep = a.dependencies[0]
     assert set(dep.names) == {"theta0", "theta1", "theta2"}
     # an exactly singular matrix still works
@@ -418,13 +432,24 @@ def test_null_space_comparison() -> None:
     u = bad.uncovered[:, 0] / np.abs(bad.uncovered[:, 0]).max()
     assert np.allclose(np.abs(u), [0, 0, 1, 1, 1], atol=1e-8)
     assert "uncovered" in " ".join(bad.explanations)
+    # parameters in other units (rows scaled) and another basis of the same space: same answer
+    units = np.array([1e-3, 1.0, 1e-3, 1.0, 1e2])[:, None]
+    other = (null * units) @ np.array([[2.0, 1.0], [0.5, -3.0]])
+    assert compare_with_null_space(["p1", "p4"], other, names).spans
+    bad2 = compare_with_null_space(["p0", "p1"], other, names)
+    assert not bad2.spans and bad2.rank == 1
+    v = bad2.uncovered[:, 0] / units[:, 0]
+    assert np.allclose(np.abs(v / np.abs(v).max()), [0, 0, 1, 1, 1], atol=1e-6)
     # the correlation analysis of the corresponding (regularised) posterior finds a cover
     cov = np.linalg.inv(J.T @ J + 1e-8 * np.eye(5))
     sd = np.sqrt(np.diag(cov))
     corr = cov / np.outer(sd, sd)
     a = analyze_correlation((corr + corr.T) / 2, names)
-    assert len(a.drops) == 2
+    assert len(a.drops) == 2  # one per null direction
     assert compare_with_null_space(a, null, names).spans
+    # marginalising instead of fixing leaves the p2, p3, p4 block at |rho| = 1: three drops
+    am = analyze_correlation((corr + corr.T) / 2, names, mode="marginal")
+    assert len(am.drops) == 3
     json.dumps(ok.to_json_dict())
     with pytest.raises(UserError):
         compare_with_null_space(["p0"], null[:3], names)
