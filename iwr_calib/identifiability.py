@@ -49,7 +49,7 @@ def _drop_rank(p: Parameter, index: int) -> tuple:
     elif p.kind == "offset" and p.element.startswith("l") and p.element[1:].isdigit():
         r = 7
     elif p.kind in ("placement", "offset"):
-        r = 3.5
+        r = 4.5   # other robots' joints: after the base
     elif p.element == "base":
         r = 4
     elif p.kind == "point" and p.element.startswith("A"):

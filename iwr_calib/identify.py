@@ -358,8 +358,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
            "registered_base": bool(do_register), "prior": None if prior is None else
            (prior if isinstance(prior, str) else "custom")}
     fit["unclosed_rows"] = unclosed
-    fit["outlier_test"] = ({"threshold": float(outlier_threshold), "scale": float(sigma), "rejecting": bool(reject_outliers)}
-                           if testable else None)
+    fit["outlier_test"] = None if not testable else {  # scale: robust sigma, in units of the stated noise
+        "threshold": float(outlier_threshold), "scale": float(sigma), "rejecting": bool(reject_outliers)}
     if kind == "inverse":
         fit["legs_rms_m"] = float(np.sqrt(np.mean(phys**2)))
         fit["legs_max_m"] = float(np.max(np.abs(phys)))
