@@ -192,7 +192,9 @@ class Objective:
         """Weighted residuals ``(..., m)``; a population geometry gives one row per member."""
         d = self.data
         if self.kind == "inverse":
-            r = (d.legs - K.leg_lengths(geom, d.q, d.T_M_T)) / self.noise.leg
+            from .fastkin import leg_lengths_population
+
+            r = (d.legs - leg_lengths_population(geom, d.q, d.T_M_T)) / self.noise.leg
             return r.reshape(r.shape[:-2] + (-1,))
         fk = self.forward_poses(geom)
         T = fk.T_M_T

@@ -118,7 +118,8 @@ def inv(T: np.ndarray) -> np.ndarray:
 
 def transform_points(T: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``T @ p`` for poses ``(..., 4, 4)`` and points ``(..., k, 3)`` -> ``(..., k, 3)``."""
-    return np.einsum("...ij,...kj->...ki", T[..., :3, :3], p) + T[..., None, :3, 3]
+    T = np.asarray(T, dtype=float)
+    return np.matmul(p, np.swapaxes(T[..., :3, :3], -1, -2)) + T[..., None, :3, 3]
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
