@@ -16,4 +16,13 @@ Conventions (used everywhere in the package)
   joint is ``reading + offset``.
 """
 
+import os as _os
+
+# Small dense problems (a few hundred residuals, tens of parameters) are what this toolkit
+# solves; multi-threaded BLAS only adds contention on them (a 300x54 SVD took 0.35 s instead of
+# 3 ms with OpenBLAS threads on a busy 2-core machine).  Takes effect if numpy is not imported
+# yet; set the variables yourself to override.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
+
 __version__ = "0.1.0"

@@ -39,17 +39,15 @@ def posterior_problem(cal: Calibration, data: Dataset, parameters: str = "identi
     def residuals(X: np.ndarray) -> np.ndarray:
         return obj.residuals(em.geometry(fitter.full(np.atleast_2d(X), cal.theta)))
 
-    if parameters == "identifiable":
-        cov0 = np.linalg.inv(J.T @ J) * max(cal.fit.get("reduced_chi2", 1.0), 1e-12)
-    else:
-        cov0 = None
+    # known noise (sigma = 1 in weighted units): the linearised posterior covariance is (J^T J)^-1
+    cov0 = np.linalg.inv(J.T @ J) if parameters == "identifiable" else None
     return residuals, theta0, cov0, idx, [em.parameters[i].name for i in idx], J
 
 
 def run_mcmc(robot, data: Dataset, cal: Calibration, *, n_samples: int = 200_000, n_chains: int = 8,
              seed: int = 0, parameters: str = "identifiable", prior_scale: float = 10.0,
              estimate_sigma: bool = False, progress=None, chain_path=None, force: bool = False,
-             delayed_rejection: bool = True) -> Calibration:
+             delayed_rejection: bool = True, **sampler_options) -> Calibration:
     """Sample the posterior around ``cal``; return ``cal`` with ``posterior`` (and its chain saved).
 
     The summary holds per-parameter mean, std, 95 % credible interval, ESS and R-hat, the
@@ -68,9 +66,11 @@ def run_mcmc(robot, data: Dataset, cal: Calibration, *, n_samples: int = 200_000
     post = mcmc.adaptive_metropolis(residuals, theta0, n_samples=n_samples, n_chains=n_chains, cov0=cov0,
                                     sigma=None if estimate_sigma else 1.0, prior_mean=None if prior_std is None else
                                     np.zeros(len(idx)), prior_std=prior_std, delayed_rejection=delayed_rejection,
-                                    names=names, seed=seed, progress=progress)
+                                    names=names, seed=seed, progress=progress, **sampler_options)
     seconds = time.perf_counter() - t0
     lin_std = np.sqrt(np.diag(cov0))
+    if estimate_sigma and post.sigma2 is not None:
+        lin_std = lin_std * float(np.sqrt(np.mean(post.sigma2)))
     ratio = post.std / lin_std
     corr = analyze_correlation(post.correlation, names, rho_threshold=0.9)
     ident = cal.identifiability
