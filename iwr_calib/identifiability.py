@@ -99,12 +99,15 @@ class Identifiability:
                 continue
             terms = [(i, vec[i]) for i in np.argsort(-np.abs(vec)) if i != d and abs(vec[i]) > threshold]
             if not terms:
-                out.append(f"{p.name} ({p.describe()}) has no effect on these measurements")
+                why = self.notes.get(p.name)
+                out.append(f"{p.name} ({p.describe()}) has no effect on these measurements"
+                           + (f" ({why})" if why else ""))
                 continue
             words = ", ".join(f"{-c:+.4g} x {self.parameters[i].name}" for i, c in terms[:8])
             more = f" and {len(terms) - 8} more" if len(terms) > 8 else ""
+            unit = p.unit if p.unit in ("m", "rad") else "unit"
             out.append(f"{p.name} is not separable from {words}{more} (a change of {p.name} by 1 "
-                       f"{p.unit} is matched exactly by those changes); held at nominal")
+                       f"{unit} is matched exactly by those changes); held at nominal")
         return out
 
     def to_dict(self) -> dict:

@@ -1,0 +1,70 @@
+"""Thesis Ch. 5.3 reproduced: identify on poses 1-25, verify on 26-45 (Solidworks CAD data)."""
+
+import numpy as np
+import pytest
+
+from iwr_calib import solidworks as SW
+
+
+@pytest.fixture(scope="module")
+def result():
+    return SW.reproduce(mc_samples=60)
+
+
+def test_measurement_frame_offset(result):
+    # {w} -> S: hundreds of mm, with the 1 mm assembly error of q2 along x (thesis Ch. 5.3)
+    off = np.array(result.base_xyz_m) * 1e3
+    assert np.allclose(off, [-1.0, 643.25, -487.74], atol=0.1), off
+    assert result.base_rotation_rad < np.radians(0.02)
+
+
+def test_outliers_are_found_and_explained(result):
+    poses = {o["pose"]: o for o in result.outliers}
+    assert {1, 2, 3} <= set(poses)
+    for p in (1, 2, 3):
+        ex = poses[p]["explanation"]
+        assert ex["reading"] == "q4" and ex["explained"]
+        assert np.degrees(ex["correction"]) == pytest.approx(0.119, abs=0.005)
+        assert ex["rms_after_m"] < 3e-5   # ~2x the noise floor of the legs
+    # no verification pose is touched by the identification's outlier test
+    assert all(p <= 25 for p in poses)
+
+
+def test_identifiability_reports_idle_joints(result):
+    """q1 and q3 never move: the full model loses 6 of its 54 directions; the thesis' POE model
+    (Table 13) cannot identify v1 and the twist of q3 -- reported, not 'identified'."""
+    from iwr_calib import errormodels as EM
+    from iwr_calib.identifiability import analyse
+    from iwr_calib.identify import idle_joint_notes
+    from iwr_calib.objectives import Objective
+    from iwr_calib.robot import load_robot
+
+    ident = result.identifiability
+    assert ident["joints_never_moved"] == ["q1", "q3"]
+    assert ident["rank"] == 48
+    robot = load_robot("iwr")
+    data = SW.load_solidworks(robot=robot)
+    em = EM.make_error_model("poe60", robot.geometry)
+    poe = analyse(Objective(data, "inverse").jacobian(em, em.zero()), em.parameters)
+    poe.notes.update(idle_joint_notes(em, data))
+    text = poe.descriptions()
+    lost = {poe.parameters[i].name for i in poe.dropped}
+    assert {"q1.twist.vx", "q1.twist.vy", "q1.twist.vz", "q3.twist.wx", "q3.twist.wy", "q3.twist.wz"} <= lost
+    assert sum("joint q1 never moves" in s for s in text) == 3
+    assert sum("joint q3 never moves" in s for s in text) >= 5
+
+
+def test_verification_reaches_noise_floor_and_beats_thesis(result):
+    floor = result.noise_floor
+    after, thesis = result.after, result.thesis["after"]
+    assert floor["legs_rms_m"] == pytest.approx(1.2e-5, rel=0.4)
+    # a 48-parameter fit on 22 poses (132 residuals) can at best reach the floor times
+    # sqrt(1 + 48/132) = 1.17 on held-out legs; forward kinematics amplifies it for positions
+    assert after["legs_rms_m"] < 1.4 * floor["legs_rms_m"]
+    assert after["pos_rms_m"] < 3.0 * floor["pos_rms_m"]
+    # thesis after calibration: ~0.09 mm rms legs (0.16 mm max), ~0.23 mm rms position
+    assert thesis["legs_rms_m"] == pytest.approx(0.088e-3, rel=0.05)
+    assert after["legs_rms_m"] < thesis["legs_rms_m"] / 4
+    assert after["pos_rms_m"] < thesis["pos_rms_m"] / 4
+    table = SW.comparison_table(result)
+    assert "thesis after" in table and "noise floor" in table
