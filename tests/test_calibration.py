@@ -249,3 +249,22 @@ def test_too_few_poses_is_a_clear_error(iwr):
     ex = S.simulate(iwr, model="full", errors="random", n_identification=5, n_validation=1, noise=None, seed=13)
     with pytest.raises(DataError, match="need at least"):
         I.calibrate(iwr, ex.identification, model="full")
+
+
+def test_compensation_puts_the_true_robot_on_target(iwr):
+    """Leg commands from the calibrated model drive the TRUE robot to the targets (noise level)."""
+    from iwr_calib.compensate import leg_commands
+
+    ex = S.simulate(iwr, model="poe60", errors="thesis", n_identification=50, n_validation=20, noise=Noise(), seed=21)
+    cal = I.calibrate(iwr, ex.identification, model="poe60")
+    targets = ex.validation_truth
+    q = ex.validation.q
+    for geom, limit in ((iwr.geometry, None), (cal.geometry, 2e-5)):
+        cmd = leg_commands(geom, q, targets, iwr.ranges["l1"])
+        reached = K.tool_poses(ex.true_geometry, q, cmd.legs, targets).T_M_T
+        err = np.linalg.norm(reached[:, :3, 3] - targets[:, :3, 3], axis=1)
+        if limit is None:
+            nominal_err = err.max()
+        else:
+            assert err.max() < limit < nominal_err / 100
+        assert np.all(cmd.residual < 1e-9)
