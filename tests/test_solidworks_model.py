@@ -30,7 +30,7 @@ from iwr_calib.robot import load_robot
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "data" / "solidworks_ch5.csv"
-SHARED = Path("/work/shared/data/thesis_solidworks_tables_11_12.csv")
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "thesis_solidworks_tables_11_12.csv"  # ../shared beside the repo
 RMS_LIMIT = 0.03e-3      # m, the requirement
 OUTLIER_FACTOR = 5.0     # a pose is excluded when its rms leg error exceeds 5x the median
 

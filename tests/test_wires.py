@@ -20,7 +20,7 @@ from iwr_calib.errors import ConfigError, DataError
 ROOT = Path(__file__).resolve().parents[1]
 YAML = ROOT / "robots" / "config" / "wires_thesis.yaml"
 CSV = ROOT / "data" / "solidworks_ch5.csv"
-SHARED = Path(os.environ.get("IWR_SHARED_DATA", "/work/shared/data")) / "thesis_solidworks_tables_11_12.csv"
+SHARED = Path(os.environ.get("IWR_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / "thesis_solidworks_tables_11_12.csv"
 
 WS = W.load_wire_system()
 
