@@ -176,6 +176,24 @@ class _Fitter:
         return self.full(res.x, theta0), res
 
 
+class PopulationCost:
+    """Sum of squared weighted residuals for a population of kept-parameter vectors ``(S, k)``.
+
+    A plain picklable object, so a map-like ``workers`` (a process pool, Dask's or Ray's map)
+    can ship it to other processes or machines.
+    """
+
+    def __init__(self, fitter: "_Fitter", theta0: np.ndarray):
+        self.obj, self.em, self.idx, self.theta0 = fitter.obj, fitter.em, fitter.idx, np.asarray(theta0)
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        X = np.atleast_2d(X)
+        th = np.array(np.broadcast_to(self.theta0, (len(X),) + self.theta0.shape), dtype=float)
+        th[:, self.idx] = X
+        r = self.obj.residuals(self.em.geometry(th))
+        return np.sum(r * r, axis=-1)
+
+
 def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None):
     em, idx = fitter.em, fitter.idx
     scale = em.scales()[idx]
@@ -193,9 +211,7 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
         pool = mp.get_context("fork").Pool(mapper)
         mapper = pool.map
 
-    def cost_chunk(X):
-        r = fitter.obj.residuals(em.geometry(fitter.full(X, theta0)))
-        return np.sum(r * r, axis=-1)
+    cost_chunk = PopulationCost(fitter, theta0)
 
     def cost(Xt):  # Xt: (D, S)
         X = np.atleast_2d(Xt.T)
@@ -312,6 +328,15 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     sigma = None
     if testable:
         ok, theta_t = keep.copy(), theta
+        r_fit = np.median(np.abs(obj.residuals(em.geometry(theta))))
+        r_nom = obj.residuals(em.geometry(em.zero()))
+        if r_fit > 0.1 * np.median(np.abs(r_nom)):
+            # the fit has not explained the data: a gross outlier may have pulled it away; a robust
+            # fit from the nominal robot is the better start when its residuals are smaller
+            theta_n, _ = _Fitter(obj, em, idx, prior_std).lm(em.zero(), loss="soft_l1",
+                                                             f_scale=3 * _robust_scale(r_nom))
+            if np.median(np.abs(obj.residuals(em.geometry(theta_n)))) < r_fit:
+                theta_t = theta_n
         for _ in range(5):
             _, _, sigma = _outlier_scores(obj, em, idx, theta_t, ok)
             sub_obj = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)

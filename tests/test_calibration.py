@@ -268,3 +268,14 @@ def test_compensation_puts_the_true_robot_on_target(iwr):
         else:
             assert err.max() < limit < nominal_err / 100
         assert np.all(cmd.residual < 1e-9)
+
+
+def test_de_population_over_a_process_pool_gives_the_same_result(dh):
+    """The map-like ``workers`` (here a local pool of 2 processes) changes where, not what."""
+    ex = S.simulate(dh, model="dh36", errors="thesis", n_identification=15, n_validation=2, noise=None, seed=12)
+    results = []
+    for workers in (1, 2):
+        opts = DEOptions(maxiter=15, population=40, bound=1.0, seed=3, workers=workers)
+        cal = I.calibrate(dh, ex.identification, model="dh36", method="de", de=opts, reject_outliers=False)
+        results.append(cal.theta)
+    assert np.array_equal(results[0], results[1])
