@@ -19,7 +19,8 @@ a copy of a model: joint placements, the fixed frames of the offsets, the closur
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 
 import numpy as np
 import pinocchio as pin
@@ -62,12 +63,10 @@ class Geometry:
 
     def copy(self, **changes) -> "Geometry":
         """A deep copy, with some fields replaced."""
-        fields = {name: (np.array(getattr(self, name), dtype=float) if isinstance(getattr(self, name), np.ndarray)
-                         else getattr(self, name))
-                  for name in ("base", "placements", "axes", "kinds", "joint_offsets", "tip", "A", "B",
-                               "leg_offsets", "home", "axis_names")}
-        fields.update(changes)
-        return Geometry(**fields)
+        values = {f.name: getattr(self, f.name) for f in dataclass_fields(self)}
+        values = {k: (np.array(v, dtype=float) if isinstance(v, np.ndarray) else v) for k, v in values.items()}
+        values.update(changes)
+        return Geometry(**values)
 
     # ---------------------------------------------------------------- Pinocchio exchange
     @staticmethod
@@ -153,8 +152,3 @@ class Geometry:
             for fname in (f"platform_b{i}_joint", f"platform_b{i}"):
                 m.frames[fid(fname)].placement = _se3(ball_T @ Tb)
         return m
-
-
-def with_home(geom: Geometry, home: np.ndarray) -> Geometry:
-    """The same geometry with another home pose (pose of T in H)."""
-    return replace(geom, home=np.array(home, dtype=float))
