@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/iwr-calib demo --out out
+	$(VENV)/bin/iwr-calib demo --out out --force
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q

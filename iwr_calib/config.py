@@ -139,7 +139,35 @@ def validate_config(cfg: Any, source: str) -> dict:
     new_hx["leg_range"] = _range(hx.get("leg_range"), f"{source}: hexapod.leg_range")
     new_hx["home"] = _placement(hx.get("home"), f"{source}: hexapod.home")
     out["hexapod"] = new_hx
+    _check_metres(out, source)
     return out
+
+
+_MAX_LENGTH_M = 50.0  # a robot config length beyond this is millimetres read as metres
+
+
+def _check_metres(cfg: dict, source: str) -> None:
+    """Refuse lengths no IWR can have (a config written in millimetres): configs are SI."""
+    key = "joints" if "joints" in cfg["carriage"] else "dh"
+    items = [("base.xyz", cfg["base"]["xyz"])]
+    for k, row in enumerate(cfg["carriage"][key]):
+        where = f"carriage.{key}[{k}]"
+        items += [(f"{where}.xyz", row.get("xyz", [])), (f"{where}.d", [row.get("d", 0.0)]),
+                  (f"{where}.a", [row.get("a", 0.0)])]
+        if row["type"] == "prismatic":
+            items += [(f"{where}.offset", [row["offset"]]), (f"{where}.range", row["range"])]
+    if "tip" in cfg["carriage"]:
+        items.append(("carriage.tip.xyz", cfg["carriage"]["tip"]["xyz"]))
+    hx = cfg["hexapod"]
+    items += [(f"hexapod.A[{i}]", a) for i, a in enumerate(hx["A"])]
+    items += [(f"hexapod.B[{i}]", b) for i, b in enumerate(hx["B"])]
+    items += [("hexapod.leg_offsets", hx["leg_offsets"]), ("hexapod.leg_range", hx["leg_range"]),
+              ("hexapod.home.xyz", hx["home"]["xyz"])]
+    for where, values in items:
+        for x in values:
+            if abs(x) > _MAX_LENGTH_M:
+                raise ConfigError(f"{source}: {where}: {x:g} m is not a plausible length (above "
+                                  f"{_MAX_LENGTH_M:g} m); the config looks like millimetres (configs are SI: m, rad)")
 
 
 def read_config(config: str | Path) -> tuple[dict, Path]:
@@ -147,6 +175,8 @@ def read_config(config: str | Path) -> tuple[dict, Path]:
     path = resolve_config(config)
     try:
         raw = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: cannot read robot config (not UTF-8 text)") from None
     except (OSError, yaml.YAMLError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise ConfigError(f"{path}: cannot read robot config ({first})") from None

@@ -142,7 +142,7 @@ def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8
     scale = np.where(norms > 0, norms, 1.0)
     Js = J / scale
     Js[:, norms == 0] = 0.0
-    _, s, Vt = np.linalg.svd(Js, full_matrices=True)
+    _, s, Vt = np.linalg.svd(Js, full_matrices=m < n)   # thin SVD: V is all that is needed
     s_full = np.zeros(n)
     s_full[: len(s)] = s
     rank = int(np.sum(s_full > rtol * max(s_full[0], 1e-300)))

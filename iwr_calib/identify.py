@@ -101,25 +101,105 @@ def _robust_scale(r: np.ndarray) -> float:
 _OUTLIER_SIGMA_FLOOR = 0.1
 
 
-def _outlier_scores(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, keep: np.ndarray):
-    """Per-pose outlier scores at ``theta``: the largest studentized residual of each pose.
+def _outlier_scores(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, keep: np.ndarray,
+                    prior_std: np.ndarray | None = None):
+    """Per-pose outlier scores at ``theta``: the largest standardized residual of each pose.
 
-    Residuals of the poses in the fit (``keep``) are divided by sqrt(1 - h), those of the poses
-    left out by sqrt(1 + h) (h: leverage of the linearised fit on the kept poses), so a clean pose
-    scores like |N(0, 1)| whether it was used or not, however few redundant poses there are.  The
-    scale is the robust (MAD) scale of the kept poses' studentized residuals, at least
-    ``_OUTLIER_SIGMA_FLOOR``.  Returns ``(scores (N,), residuals (m,), scale)``.
+    A pose's residual block r_i is standardized with the leverage block H_ii of the linearised
+    fit on the kept poses: ``(I - H_ii)^(-1/2) r_i`` for a kept pose, ``(I + H_ii)^(-1/2) r_i``
+    (prediction error) for one left out.  Both are N(0, sigma^2 I) for a clean pose and, by the
+    block-deletion identity, equal for a pose whichever way it is counted, however few redundant
+    poses there are.  sigma is the robust (MAD) scale of the kept poses' standardized residuals,
+    at least ``_OUTLIER_SIGMA_FLOOR``; a prior (``prior_std``) enters the leverage as extra rows.
+    Returns ``(scores (N,), residuals (m,), sigma)``.
     """
-    k = obj.per_pose
+    n, k = obj.data.n, obj.per_pose
     r = obj.residuals(em.geometry(theta))
     J = obj.jacobian(em, theta)[:, idx]
     rows = np.repeat(keep, k)
-    _, s, Vt = np.linalg.svd(J[rows], full_matrices=False)
+    Jk = J[rows] if prior_std is None else np.vstack([J[rows], np.diag(1.0 / np.asarray(prior_std)[idx])])
+    _, s, Vt = np.linalg.svd(Jk, full_matrices=False)
     good = s > (s[0] * 1e-10 if s.size else 0.0)
-    h = np.sum((J @ (Vt[good].T / s[good])) ** 2, axis=1)
-    t = r / np.where(rows, np.sqrt(np.clip(1.0 - h, 1e-6, None)), np.sqrt(1.0 + h))
-    sigma = max(_robust_scale(t[rows]), _OUTLIER_SIGMA_FLOOR)
-    return np.max(np.abs(t.reshape(obj.data.n, k)), axis=1) / sigma, r, sigma
+    A = (J @ (Vt[good].T / s[good])).reshape(n, k, -1)
+    H = A @ np.swapaxes(A, 1, 2)                                    # (n, k, k) leverage blocks
+    M = np.where(keep[:, None, None], np.eye(k) - H, np.eye(k) + H)
+    w, U = np.linalg.eigh(M)
+    w = np.clip(w, 1e-6, None)
+    rr = r.reshape(n, k)
+    t = np.einsum("nij,nj,nkj,nk->ni", U, 1.0 / np.sqrt(w), U, rr)   # M^(-1/2) r_i
+    sigma = max(_robust_scale(t[keep].ravel()), _OUTLIER_SIGMA_FLOOR)
+    return np.max(np.abs(t), axis=1) / sigma, r, sigma
+
+
+def _find_outliers(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, threshold: float,
+                   prior_std: np.ndarray | None = None):
+    """``(kept mask, least-squares fit of the kept poses)``: the outlier search of :func:`calibrate`.
+
+    Each round proposes outliers with a robust (soft-L1) fit of the kept poses and then decides
+    with the least-squares fit without them: a pose is an outlier when its studentized score
+    (see :func:`_outlier_scores`) at that fit exceeds ``threshold``.  The proposal may be wrong
+    either way (a robust fit underestimates the scale, a gross outlier masks small ones); the
+    decision re-admits clean poses and catches what was missed, until the set settles.
+    """
+    data, kind, noise = obj.data, obj.kind, obj.noise
+    fits: dict = {}
+
+    def lsq(mask, starts):
+        """Least squares on the poses of ``mask``, the best of several starts (cached)."""
+        key = mask.tobytes()
+        if key not in fits:
+            sub = Objective(data.subset(np.nonzero(mask)[0]), kind, noise)
+            runs = [_Fitter(sub, em, idx, prior_std).lm(t0) for t0 in starts]
+            fits[key] = min(runs, key=lambda f: f[1].cost)[0]
+        return fits[key]
+
+    def enough(mask):
+        if mask.sum() * obj.per_pose <= len(idx):
+            raise DataError(f"{int((~mask).sum())} of {data.n} poses look like outliers; too few are left to "
+                            "calibrate (check the data and the stated noise)")
+
+    ok = np.ones(data.n, dtype=bool)
+    fits[ok.tobytes()] = theta
+    theta_t = theta
+    r_fit = np.median(np.abs(obj.residuals(em.geometry(theta))))
+    r_nom = obj.residuals(em.geometry(em.zero()))
+    if r_fit > 0.1 * np.median(np.abs(r_nom)):
+        # the fit has not explained the data: a gross outlier may have pulled it away; a robust fit
+        # from the nominal robot is the better start for the search when its residuals are smaller
+        theta_n, _ = _Fitter(obj, em, idx, prior_std).lm(em.zero(), loss="soft_l1",
+                                                         f_scale=3 * min(_robust_scale(r_nom), 1.0))
+        if np.median(np.abs(obj.residuals(em.geometry(theta_n)))) < r_fit:
+            theta_t = theta_n
+    for _ in range(6):
+        # proposal: robust fit of the kept poses, again on its own (smaller) scale until that
+        # settles; its scale is at most 3 stated sigmas, since a least-squares fit that absorbed
+        # small outliers inflates every residual and would hide them again
+        _, _, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
+        sub = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)
+        theta_r = theta_t
+        for _ in range(4):
+            theta_r, _ = _Fitter(sub, em, idx, prior_std).lm(theta_r, loss="soft_l1", f_scale=3 * min(sigma, 1.0),
+                                                             max_nfev=30)
+            z, _, s_r = _outlier_scores(obj, em, idx, theta_r, ok, prior_std)
+            settled = s_r > 0.8 * sigma
+            sigma = s_r
+            if settled:
+                break
+        cand = z <= threshold
+        need = min(len(idx) // obj.per_pose + 2, data.n)
+        if cand.sum() < need:  # too many proposed: decide on the poses that fit best
+            cand = np.zeros(data.n, dtype=bool)
+            cand[np.argsort(z)[:need]] = True
+        # decision: least squares without the proposed outliers (from the robust fit and from the
+        # nominal robot, the start of a clean calibration)
+        theta_c = lsq(cand, (theta_r, em.zero()))
+        z, _, _ = _outlier_scores(obj, em, idx, theta_c, cand, prior_std)
+        new_ok = z <= threshold
+        enough(new_ok)
+        if np.array_equal(new_ok, cand):
+            return cand, theta_c
+        ok, theta_t = new_ok, theta_c
+    return ok, lsq(ok, (theta_t, em.zero()))
 
 
 def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noise, rtol: float):
@@ -327,34 +407,10 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     testable = data.n > 3 and obj.m - len(idx) >= 2 * obj.per_pose
     sigma = None
     if testable:
-        ok, theta_t = keep.copy(), theta
-        r_fit = np.median(np.abs(obj.residuals(em.geometry(theta))))
-        r_nom = obj.residuals(em.geometry(em.zero()))
-        if r_fit > 0.1 * np.median(np.abs(r_nom)):
-            # the fit has not explained the data: a gross outlier may have pulled it away; a robust
-            # fit from the nominal robot is the better start when its residuals are smaller
-            theta_n, _ = _Fitter(obj, em, idx, prior_std).lm(em.zero(), loss="soft_l1",
-                                                             f_scale=3 * _robust_scale(r_nom))
-            if np.median(np.abs(obj.residuals(em.geometry(theta_n)))) < r_fit:
-                theta_t = theta_n
-        for _ in range(5):
-            _, _, sigma = _outlier_scores(obj, em, idx, theta_t, ok)
-            sub_obj = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)
-            theta_r, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta_t, loss="soft_l1", f_scale=3 * sigma,
-                                                                  max_nfev=30)
-            z, _, _ = _outlier_scores(obj, em, idx, theta_r, ok)
-            new_ok = z <= outlier_threshold
-            if np.array_equal(new_ok, ok):
-                break
-            ok = new_ok
-            if ok.sum() * obj.per_pose <= len(idx):
-                raise DataError(f"{int((~ok).sum())} of {data.n} poses look like outliers; too few are left "
-                                "to calibrate (check the data and the stated noise)")
-            sub_obj = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)
-            theta_t, _ = _Fitter(sub_obj, em, idx, prior_std).lm(theta_r)
+        ok, theta_t = _find_outliers(obj, em, idx, theta, outlier_threshold, prior_std)
         # scores and residuals of the fit without the outliers; with reject_outliers=False the
         # poses it leaves out are only flagged and the result keeps every pose
-        z, r, sigma = _outlier_scores(obj, em, idx, theta_t, ok)
+        z, r, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
         if reject_outliers:
             keep, theta = ok, theta_t
         phys = _pose_residuals_physical(obj, r)

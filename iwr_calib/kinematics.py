@@ -113,7 +113,22 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
     target = legs + geom.leg_offsets[..., None, :]
     shape = target.shape[:-1]
     X = np.broadcast_to(geom.home if X0 is None else X0, shape + (4, 4)).copy()
-    length, J = _legs_in_H(geom, X)
+    A_pts = np.asarray(geom.A, dtype=float)[..., None, :, :]            # (..., 1, 6, 3) in H
+    B_pts = np.asarray(geom.B, dtype=float)[..., None, :, :]            # (..., 1, 6, 3) in T
+    eye6 = np.eye(6)
+
+    def legs_and_jacobian(X):
+        # same quantities as _legs_in_H, with matmul instead of broadcasting einsum (faster)
+        R = X[..., :3, :3]
+        d = B_pts @ np.swapaxes(R, -1, -2) + X[..., None, :3, 3] - A_pts  # B_i in H minus A_i
+        length = np.sqrt(np.sum(d * d, axis=-1))
+        w = (d / length[..., None]) @ R                                  # unit leg vectors in T
+        b = np.broadcast_to(B_pts, w.shape)
+        bxw = np.stack([b[..., 1] * w[..., 2] - b[..., 2] * w[..., 1], b[..., 2] * w[..., 0] - b[..., 0] * w[..., 2],
+                        b[..., 0] * w[..., 1] - b[..., 1] * w[..., 0]], axis=-1)
+        return length, np.concatenate([w, bxw], axis=-1)
+
+    length, J = legs_and_jacobian(X)
     r = length - target
     err = np.max(np.abs(r), axis=-1)
     lam = np.zeros(shape)
@@ -122,16 +137,16 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
         active = err > tol
         if not np.any(active):
             break
-        JtJ = np.einsum("...ki,...kj->...ij", J, J)
+        JtJ = np.swapaxes(J, -1, -2) @ J
         g = np.einsum("...ki,...k->...i", J, r)
-        A = JtJ + (lam[..., None, None] * (np.einsum("...ii->...i", JtJ)[..., None, :] * np.eye(6) + 1e-12 * np.eye(6)))
+        A = JtJ + (lam[..., None, None] * (np.einsum("...ii->...i", JtJ)[..., None, :] * eye6 + 1e-12 * eye6))
         try:
             step = -np.linalg.solve(A, g[..., None])[..., 0]
         except np.linalg.LinAlgError:
             step = -np.einsum("...ij,...j->...i", np.linalg.pinv(A), g)
         step = np.where(active[..., None], step, 0.0)
         Xn = X @ se3.exp6(step)
-        ln, Jn = _legs_in_H(geom, Xn)
+        ln, Jn = legs_and_jacobian(Xn)
         rn = ln - target
         errn = np.max(np.abs(rn), axis=-1)
         better = (np.sum(rn * rn, -1) < np.sum(r * r, -1)) | ~active
@@ -158,6 +173,8 @@ def tool_poses(geom: Geometry, q: np.ndarray, legs: np.ndarray, T_M_T0: np.ndarr
     X0 = None if T_M_T0 is None else se3.inv(T_M_H) @ T_M_T0
     res = solve_platform(geom, legs, X0, tol=tol, max_iter=max_iter)
     res.T_M_T = T_M_H @ res.T_H_T
+    # non-finite readings (or overflow) never pass as a closed pose
+    res.converged = res.converged & np.all(np.isfinite(res.T_M_T), axis=(-2, -1))
     if raise_on_failure and not np.all(res.converged):
         bad = np.argwhere(~res.converged)
         idx = sorted({int(b[-1]) for b in bad})

@@ -40,4 +40,16 @@ def register_base(geom: Geometry, q: np.ndarray, legs: np.ndarray, position_M: n
     if ok.sum() < 3:
         raise DataError(f"cannot register the measurement frame: only {int(ok.sum())} poses could be closed "
                         "with the nominal geometry (need 3)")
-    return kabsch(fk.T_M_T[ok, :3, 3], np.asarray(position_M)[ok])
+    src, dst = fk.T_M_T[ok, :3, 3], np.asarray(position_M)[ok]
+    T = kabsch(src, dst)
+    # one trimming pass: a gross error in a measured position (several mm: a slipped reflector, a
+    # mistyped value) must not move the frame for every other pose; the nominal robot's own errors
+    # (~1 mm) spread evenly and are kept
+    d = np.linalg.norm(src @ T[:3, :3].T + T[:3, 3] - dst, axis=1)
+    far = d > max(5.0 * float(np.median(d)), 2e-3)
+    if far.any() and (~far).sum() >= 3:
+        try:
+            T = kabsch(src[~far], dst[~far])
+        except DataError:
+            pass
+    return T

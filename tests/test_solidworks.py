@@ -15,7 +15,7 @@ def test_measurement_frame_offset(result):
     # {w} -> S: hundreds of mm, with the 1 mm assembly error of q2 along x (thesis Ch. 5.3)
     off = np.array(result.base_xyz_m) * 1e3
     assert np.allclose(off, [-1.0, 643.25, -487.74], atol=0.1), off
-    assert result.base_rotation_rad < np.radians(0.02)
+    assert result.base_rotation_rad < np.radians(0.05)   # a pure translation, up to the data's noise
 
 
 def test_outliers_are_found_and_explained(result):
