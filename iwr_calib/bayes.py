@@ -89,6 +89,7 @@ def run_mcmc(robot, data: Dataset, cal: Calibration, *, n_samples: int = 200_000
         post.save(chain_path)
         summary["chain_file"] = str(chain_path)
     cal.posterior = summary
+    cal.posterior_samples = post
     if parameters == "identifiable":
         cal.std = cal.std.copy()
         cal.std[idx] = post.std

@@ -265,15 +265,8 @@ class POEModel(ErrorModel):
                         leg_offsets=legs, home=nom.home, axis_names=nom.axis_names)
 
     def scales(self) -> np.ndarray:
-        out = []
-        for p in self.parameters:
-            if p.kind == "twist":
-                joint = int(p.element[1]) - 1
-                revolute = self.nominal.kinds[joint] == "revolute"
-                out.append(1e-3 if (p.axis.startswith("v") and revolute) else 1e-3)
-            else:
-                out.append(1e-3)
-        return np.array(out)
+        """1e-3 for every component (m for moments of revolute joints, unitless otherwise)."""
+        return np.full(self.n, 1e-3)
 
 
 def _hexapod_parameters(with_A: bool = True) -> list[Parameter]:

@@ -40,7 +40,9 @@ class DEOptions:
     """Differential-evolution settings (scipy ``differential_evolution``).
 
     ``bound`` is the half-width of the search box per parameter in units of the model's
-    scale (1 mm, 1 mrad): the thesis used +/-0.5.  ``population`` is the number of individuals
+    scale (1 mm, 1 mrad): a scalar, or an array with one entry per model parameter (or per
+    identifiable parameter); the thesis used +/-0.5 for everything, which leaves some of its
+    own preset errors outside the box (angles up to 1.4 mrad, twist tilts of 0.02).  ``population`` is the number of individuals
     (the thesis' NP).  ``workers`` may be an int (processes) or a map-like callable; the
     population is split into chunks evaluated through it.
     """
@@ -84,6 +86,7 @@ class Calibration:
     history: list = field(default_factory=list)
     posterior: dict | None = None
     provenance: dict = field(default_factory=dict)
+    posterior_samples: object = None   # the mcmc.Posterior after bayes.run_mcmc (not saved in CAL.json)
 
     @property
     def base(self) -> np.ndarray:
@@ -277,8 +280,12 @@ class PopulationCost:
 def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None):
     em, idx = fitter.em, fitter.idx
     scale = em.scales()[idx]
-    lo = theta0[idx] - opts.bound * scale
-    hi = theta0[idx] + opts.bound * scale
+    bound = np.asarray(opts.bound, dtype=float)
+    if bound.ndim and bound.shape[0] == em.n and em.n != len(idx):
+        bound = bound[idx]          # one entry per model parameter
+    bound = np.broadcast_to(bound, (len(idx),))   # a scalar, or one entry per identifiable parameter
+    lo = theta0[idx] - bound * scale
+    hi = theta0[idx] + bound * scale
     D = len(idx)
     npop = opts.population or 10 * D
     rng = np.random.default_rng(opts.seed)

@@ -19,7 +19,7 @@ from . import presets
 from . import se3
 from .errors import UserError
 from .objectives import LASER_TRACKER, Dataset, Noise
-from .workspace import sample_configurations
+from .workspace import WorkspaceLimits, sample_configurations
 
 
 @dataclass
@@ -59,13 +59,17 @@ def add_noise(T: np.ndarray, noise: Noise | None, rng: np.random.Generator) -> n
 
 def simulate(robot, *, model: str = "full", errors: str = "random", n_identification: int = 50,
              n_validation: int = 25, noise: Noise | None = LASER_TRACKER, seed: int = 0,
-             theta_true: np.ndarray | None = None) -> Experiment:
-    """Simulate an experiment on ``robot``; the truth is ``model.geometry(theta_true)``."""
+             theta_true: np.ndarray | None = None, limits: WorkspaceLimits = WorkspaceLimits()) -> Experiment:
+    """Simulate an experiment on ``robot``; the truth is ``model.geometry(theta_true)``.
+
+    ``limits`` sets the platform excursions of the random poses (wider rotations make leg
+    offsets better observable).
+    """
     rng = np.random.default_rng(seed)
     em = EM.make_error_model(model, robot.geometry, robot.config)
     theta = true_errors(em, errors, rng) if theta_true is None else np.asarray(theta_true, dtype=float)
     g_true = em.geometry(theta)
-    cfg = sample_configurations(g_true, robot.ranges, n_identification + n_validation, rng)
+    cfg = sample_configurations(g_true, robot.ranges, n_identification + n_validation, rng, limits=limits)
     legs = K.leg_lengths(g_true, cfg.q, cfg.T_M_T)
     measured = add_noise(cfg.T_M_T, noise, rng)
     ident = slice(0, n_identification)

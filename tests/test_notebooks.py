@@ -1,0 +1,84 @@
+"""The notebooks of ``notebooks/`` run top to bottom (quick settings) and are stored without outputs.
+
+Each notebook is executed with nbclient in a kernel of *this* interpreter (a kernelspec written
+to a temporary Jupyter path points at ``sys.executable``, so the kernel sees the same installed
+``iwr_calib`` whatever is on PATH or in the user's Jupyter directories), with
+``IWR_NOTEBOOK_QUICK=1``, the working directory ``notebooks/`` and the notebooks' output files
+(``IWR_NOTEBOOK_OUT``) in a temporary directory.  Any cell error fails the test.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
+NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
+EXPECTED = ["01_robot_model", "02_dh_model_de", "03_mcmc_correlation", "04_poe_model_de", "05_solidworks",
+            "06_serial_robot"]
+KERNEL_NAME = "iwr-calib-notebook-test"
+CELL_TIMEOUT = 300  # s per cell; the quick settings take a few seconds per cell
+
+
+@pytest.fixture(scope="module")
+def kernel_path(tmp_path_factory) -> Path:
+    """A Jupyter data directory holding a kernelspec that runs ipykernel in this interpreter."""
+    root = tmp_path_factory.mktemp("jupyter")
+    spec = root / "kernels" / KERNEL_NAME
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "iwr-calib tests", "language": "python",
+        "env": {"IWR_NOTEBOOK_QUICK": "1", "PYDEVD_DISABLE_FILE_VALIDATION": "1"}}))
+    return root
+
+
+def test_the_six_notebooks_exist():
+    assert [p.stem for p in NOTEBOOKS] == EXPECTED
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_stored_without_outputs(path: Path):
+    doc = json.loads(path.read_text(encoding="utf-8"))  # valid JSON
+    nb = nbformat.reads(json.dumps(doc), as_version=4)
+    nbformat.validate(nb)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert code, "no code cells"
+    assert all(c.outputs == [] and c.execution_count is None for c in code), "clear the outputs before committing"
+    assert "IWR_NOTEBOOK_QUICK" in code[0].source, "the first code cell reads IWR_NOTEBOOK_QUICK"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_runs(path: Path, kernel_path: Path, tmp_path: Path, monkeypatch):
+    monkeypatch.setenv("JUPYTER_PATH", str(kernel_path))       # searched first for kernelspecs
+    monkeypatch.setenv("IWR_NOTEBOOK_QUICK", "1")
+    monkeypatch.setenv("IWR_NOTEBOOK_OUT", str(tmp_path / "out"))
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(var, "1")
+    nb = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(nb, kernel_name=KERNEL_NAME, timeout=CELL_TIMEOUT, allow_errors=False,
+                                     resources={"metadata": {"path": str(NOTEBOOK_DIR)}})
+    t0 = time.perf_counter()
+    try:
+        client.execute()
+    except nbclient.exceptions.CellExecutionError as err:  # the traceback of the failing cell, trimmed
+        pytest.fail(f"{path.name}: a cell failed:\n{str(err)[-4000:]}", pytrace=False)
+    seconds = time.perf_counter() - t0
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
+    assert not errors, [f"{e.ename}: {e.evalue}" for e in errors]
+    executed = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(c.execution_count for c in executed)
+    # quick settings were used (the first code cell prints them), files went where they were told
+    first = "".join(o.get("text", "") for o in executed[0].outputs if o.output_type == "stream")
+    assert first.startswith("quick settings"), first
+    assert (tmp_path / "out").is_dir()
+    print(f"{path.name}: {seconds:.1f} s")
