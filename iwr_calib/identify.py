@@ -44,25 +44,29 @@ class DEOptions:
     identifiable parameter); the thesis used +/-0.5 for everything, which leaves some of its
     own preset errors outside the box (angles up to 1.4 mrad, twist tilts of 0.02).  ``population`` is the number of individuals
     (the thesis' NP).  ``workers`` may be an int (processes) or a map-like callable; the
-    population is split into chunks evaluated through it.
+    population is split into chunks evaluated through it.  ``whiten`` runs DE in coordinates
+    whitened by the identification Jacobian at the start (the default; measured in
+    ``benchmarks/``: poe60 with 100 noisy poses reaches the LM optimum in about 7 s, where
+    plain DE does not within 60 s).
     """
 
-    strategy: str = "best1bin"
-    mutation: float | tuple = (0.5, 1.0)
-    recombination: float = 0.9
-    population: int | None = None      # default: 10 x number of parameters
+    strategy: str = "randtobest1bin"
+    mutation: float | tuple = 0.75
+    recombination: float = 0.95
+    population: int | None = 100       # None: 10 x number of parameters
     maxiter: int = 3000
     tol: float = 1e-10
     atol: float = 0.0
-    bound: float = 2.0
+    bound: float | np.ndarray = 40.0
     seed: int = 0
     workers: int | object = 1
+    whiten: bool = True
 
     @staticmethod
     def thesis() -> "DEOptions":
         """The thesis' preset (Ch. 4.1): DE/rand-to-best/1, F = 0.75, CR = 0.95, NP = 600, +/-0.5 bounds."""
         return DEOptions(strategy="randtobest1bin", mutation=0.75, recombination=0.95, population=600, maxiter=40000,
-                         tol=0.0, atol=0.0, bound=0.5)
+                         tol=0.0, atol=0.0, bound=0.5, whiten=False)
 
 
 @dataclass
@@ -278,32 +282,56 @@ class PopulationCost:
 
 
 def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None):
+    """Differential evolution on the kept parameters, optionally in whitened coordinates.
+
+    Whitening: with ``J0 = U diag(s) V^T`` the weighted-residual Jacobian at the start, DE
+    searches ``z`` with ``x = x0 + V diag(1/s) z``; a unit step of ``z`` in any direction changes
+    the linearised residuals by one sigma, so the long thin valleys of correlated parameters
+    become round.  The z-box is the bounding box of the image of the x-box.
+    """
     em, idx = fitter.em, fitter.idx
     scale = em.scales()[idx]
     bound = np.asarray(opts.bound, dtype=float)
     if bound.ndim and bound.shape[0] == em.n and em.n != len(idx):
         bound = bound[idx]          # one entry per model parameter
     bound = np.broadcast_to(bound, (len(idx),))   # a scalar, or one entry per identifiable parameter
-    lo = theta0[idx] - bound * scale
-    hi = theta0[idx] + bound * scale
+    x0 = theta0[idx]
+    half_x = bound * scale
     D = len(idx)
+    if opts.whiten:
+        J0 = fitter.obj.jacobian(em, theta0)[:, idx]
+        _, sv, Vt = np.linalg.svd(J0, full_matrices=False)
+        sv = np.maximum(sv, sv[0] * 1e-12)
+        M = Vt.T / sv                                   # x = x0 + M z
+        half_z = np.abs(sv[:, None] * Vt) @ half_x
+        lo, hi = -half_z, half_z
+    else:
+        M = None
+        lo, hi = x0 - half_x, x0 + half_x
     npop = opts.population or 10 * D
     rng = np.random.default_rng(opts.seed)
     init = rng.uniform(lo, hi, size=(npop, D))
     mapper = opts.workers
     pool = None
+    n_chunks = 1
     if isinstance(mapper, int) and mapper > 1:
         import multiprocessing as mp
 
         pool = mp.get_context("fork").Pool(mapper)
+        n_chunks = mapper
         mapper = pool.map
+    elif callable(mapper):
+        n_chunks = 8
 
     cost_chunk = PopulationCost(fitter, theta0)
 
-    def cost(Xt):  # Xt: (D, S)
-        X = np.atleast_2d(Xt.T)
+    def to_x(Z):
+        return Z if M is None else x0 + Z @ M.T
+
+    def cost(Zt):  # Zt: (D, S)
+        X = to_x(np.atleast_2d(Zt.T))
         if callable(mapper):
-            chunks = np.array_split(X, max(1, min(len(X), 8)))
+            chunks = np.array_split(X, max(1, min(len(X), n_chunks)))
             return np.concatenate(list(mapper(cost_chunk, chunks)))
         return cost_chunk(X)
 
@@ -326,7 +354,7 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
     finally:
         if pool is not None:
             pool.close()
-    return fitter.full(res.x, theta0), res
+    return fitter.full(to_x(res.x[None, :])[0], theta0), res
 
 
 def _pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
