@@ -47,14 +47,20 @@ def posterior_problem(cal: Calibration, data: Dataset, parameters: str = "identi
 def run_mcmc(robot, data: Dataset, cal: Calibration, *, n_samples: int = 200_000, n_chains: int = 8,
              seed: int = 0, parameters: str = "identifiable", prior_scale: float = 10.0,
              estimate_sigma: bool = False, progress=None, chain_path=None, force: bool = False,
-             delayed_rejection: bool = True, **sampler_options) -> Calibration:
+             delayed_rejection: bool = True, sampler: str = "am", **sampler_options) -> Calibration:
     """Sample the posterior around ``cal``; return ``cal`` with ``posterior`` (and its chain saved).
 
     The summary holds per-parameter mean, std, 95 % credible interval, ESS and R-hat, the
     acceptance rate, the ratio of posterior to linearised standard deviations, and the
     correlation analysis (groups of strongly correlated parameters, proposed drops, and their
-    check against the SVD null space of the identifiability analysis).
+    check against the SVD null space of the identifiability analysis).  ``sampler``: ``"am"``
+    (adaptive Metropolis with delayed rejection, Laine's DRAM as in the thesis) or ``"emcee"``
+    (affine-invariant ensemble; ``n_chains`` walkers).
     """
+    if sampler not in ("am", "emcee"):
+        from .errors import UserError
+
+        raise UserError(f"unknown sampler {sampler!r} (am or emcee)")
     residuals, theta0, cov0, idx, names, J = posterior_problem(cal, data, parameters)
     prior_std = None
     if parameters == "all":
@@ -63,10 +69,14 @@ def run_mcmc(robot, data: Dataset, cal: Calibration, *, n_samples: int = 200_000
         Jp = np.vstack([J, np.diag(1.0 / prior_std)])
         cov0 = np.linalg.inv(Jp.T @ Jp)
     t0 = time.perf_counter()
-    post = mcmc.adaptive_metropolis(residuals, theta0, n_samples=n_samples, n_chains=n_chains, cov0=cov0,
-                                    sigma=None if estimate_sigma else 1.0, prior_mean=None if prior_std is None else
-                                    np.zeros(len(idx)), prior_std=prior_std, delayed_rejection=delayed_rejection,
-                                    names=names, seed=seed, progress=progress, **sampler_options)
+    common = dict(n_samples=n_samples, cov0=cov0, sigma=None if estimate_sigma else 1.0,
+                  prior_mean=None if prior_std is None else np.zeros(len(idx)), prior_std=prior_std, names=names,
+                  seed=seed, progress=progress, **sampler_options)
+    if sampler == "emcee":
+        post = mcmc.emcee_sample(residuals, theta0, n_walkers=max(n_chains, 2 * len(idx) + 2), **common)
+    else:
+        post = mcmc.adaptive_metropolis(residuals, theta0, n_chains=n_chains, delayed_rejection=delayed_rejection,
+                                        **common)
     seconds = time.perf_counter() - t0
     lin_std = np.sqrt(np.diag(cov0))
     if estimate_sigma and post.sigma2 is not None:
@@ -79,7 +89,7 @@ def run_mcmc(robot, data: Dataset, cal: Calibration, *, n_samples: int = 200_000
         cmp = compare_with_null_space(corr, ident.null_space, names)
         null_check = {"spans_null_space": bool(cmp.spans), "explanations": list(cmp.explanations)}
     summary = post.to_json_dict()
-    summary.update({"parameters_sampled": parameters, "seconds": seconds, "n_samples": int(n_samples),
+    summary.update({"sampler": sampler, "parameters_sampled": parameters, "seconds": seconds, "n_samples": int(n_samples),
                     "n_chains": int(n_chains), "std_over_linearised": [float(x) for x in ratio],
                     "correlation_analysis": corr.to_json_dict(), "null_space_check": null_check})
     if chain_path is not None:

@@ -51,3 +51,13 @@ def test_dh36_has_no_exact_dependence(dh):
     assert cal.identifiability.rank == 36 and not cal.identifiability.dropped
     cal = B.run_mcmc(dh, ex.identification, cal, n_samples=8000, n_chains=8, seed=0)
     assert cal.posterior["null_space_check"] is None
+
+
+def test_emcee_sampler_agrees(dh):
+    """emcee (ensemble) as the alternative sampler: the same posterior scale."""
+    ex = S.simulate(dh, model="dh36", errors="thesis", n_identification=50, n_validation=2, noise=Noise(), seed=1)
+    cal = I.calibrate(dh, ex.identification, model="dh36")
+    cal = B.run_mcmc(dh, ex.identification, cal, n_samples=60000, seed=0, sampler="emcee")
+    ratio = np.array(cal.posterior["std_over_linearised"])
+    assert cal.posterior["sampler"] == "emcee"
+    assert 0.7 < np.median(ratio) < 1.3
