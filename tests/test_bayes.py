@@ -60,4 +60,4 @@ def test_emcee_sampler_agrees(dh):
     cal = B.run_mcmc(dh, ex.identification, cal, n_samples=60000, seed=0, sampler="emcee")
     ratio = np.array(cal.posterior["std_over_linearised"])
     assert cal.posterior["sampler"] == "emcee"
-    assert 0.7 < np.median(ratio) < 1.3
+    assert 0.9 < np.median(ratio) < 1.1   # measured: 0.99 (min 0.90, max 1.13)
