@@ -7,7 +7,6 @@ simulate -> calibrate -> validate --json -> identifiability --json -> predict ->
 
 from __future__ import annotations
 
-import ctypes
 import csv
 import hashlib
 import json
@@ -31,29 +30,7 @@ SIX_KEYS = ("legs_rms_m", "legs_max_m", "pos_rms_m", "pos_max_m", "rot_rms_rad",
 EXE = Path(sys.executable).with_name("iwr-calib")
 
 
-def limit_blas_threads() -> None:
-    """Single-threaded OpenBLAS (numpy's and scipy's copies): the fits are small dense problems
-    and threads only contend, especially under ``pytest -n``."""
-    try:
-        maps = Path("/proc/self/maps").read_text().splitlines()
-    except OSError:
-        return
-    libs = sorted({line.split()[-1] for line in maps
-                   if "openblas" in line.lower() and line.split()[-1].startswith("/")})
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
-            fn = getattr(lib, name, None)
-            if fn is not None:
-                fn(ctypes.c_int(1))
-                break
-
-
-limit_blas_threads()
+# BLAS threads: tests/conftest.py sets single-threaded BLAS before numpy is imported.
 
 
 def run(capsys, *argv):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import ctypes
 import csv
 import dataclasses
 import errno
@@ -50,28 +49,7 @@ FUZZ = settings(max_examples=25, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
-def limit_blas_threads() -> None:
-    """Single-threaded OpenBLAS (see tests/test_cli.py): small dense fits, threads only contend."""
-    try:
-        maps = Path("/proc/self/maps").read_text().splitlines()
-    except OSError:
-        return
-    libs = sorted({line.split()[-1] for line in maps
-                   if "openblas" in line.lower() and line.split()[-1].startswith("/")})
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
-            fn = getattr(lib, name, None)
-            if fn is not None:
-                fn(ctypes.c_int(1))
-                break
-
-
-limit_blas_threads()
+# BLAS threads: tests/conftest.py sets single-threaded BLAS before numpy is imported.
 
 
 # ----------------------------------------------------------------------------- helpers
