@@ -51,7 +51,8 @@ import numpy as np  # noqa: E402
 from .errors import ClosureError, ConfigError, DataError, InputError, OutputError, UserError  # noqa: E402
 
 NOISE_HELP = ("measurement noise: 'laser-tracker' (0.003 mm, 3e-6 rad), 'none', or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] "
-              "(position in m, rotation in rad, leg in m; SIGMA alone sets all three)")
+              "(position in m, rotation in rad, leg in m; SIGMA alone sets all three; for simulate, "
+              "an explicit SIGMA_LEG also adds noise to the leg readings)")
 
 #: At most this many per-row warnings are printed for one problem (then a count).
 MAX_ROW_WARNINGS = 20
@@ -309,8 +310,10 @@ def cmd_simulate(args) -> int:
     inputs = _inputs(robot)
     for f in files:
         check_output_path(f, inputs=inputs, force=args.force)
+    # SIGMA,SIGMA_ROT,SIGMA_LEG: the third number also perturbs the simulated leg readings
+    leg_noise = noise.leg if (noise is not None and args.noise and args.noise.count(",") == 2) else 0.0
     ex = S.simulate(robot, model=model, errors=args.errors, n_identification=args.poses,
-                    n_validation=args.validation_poses, noise=noise, seed=args.seed)
+                    n_validation=args.validation_poses, noise=noise, seed=args.seed, leg_noise=leg_noise)
 
     def write(path, d):
         meas = Measurements(q=d.q, legs=d.legs, position=d.T_M_T[:, :3, 3], quat=se3.matrix_to_quat(d.T_M_T[:, :3, :3]))

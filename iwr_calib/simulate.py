@@ -59,11 +59,13 @@ def add_noise(T: np.ndarray, noise: Noise | None, rng: np.random.Generator) -> n
 
 def simulate(robot, *, model: str = "full", errors: str = "random", n_identification: int = 50,
              n_validation: int = 25, noise: Noise | None = LASER_TRACKER, seed: int = 0,
-             theta_true: np.ndarray | None = None, limits: WorkspaceLimits = WorkspaceLimits()) -> Experiment:
+             theta_true: np.ndarray | None = None, limits: WorkspaceLimits = WorkspaceLimits(),
+             leg_noise: float = 0.0) -> Experiment:
     """Simulate an experiment on ``robot``; the truth is ``model.geometry(theta_true)``.
 
     ``limits`` sets the platform excursions of the random poses (wider rotations make leg
-    offsets better observable).
+    offsets better observable).  ``noise`` perturbs the measured poses (as in the thesis);
+    ``leg_noise`` (m, standard deviation) optionally perturbs the leg readings too.
     """
     rng = np.random.default_rng(seed)
     em = EM.make_error_model(model, robot.geometry, robot.config)
@@ -72,6 +74,8 @@ def simulate(robot, *, model: str = "full", errors: str = "random", n_identifica
     cfg = sample_configurations(g_true, robot.ranges, n_identification + n_validation, rng, limits=limits)
     legs = K.leg_lengths(g_true, cfg.q, cfg.T_M_T)
     measured = add_noise(cfg.T_M_T, noise, rng)
+    if leg_noise > 0:
+        legs = legs + rng.normal(0, leg_noise, legs.shape)
     ident = slice(0, n_identification)
     valid = slice(n_identification, None)
     d_id = Dataset(q=cfg.q[ident], legs=legs[ident], T_M_T=measured[ident])
