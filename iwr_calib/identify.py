@@ -57,16 +57,17 @@ class DEOptions:
     maxiter: int = 3000
     tol: float = 1e-10
     atol: float = 0.0
-    bound: float | np.ndarray = 40.0
+    bound: float | np.ndarray | str = 40.0
     seed: int = 0
     workers: int | object = 1
     whiten: bool = True
 
     @staticmethod
     def thesis() -> "DEOptions":
-        """The thesis' preset (Ch. 4.1): DE/rand-to-best/1, F = 0.75, CR = 0.95, NP = 600, +/-0.5 bounds."""
+        """The thesis' preset (Ch. 4.1): DE/rand-to-best/1, F = 0.75, CR = 0.95, NP = 600, +/-0.5 bounds
+        in the thesis' units (mm for lengths, degrees for angles, unitless twist components)."""
         return DEOptions(strategy="randtobest1bin", mutation=0.75, recombination=0.95, population=600, maxiter=40000,
-                         tol=0.0, atol=0.0, bound=0.5, whiten=False)
+                         tol=0.0, atol=0.0, bound="thesis", whiten=False)
 
 
 @dataclass
@@ -263,6 +264,20 @@ class _Fitter:
         return self.full(res.x, theta0), res
 
 
+def thesis_bounds(em: EM.ErrorModel, half_width: float = 0.5) -> np.ndarray:
+    """The thesis' DE box (+/-0.5 in mm, degrees or unitless twist components) in SI, per parameter."""
+    out = []
+    for p in em.parameters:
+        if p.kind == "twist":
+            revolute_moment = p.axis.startswith("v") and em.nominal.kinds[int(p.element[1]) - 1] == "revolute"
+            out.append(half_width * 1e-3 if revolute_moment else half_width)
+        elif p.unit == "rad":
+            out.append(np.radians(half_width))
+        else:
+            out.append(half_width * 1e-3)
+    return np.array(out)
+
+
 class PopulationCost:
     """Sum of squared weighted residuals for a population of kept-parameter vectors ``(S, k)``.
 
@@ -291,7 +306,7 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
     """
     em, idx = fitter.em, fitter.idx
     scale = em.scales()[idx]
-    bound = np.asarray(opts.bound, dtype=float)
+    bound = thesis_bounds(em) / em.scales() if isinstance(opts.bound, str) else np.asarray(opts.bound, dtype=float)
     if bound.ndim and bound.shape[0] == em.n and em.n != len(idx):
         bound = bound[idx]          # one entry per model parameter
     bound = np.broadcast_to(bound, (len(idx),))   # a scalar, or one entry per identifiable parameter
