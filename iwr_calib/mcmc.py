@@ -41,7 +41,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -481,20 +480,13 @@ class Posterior:
             arrays["sigma2"] = self.sigma2
         if self.proposal_cov is not None:
             arrays["proposal_cov"] = self.proposal_cov
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
-        return path
+        import io as _bytes_io
+
+        from iwr_calib.io import atomic_write_bytes
+
+        buf = _bytes_io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        return atomic_write_bytes(path, buf.getvalue(), force=True)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Posterior:

@@ -10,8 +10,8 @@ thesis (Figures 12-18) used to spot correlated parameter errors.
 
 from __future__ import annotations
 
+import io as _bytes_io
 import os
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -22,38 +22,26 @@ from matplotlib.patches import Rectangle
 from numpy.typing import ArrayLike
 
 from iwr_calib.errors import OutputError
+from iwr_calib.io import atomic_write_bytes
 from iwr_calib.mcmc import OptionError, Posterior
+from iwr_calib.plots import _figure as _new_figure
 
 __all__ = ["plot_corner", "plot_correlation_matrix", "plot_marginals", "plot_traces"]
 
 Params = Sequence[str | int] | None
 
 
-def _new_figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def _save(fig: Figure, path: str | os.PathLike[str] | None, dpi: int) -> None:
+    """Write the figure atomically (format from the suffix, PNG by default); overwrites."""
     if path is None:
         return
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise OutputError(f"{path}: directory {directory} does not exist")
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=fmt, dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    buf = _bytes_io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip(".").lower() or "png", dpi=dpi)
+    atomic_write_bytes(path, buf.getvalue(), force=True)
 
 
 def _select(post: Posterior, params: Params, max_params: int | None) -> list[int]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kinematics as K
+from . import se3
 from .errors import DataError
 from .geometry import Geometry
 
@@ -20,16 +21,11 @@ def kabsch(p_src: np.ndarray, p_dst: np.ndarray) -> np.ndarray:
     p_src, p_dst = np.asarray(p_src, float), np.asarray(p_dst, float)
     cs, cd = p_src.mean(0), p_dst.mean(0)
     H = (p_src - cs).T @ (p_dst - cd)
-    U, s, Vt = np.linalg.svd(H)
+    s = np.linalg.svd(H, compute_uv=False)
     if s[1] < 1e-9 * max(s[0], 1e-300):
         raise DataError("cannot register the measurement frame: the measured tool positions are (nearly) "
                         "collinear; measure at least 3 well-spread poses")
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
-    R = Vt.T @ D @ U.T
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = cd - R @ cs
-    return T
+    return se3.rigid_fit(p_src, p_dst)
 
 
 def register_base(geom: Geometry, q: np.ndarray, legs: np.ndarray, position_M: np.ndarray) -> np.ndarray:

@@ -171,3 +171,26 @@ def axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     K = skew(np.asarray(axis, dtype=float))
     s, c = np.sin(angle)[..., None, None], np.cos(angle)[..., None, None]
     return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+def rigid_fit(p_src: np.ndarray, p_dst: np.ndarray) -> np.ndarray:
+    """Proper rigid transforms ``T (..., 4, 4)`` minimising sum_k |T p_src_k - p_dst_k|^2.
+
+    Horn/Kabsch by SVD; point sets ``(..., K, 3)`` broadcast against each other (e.g. one
+    model ``(K, 3)`` against many measured sets ``(N, K, 3)``).
+    """
+    p_src, p_dst = np.asarray(p_src, dtype=float), np.asarray(p_dst, dtype=float)
+    cs, cd = p_src.mean(axis=-2), p_dst.mean(axis=-2)
+    H = np.swapaxes(p_src - cs[..., None, :], -1, -2) @ (p_dst - cd[..., None, :])
+    U, _, Vt = np.linalg.svd(H)
+    V, Ut = np.swapaxes(Vt, -1, -2), np.swapaxes(U, -1, -2)
+    d = np.sign(np.linalg.det(V @ Ut))
+    d = np.where(d == 0, 1.0, d)
+    D = np.ones(d.shape + (3,))
+    D[..., 2] = d
+    R = (V * D[..., None, :]) @ Ut
+    T = np.zeros(R.shape[:-2] + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = cd - np.einsum("...ij,...j->...i", R, cs)
+    T[..., 3, 3] = 1.0
+    return T

@@ -700,13 +700,8 @@ def serial_pose_errors(robot: SerialRobot, model: pin.Model, q, T_ref: np.ndarra
 
 def summarize_serial(err: dict) -> dict:
     """rms/max statistics (keys of :data:`STATS_KEYS`, ``None`` when not measured)."""
-    def rms(x):
-        x = x[np.isfinite(x)]
-        return float(np.sqrt(np.mean(x**2))) if x.size else None
-
-    def mx(x):
-        x = x[np.isfinite(x)]
-        return float(np.max(np.abs(x))) if x.size else None
+    from .validate import finite_max as mx
+    from .validate import finite_rms as rms
 
     return {"pos_rms_m": rms(err["position"]), "pos_max_m": mx(err["position"]), "rot_rms_rad": rms(err["rotation"]),
             "rot_max_rad": mx(err["rotation"]), "n_poses": int(len(err["position"]))}

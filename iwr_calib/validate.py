@@ -42,18 +42,24 @@ def pose_errors(geom: Geometry, data: Dataset, reference: np.ndarray | None = No
     return out
 
 
+def finite_rms(x: np.ndarray) -> float | None:
+    """Root mean square of the finite entries of ``x`` (None when there are none)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
+
+
+def finite_max(x: np.ndarray) -> float | None:
+    """Largest absolute finite entry of ``x`` (None when there are none)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.max(np.abs(x))) if x.size else None
+
+
 def summarize(err: dict) -> dict:
     """rms/max statistics with the JSON keys of ``iwr-calib validate --json``."""
     ok = err["converged"]
-
-    def rms(x):
-        x = x[np.isfinite(x)]
-        return float(np.sqrt(np.mean(x**2))) if x.size else None
-
-    def mx(x):
-        x = x[np.isfinite(x)]
-        return float(np.max(np.abs(x))) if x.size else None
-
+    rms, mx = finite_rms, finite_max
     legs = err["legs"][ok].ravel()
     return {"legs_rms_m": rms(legs), "legs_max_m": mx(legs), "pos_rms_m": rms(err["position"][ok]),
             "pos_max_m": mx(err["position"][ok]), "rot_rms_rad": rms(err["rotation"][ok]),

@@ -38,6 +38,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from . import se3
 from .errors import ConfigError, DataError, InputError
 
 __all__ = [
@@ -337,34 +338,6 @@ def _rows(mask: np.ndarray, limit: int = 8) -> str:
     return s + (f", ... ({idx.size} in all)" if idx.size > limit else "")
 
 
-def _skew(w: np.ndarray) -> np.ndarray:
-    S = np.zeros(w.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -w[..., 2], w[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = w[..., 2], -w[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -w[..., 1], w[..., 0]
-    return S
-
-
-def _se3_exp(xi: np.ndarray) -> np.ndarray:
-    """Exp of twists ``xi = [v, omega]`` (..., 6) -> (..., 4, 4)."""
-    v, w = xi[..., :3], xi[..., 3:]
-    th2 = np.sum(w * w, axis=-1)[..., None, None]
-    th = np.sqrt(th2)
-    small = th2 < 1e-12
-    ths = np.where(small, 1.0, th)
-    A = np.where(small, 1.0 - th2 / 6.0, np.sin(ths) / ths)
-    B = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
-    C = np.where(small, 1.0 / 6.0 - th2 / 120.0, (ths - np.sin(ths)) / ths**3)
-    W = _skew(w)
-    W2 = W @ W
-    eye = np.eye(3)
-    out = np.zeros(xi.shape[:-1] + (4, 4))
-    out[..., :3, :3] = eye + A * W + B * W2
-    out[..., :3, 3] = ((eye + B * W + C * W2) @ v[..., None])[..., 0]
-    out[..., 3, 3] = 1.0
-    return out
-
-
 def euler_zyx_to_matrix(angles: Any) -> np.ndarray:
     """Rotation ``R = Rz(phi) Ry(theta) Rx(psi)`` from ``angles = [phi, theta, psi]`` (..., 3), rad.
 
@@ -591,25 +564,6 @@ def trilaterate_thesis(centers: Any, radii: Any, sign: int,
 # --------------------------------------------------------------------------------------------
 
 
-def _kabsch(model: np.ndarray, meas: np.ndarray) -> np.ndarray:
-    """Proper rigid transform (N, 4, 4) mapping model points (K, 3) onto measured (N, K, 3)."""
-    mc = model.mean(axis=0)
-    pc = meas.mean(axis=1)
-    H = np.einsum("ki,nkj->nij", model - mc, meas - pc[:, None, :])
-    U, _, Vt = np.linalg.svd(H)
-    V = np.swapaxes(Vt, -1, -2)
-    Ut = np.swapaxes(U, -1, -2)
-    D = np.ones((len(meas), 3))
-    D[:, 2] = np.sign(np.linalg.det(V @ Ut))
-    D[D[:, 2] == 0, 2] = 1.0
-    R = (V * D[:, None, :]) @ Ut
-    T = np.zeros((len(meas), 4, 4))
-    T[:, :3, :3] = R
-    T[:, :3, 3] = pc - np.einsum("nij,j->ni", R, mc)
-    T[:, 3, 3] = 1.0
-    return T
-
-
 def pose_from_wires(ws: WireSystem, r: Any, refine: bool = True) -> np.ndarray:
     """Tool poses ``T_w_T`` (N, 4, 4) in the wire frame {w} from wire lengths ``r`` (N, 6), m.
 
@@ -665,7 +619,7 @@ def pose_from_wires(ws: WireSystem, r: Any, refine: bool = True) -> np.ndarray:
                             f"miss each other by up to {np.max(miss[m]) * 1e3:.4g} mm "
                             f"(tolerance {ws.intersection_tol * 1e3:.4g} mm)")
         pts[:, st.solve] = p
-    T = _kabsch(E, pts)
+    T = se3.rigid_fit(E, pts)
     if refine:
         T = _refine(ws, T, R_)
     if not np.all(np.isfinite(T)):  # pragma: no cover - defensive
@@ -685,7 +639,7 @@ def _refine(ws: WireSystem, T: np.ndarray, r: np.ndarray, iters: int = 8) -> np.
         U, S, Vt = np.linalg.svd(J[active])
         Sinv = np.where(S > 1e-10 * S[:, :1], 1.0 / np.where(S > 0, S, 1.0), 0.0)
         step = -np.einsum("nji,nj,nkj,nk->ni", Vt, Sinv, U, res[active])
-        Tn = T[active] @ _se3_exp(step)
+        Tn = T[active] @ se3.exp6(step)
         Ln, Jn = _wire_jacobian(ws, Tn)
         resn = Ln - r[active]
         costn = np.sum(resn * resn, axis=1)
