@@ -493,35 +493,21 @@ def cmd_validate(args) -> int:
 
 
 def cmd_identifiability(args) -> int:
-    from . import errormodels as EM
-    from .identifiability import analyse
-    from .objectives import Objective
-    from .registration import register_base
+    from .identify import analyse_data
 
     robot = _robot(args)
     data = load_dataset(args.data, robot, args.units, need_pose=True)
-    kind = args.objective if args.objective != "auto" else ("inverse" if data.has_pose else "forward")
     noise = parse_noise(args.noise, allow_none=False)
-    unclosed: list = []
-    if kind == "forward":
-        ok = _forward_closable(robot, data)
-        unclosed = [int(r) for r in data.rows[~ok]]
-        warn_rows(args.data, unclosed, "loops could not be closed (outside the workspace or at a singularity?); "
-                  "pose left out of the analysis")
-        if not ok.any():
-            raise DataError(f"{args.data}: the loops of none of the {data.n} poses could be closed")
-        data = data.subset(np.nonzero(ok)[0])
     with _about(args.data):
-        nominal = robot.geometry.copy(base=register_base(robot.geometry, data.q, data.legs, data.position)) \
-            if args.model in ("full", "poe60") else robot.geometry
-        em = EM.make_error_model(args.model, nominal, robot.config)
-        obj = Objective(data, kind, noise)
-        ident = analyse(obj.jacobian(em, em.zero()), em.parameters)
-    idle = [f"q{k + 1}" for k in range(4) if np.ptp(data.q[:, k]) == 0]
+        ident, kind, unclosed = analyse_data(robot, data, model=args.model, objective=args.objective, noise=noise)
+    warn_rows(args.data, unclosed, "loops could not be closed (outside the workspace or at a singularity?); "
+              "pose left out of the analysis")
+    used = ~np.isin(data.rows, unclosed)
+    idle = [f"q{k + 1}" for k in range(4) if np.ptp(data.q[used, k]) == 0]
     d = ident.to_dict()
     d["model"] = args.model
     d["objective"] = kind
-    d["n_poses"] = data.n
+    d["n_poses"] = data.n - len(unclosed)
     d["joints_never_moved"] = idle
     d["unclosed_rows"] = unclosed
     if args.json:
@@ -529,7 +515,7 @@ def cmd_identifiability(args) -> int:
             d.pop("singular_values", None)
         print(json.dumps(d, indent=1))
         return 0
-    print(f"model {args.model}, {kind} objective, {data.n} poses: rank {ident.rank} of {ident.n_parameters} "
+    print(f"model {args.model}, {kind} objective, {data.n - len(unclosed)} poses: rank {ident.rank} of {ident.n_parameters} "
           f"(condition number {ident.condition_number:.3g})")
     if idle:
         print(f"joints never moved in these data: {', '.join(idle)}")
@@ -540,13 +526,6 @@ def cmd_identifiability(args) -> int:
         for s in ident.descriptions():
             print(f"  - {s}")
     return 0
-
-
-def _forward_closable(robot, data):
-    """Closure mask for the forward objective: from the home pose (the frame of M is unknown yet)."""
-    from . import kinematics as K
-
-    return K.tool_poses(robot.geometry, data.q, data.legs, raise_on_failure=False).converged
 
 
 def cmd_export(args) -> int:

@@ -28,6 +28,7 @@ import numpy as np
 from . import se3
 from .errors import ConfigError, UserError
 from .geometry import Geometry
+from .kinematics import joint_motions
 from .parameters import Parameter
 
 PLACEMENT_AXES = ("tx", "ty", "tz", "rx", "ry", "rz")
@@ -151,9 +152,6 @@ class FullModel(ErrorModel):
 
     def geometry(self, theta: np.ndarray) -> Geometry:
         return apply_tangent(self.nominal, theta)
-
-    def tangent_jacobian(self, theta: np.ndarray, step: float = 1e-6) -> np.ndarray:
-        return super().tangent_jacobian(theta, step)
 
 
 def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
@@ -296,8 +294,6 @@ def poe_reference(nominal: Geometry):
         o = F[:3, 3]
         twists.append(np.concatenate([w, np.zeros(3)]) if nominal.kinds[k] == "prismatic"
                       else np.concatenate([-np.cross(w, o), w]))
-        from .kinematics import joint_motions
-
         T = F @ joint_motions(nominal.kinds[k], nominal.axes[k], nominal.joint_offsets[k])
     return np.array(twists), np.array(frames), T @ nominal.tip
 

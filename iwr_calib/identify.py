@@ -372,6 +372,51 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
     return fitter.full(to_x(res.x[None, :])[0], theta0), res
 
 
+def closable_subset(geometry: Geometry, data: Dataset, kind: str) -> tuple[Dataset, list[int]]:
+    """For the forward objective, the poses whose loops close with ``geometry`` and the 1-based
+    rows of the others (left out, not fatal); the inverse objective needs no closure."""
+    if kind != "forward":
+        return data, []
+    closed = K.tool_poses(geometry, data.q, data.legs, raise_on_failure=False).converged
+    if closed.all():
+        return data, []
+    if not closed.any():
+        raise DataError(f"the loops of none of the {data.n} poses could be closed with the nominal "
+                        "geometry (readings outside the workspace?)")
+    return data.subset(np.nonzero(closed)[0]), [int(x) for x in data.rows[~closed]]
+
+
+def registered_error_model(robot, data: Dataset, model: str, register: str | bool = "auto"):
+    """Error model ``model`` around the nominal geometry, its base registered to the data in
+    closed form when the model has base parameters or is ``poe60`` (``register="auto"``).
+
+    Returns ``(error_model, nominal_geometry, registered)``.
+    """
+    em = EM.make_error_model(model, robot.geometry, robot.config)
+    has_base = any(p.element == "base" for p in em.parameters)
+    do_register = (has_base or model == "poe60") if register == "auto" else bool(register)
+    nominal = robot.geometry
+    if do_register:
+        nominal = nominal.copy(base=register_base(robot.geometry, data.q, data.legs, data.position))
+        em = em.with_nominal(nominal)
+    return em, nominal, do_register
+
+
+def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = "auto",
+                 noise: Noise = LASER_TRACKER, register: str | bool = "auto", rtol: float = 1e-8):
+    """Identifiability of ``model`` on ``data`` at the (registered) nominal geometry.
+
+    Returns ``(Identifiability, objective_kind, unclosed_rows)``; the descriptions say which
+    joints never move in the data.
+    """
+    kind = objective if objective != "auto" else ("inverse" if data.has_pose else "forward")
+    data, unclosed = closable_subset(robot.geometry, data, kind)
+    em, _, _ = registered_error_model(robot, data, model, register)
+    ident = analyse(Objective(data, kind, noise).jacobian(em, em.zero()), em.parameters, rtol=rtol)
+    ident.notes.update(idle_joint_notes(em, data))
+    return ident, kind, unclosed
+
+
 def _pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
     """Per-pose residuals in physical units (m, rad), ``(N, per_pose)``."""
     rr = r.reshape(obj.data.n, obj.per_pose).copy()
@@ -398,17 +443,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     t_start = time.perf_counter()
     kind = objective if objective != "auto" else ("inverse" if data.has_pose else "forward")
     em = EM.make_error_model(model, robot.geometry, robot.config)
-    nominal = robot.geometry
     n_given = data.n
-    unclosed: list = []
-    if kind == "forward":  # poses whose loops cannot be closed are left out (and listed), not fatal
-        closed = K.tool_poses(nominal, data.q, data.legs, raise_on_failure=False).converged
-        if not closed.all():
-            unclosed = [int(x) for x in data.rows[~closed]]
-            if not closed.any():
-                raise DataError(f"the loops of none of the {data.n} poses could be closed with the nominal "
-                                "geometry (readings outside the workspace?)")
-            data = data.subset(np.nonzero(closed)[0])
+    data, unclosed = closable_subset(robot.geometry, data, kind)
     if prior is None:
         needed = _poses_needed(robot, data, em, kind, noise, rtol)
         if needed is not None and data.n * needed[1] <= needed[0]:
@@ -418,11 +454,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                             f"these data move it has {rank_s} identifiable parameters and each measured {what} "
                             f"gives {per} residuals; need at least {need} poses, preferably {3 * need} or more "
                             "spread over the workspace")
-    has_base = any(p.element == "base" for p in em.parameters)
-    do_register = (has_base or model == "poe60") if register == "auto" else bool(register)
-    if do_register:
-        nominal = nominal.copy(base=register_base(robot.geometry, data.q, data.legs, data.position))
-        em = em.with_nominal(nominal)
+    em, nominal, do_register = registered_error_model(robot, data, model, register)
     obj = Objective(data, kind, noise)
     theta = em.zero()
     J0 = obj.jacobian(em, theta)

@@ -132,8 +132,6 @@ def chain_jacobian(geom: Geometry, q: np.ndarray) -> np.ndarray:
         P = prev @ geom.placements[k]
         Ad = adjoint(H_inv @ P)
         G[:, :, EM.T_JOINT[k]] = Ad
-        unit = np.zeros(6)
-        unit[:3 if geom.kinds[k] == "prismatic" else 6][-3:] = geom.axes[k]
         if geom.kinds[k] == "prismatic":
             unit = np.concatenate([geom.axes[k], np.zeros(3)])
         else:

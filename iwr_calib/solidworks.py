@@ -58,13 +58,12 @@ def noise_floor(geom, data: Dataset, wires: np.ndarray, n: int = 200, seed: int 
     rng = np.random.default_rng(seed)
     T0 = pose_from_wires(ws, wires)
     l0 = K.leg_lengths(geom, data.q, T0)
-    dl, dp, dr = [], [], []
-    for _ in range(n):
-        T1 = pose_from_wires(ws, wires + rng.uniform(-WIRE_ROUNDING, WIRE_ROUNDING, wires.shape))
-        dl.append(K.leg_lengths(geom, data.q, T1) - l0)
-        dp.append(np.linalg.norm(T1[:, :3, 3] - T0[:, :3, 3], axis=1))
-        dr.append(se3.rotation_error(T1[:, :3, :3], T0[:, :3, :3]))
-    dl, dp, dr = np.array(dl), np.array(dp), np.array(dr)
+    N = len(wires)
+    noisy = wires[None] + rng.uniform(-WIRE_ROUNDING, WIRE_ROUNDING, (n,) + wires.shape)
+    T1 = pose_from_wires(ws, noisy.reshape(n * N, 6)).reshape(n, N, 4, 4)   # all samples in one call
+    dl = K.leg_lengths(geom, data.q, T1) - l0
+    dp = np.linalg.norm(T1[..., :3, 3] - T0[:, :3, 3], axis=-1)
+    dr = se3.rotation_error(T1[..., :3, :3], np.broadcast_to(T0[:, :3, :3], T1[..., :3, :3].shape))
     return {"legs_rms_m": float(np.sqrt(np.mean(dl**2))), "pos_rms_m": float(np.sqrt(np.mean(dp**2))),
             "rot_rms_rad": float(np.sqrt(np.mean(dr**2))), "samples": n,
             "legs_sd_per_leg_m": [float(x) for x in np.sqrt(np.mean(dl**2, axis=(0, 1)))]}
