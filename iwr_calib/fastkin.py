@@ -9,6 +9,8 @@ round-off.  If numba is unavailable the numpy version is used.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .geometry import Geometry
@@ -80,6 +82,16 @@ if numba is not None:
                     out[p, n, leg] = np.sqrt(d2) - leg_off[p, leg]
 
 
+@functools.lru_cache(maxsize=64)
+def _joint_codes(kinds: tuple, axis_names: tuple, axes_bytes: bytes):
+    """Integer joint kinds and axis indices for the kernel (None: an axis other than +x/+y/+z)."""
+    axes = np.frombuffer(axes_bytes).reshape(4, 3)
+    idx = np.array([int(np.argmax(np.abs(a))) for a in axes], dtype=np.int64)
+    if not np.array_equal(axes, np.eye(3)[idx]):
+        return None, None
+    return np.array([0 if k == "prismatic" else 1 for k in kinds], dtype=np.int64), idx
+
+
 def _stacked(x: np.ndarray, nd: int, P: int) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     return np.ascontiguousarray(np.broadcast_to(x, (P,) + x.shape[-nd:]) if x.ndim == nd else x)
@@ -93,9 +105,8 @@ def leg_lengths_population(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray) -> 
     if numba is None:
         return K.leg_lengths(geom, q, T_M_T)
     P = 1 if single else np.shape(geom.base)[0]
-    kinds = np.array([0 if k == "prismatic" else 1 for k in geom.kinds], dtype=np.int64)
-    axes = np.array([int(np.argmax(np.abs(a))) for a in geom.axes], dtype=np.int64)
-    if not np.allclose(np.abs(geom.axes), np.eye(3)[axes]) or np.any(geom.axes[np.arange(4), axes] < 0):
+    kinds, axes = _joint_codes(geom.kinds, geom.axis_names, geom.axes.tobytes())
+    if axes is None:
         return K.leg_lengths(geom, q, T_M_T)   # only +x/+y/+z joint axes are compiled
     q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
     out = np.empty((P, q.shape[0], 6))
