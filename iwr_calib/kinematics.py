@@ -79,14 +79,19 @@ def leg_lengths(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
 
 
 def _legs_in_H(geom: Geometry, X: np.ndarray):
-    """Leg vectors in H, lengths, and the Jacobian of the lengths w.r.t. a local twist of X."""
-    B_H = se3.transform_points(X, geom.B[..., None, :, :])
-    d = B_H - geom.A[..., None, :, :]
-    length = np.linalg.norm(d, axis=-1)
-    u = d / length[..., None]
-    w = np.einsum("...ji,...kj->...ki", X[..., :3, :3], u)          # u expressed in T
-    J = np.concatenate([w, np.cross(np.broadcast_to(geom.B[..., None, :, :], w.shape), w)], axis=-1)
-    return length, J
+    """Leg lengths for platform poses X (pose of T in H) and their Jacobian w.r.t. a local twist
+    of X: rows ``[w_i, B_i x w_i]`` with ``w_i`` the unit leg vector in T.  Matrix products and
+    an explicit cross product (faster than broadcasting einsum on these small stacks)."""
+    A_pts = np.asarray(geom.A, dtype=float)[..., None, :, :]            # (..., 1, 6, 3) in H
+    B_pts = np.asarray(geom.B, dtype=float)[..., None, :, :]            # (..., 1, 6, 3) in T
+    R = X[..., :3, :3]
+    d = B_pts @ np.swapaxes(R, -1, -2) + X[..., None, :3, 3] - A_pts      # B_i in H minus A_i
+    length = np.sqrt(np.sum(d * d, axis=-1))
+    w = (d / length[..., None]) @ R                                      # unit leg vectors in T
+    b = np.broadcast_to(B_pts, w.shape)
+    bxw = np.stack([b[..., 1] * w[..., 2] - b[..., 2] * w[..., 1], b[..., 2] * w[..., 0] - b[..., 0] * w[..., 2],
+                    b[..., 0] * w[..., 1] - b[..., 1] * w[..., 0]], axis=-1)
+    return length, np.concatenate([w, bxw], axis=-1)
 
 
 @dataclass
@@ -113,22 +118,8 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
     target = legs + geom.leg_offsets[..., None, :]
     shape = target.shape[:-1]
     X = np.broadcast_to(geom.home if X0 is None else X0, shape + (4, 4)).copy()
-    A_pts = np.asarray(geom.A, dtype=float)[..., None, :, :]            # (..., 1, 6, 3) in H
-    B_pts = np.asarray(geom.B, dtype=float)[..., None, :, :]            # (..., 1, 6, 3) in T
     eye6 = np.eye(6)
-
-    def legs_and_jacobian(X):
-        # same quantities as _legs_in_H, with matmul instead of broadcasting einsum (faster)
-        R = X[..., :3, :3]
-        d = B_pts @ np.swapaxes(R, -1, -2) + X[..., None, :3, 3] - A_pts  # B_i in H minus A_i
-        length = np.sqrt(np.sum(d * d, axis=-1))
-        w = (d / length[..., None]) @ R                                  # unit leg vectors in T
-        b = np.broadcast_to(B_pts, w.shape)
-        bxw = np.stack([b[..., 1] * w[..., 2] - b[..., 2] * w[..., 1], b[..., 2] * w[..., 0] - b[..., 0] * w[..., 2],
-                        b[..., 0] * w[..., 1] - b[..., 1] * w[..., 0]], axis=-1)
-        return length, np.concatenate([w, bxw], axis=-1)
-
-    length, J = legs_and_jacobian(X)
+    length, J = _legs_in_H(geom, X)
     r = length - target
     err = np.max(np.abs(r), axis=-1)
     lam = np.zeros(shape)
@@ -146,7 +137,7 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
             step = -np.einsum("...ij,...j->...i", np.linalg.pinv(A), g)
         step = np.where(active[..., None], step, 0.0)
         Xn = X @ se3.exp6(step)
-        ln, Jn = legs_and_jacobian(Xn)
+        ln, Jn = _legs_in_H(geom, Xn)
         rn = ln - target
         errn = np.max(np.abs(rn), axis=-1)
         better = (np.sum(rn * rn, -1) < np.sum(r * r, -1)) | ~active
