@@ -290,11 +290,8 @@ def cmd_show(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from . import se3
     from . import simulate as S
-    from .calfile import _clean
-    from .export import geometry_to_config
-    from .io import Measurements, atomic_write_text, check_output_path, write_measurements
+    from .io import atomic_write_text, check_output_path
 
     robot = _robot(args)
     noise = parse_noise(args.noise)
@@ -315,19 +312,10 @@ def cmd_simulate(args) -> int:
     ex = S.simulate(robot, model=model, errors=args.errors, n_identification=args.poses,
                     n_validation=args.validation_poses, noise=noise, seed=args.seed, leg_noise=leg_noise)
 
-    def write(path, d):
-        meas = Measurements(q=d.q, legs=d.legs, position=d.T_M_T[:, :3, 3], quat=se3.matrix_to_quat(d.T_M_T[:, :3, :3]))
-        write_measurements(path, meas, force=args.force, inputs=inputs)
-
-    truth = {"format": "iwr-calib/simulation-truth", "version": 1, "robot": robot.name, "model": model,
-             "errors": args.errors, "seed": args.seed, "noise": None if noise is None else noise.to_dict(),
-             "parameters": [dict(p.to_dict(), value=float(v)) for p, v in zip(ex.model.parameters, ex.theta_true)],
-             "true_geometry": geometry_to_config(ex.true_geometry, robot.config, f"{robot.name}_true"),
-             "validation_true_poses": [{"xyz": T[:3, 3].tolist(), "quat": se3.matrix_to_quat(T[:3, :3]).tolist()}
-                                       for T in ex.validation_truth]}
-    write(files[0], ex.identification)
-    write(files[1], ex.validation)
-    atomic_write_text(files[2], json.dumps(_clean(truth), indent=1) + "\n", force=args.force, inputs=inputs)
+    S.write_dataset(files[0], ex.identification, force=args.force, inputs=inputs)
+    S.write_dataset(files[1], ex.validation, force=args.force, inputs=inputs)
+    truth = S.truth_dict(robot, ex, errors=args.errors, seed=args.seed)
+    atomic_write_text(files[2], json.dumps(truth, indent=1) + "\n", force=args.force, inputs=inputs)
     print(f"simulated {args.poses} identification + {args.validation_poses} validation poses of '{robot.name}' "
           f"(model {model}, errors {args.errors}, noise {args.noise or 'laser-tracker'}, seed {args.seed})")
     for f in files:

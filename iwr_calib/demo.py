@@ -96,14 +96,6 @@ def _hours(seconds: float) -> str:
     return f"{seconds / 3600:.3g} h"
 
 
-def _write_csv(path: Path, d, force: bool) -> Path:
-    from . import se3
-    from .io import Measurements, write_measurements
-
-    meas = Measurements(q=d.q, legs=d.legs, position=d.T_M_T[:, :3, 3], quat=se3.matrix_to_quat(d.T_M_T[:, :3, :3]))
-    return write_measurements(path, meas, force=force)
-
-
 def _read_csv(path: Path, robot):
     from .io import read_measurements
     from .objectives import Dataset
@@ -121,22 +113,6 @@ def _equivalent_truth(robot, ex, noise) -> np.ndarray:
     exact = Dataset(q=ex.identification.q, legs=ex.identification.legs, T_M_T=ex.identification_truth)
     return calibrate(robot, exact, model=ex.model.name, method="lm", noise=noise, register=False,
                      reject_outliers=False).theta
-
-
-def _truth_dict(robot, ex, equivalent: np.ndarray, seed: int, noise) -> dict:
-    from . import se3
-    from .calfile import _clean
-    from .export import geometry_to_config
-
-    eq = equivalent
-    return _clean({
-        "format": "iwr-calib/simulation-truth", "version": 1, "robot": robot.name, "model": ex.model.name,
-        "errors": "thesis", "seed": seed, "noise": noise.to_dict(),
-        "parameters": [dict(p.to_dict(), value=float(v), equivalent=float(e))
-                       for p, v, e in zip(ex.model.parameters, ex.theta_true, eq)],
-        "true_geometry": geometry_to_config(ex.true_geometry, robot.config, f"{robot.name}_true"),
-        "validation_true_poses": [{"xyz": T[:3, 3].tolist(), "quat": se3.matrix_to_quat(T[:3, :3]).tolist()}
-                                  for T in ex.validation_truth]})
 
 
 def _model_line(name: str, cal, seconds: float) -> str:
@@ -174,7 +150,7 @@ def run_demo(out_dir="out", seed: int = 0, force: bool = True, quick: bool = Fal
     from .objectives import LASER_TRACKER
     from .report import REPORT_NAME, VIEW_NAME, write_report
     from .robot import load_robot
-    from .simulate import simulate
+    from .simulate import simulate, truth_dict, write_dataset
     from .validate import before_after
 
     t_start = time.perf_counter()
@@ -200,8 +176,8 @@ def run_demo(out_dir="out", seed: int = 0, force: bool = True, quick: bool = Fal
         t = time.perf_counter()
         ex = simulate(robot, model="poe60", errors="thesis", n_identification=n_id, n_validation=n_val,
                       noise=noise, seed=seed)
-        _write_csv(files["identification"], ex.identification, force)
-        _write_csv(files["validation"], ex.validation, force)
+        write_dataset(files["identification"], ex.identification, force=force)
+        write_dataset(files["validation"], ex.validation, force=force)
         data_id = _read_csv(files["identification"], robot)
         data_va = _read_csv(files["validation"], robot)
         timing["simulate"] = time.perf_counter() - t
@@ -230,7 +206,8 @@ def run_demo(out_dir="out", seed: int = 0, force: bool = True, quick: bool = Fal
                               "truth": files["truth"].name,
                               "validation": files["validation"].name}}
         equivalent = _equivalent_truth(robot, ex, noise)
-        atomic_write_text(files["truth"], json.dumps(_truth_dict(robot, ex, equivalent, seed, noise), indent=1)
+        atomic_write_text(files["truth"], json.dumps(truth_dict(robot, ex, errors="thesis", seed=seed,
+                                                                equivalent=equivalent), indent=1)
                           + "\n", force=force)
         save_calibration(cal, files["cal"], force=force, inputs=[files["identification"]], extra_provenance=demo_prov)
         save_calibration(cal_full, files["cal_full"], force=force, inputs=[files["identification"]],

@@ -82,3 +82,33 @@ def simulate(robot, *, model: str = "full", errors: str = "random", n_identifica
     d_va = Dataset(q=cfg.q[valid], legs=legs[valid], T_M_T=measured[valid])
     return Experiment(model=em, theta_true=theta, true_geometry=g_true, identification=d_id, validation=d_va,
                       validation_truth=cfg.T_M_T[valid], identification_truth=cfg.T_M_T[ident], noise=noise)
+
+
+def write_dataset(path, data: Dataset, *, force: bool = False, inputs=()):
+    """Write a simulated dataset (full poses) as a measurement CSV (SI, quaternions xyzw)."""
+    from .io import Measurements, write_measurements
+
+    meas = Measurements(q=data.q, legs=data.legs, position=data.T_M_T[:, :3, 3],
+                        quat=se3.matrix_to_quat(data.T_M_T[:, :3, :3]))
+    return write_measurements(path, meas, force=force, inputs=inputs)
+
+
+def truth_dict(robot, ex: Experiment, *, errors: str, seed: int, equivalent: np.ndarray | None = None) -> dict:
+    """The ``truth.json`` object of a simulated experiment (true errors, true geometry, true
+    validation poses); ``equivalent`` adds the parameters an exact calibration would find."""
+    from .calfile import _clean
+    from .export import geometry_to_config
+
+    params = []
+    for j, (p, v) in enumerate(zip(ex.model.parameters, ex.theta_true)):
+        d = dict(p.to_dict(), value=float(v))
+        if equivalent is not None:
+            d["equivalent"] = float(equivalent[j])
+        params.append(d)
+    return _clean({
+        "format": "iwr-calib/simulation-truth", "version": 1, "robot": robot.name, "model": ex.model.name,
+        "errors": errors, "seed": seed, "noise": None if ex.noise is None else ex.noise.to_dict(),
+        "parameters": params,
+        "true_geometry": geometry_to_config(ex.true_geometry, robot.config, f"{robot.name}_true"),
+        "validation_true_poses": [{"xyz": T[:3, 3].tolist(), "quat": se3.matrix_to_quat(T[:3, :3]).tolist()}
+                                  for T in ex.validation_truth]})
