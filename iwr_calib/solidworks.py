@@ -153,6 +153,7 @@ class SolidworksResult:
     after: dict
     thesis: dict
     per_pose: dict = field(default_factory=dict)
+    errors: dict = field(default_factory=dict)   # validate.pose_errors before/after (verification poses)
 
     def to_dict(self) -> dict:
         from .calfile import _clean
@@ -207,7 +208,8 @@ def reproduce(robot=None, data: Dataset | None = None, *, model: str = "full", p
     return SolidworksResult(noise_floor=floor, identifiability=ident_summary, calibration=cal,
                             base_xyz_m=b[:3, 3].tolist(), base_rotation_rad=float(np.linalg.norm(se3.log3(b[:3, :3]))),
                             outliers=outliers, before=summarize(e_before), after=summarize(e_after),
-                            thesis=thesis_errors(data), per_pose=per_pose)
+                            thesis=thesis_errors(data), per_pose=per_pose,
+                            errors={"before": e_before, "after": e_after})
 
 
 def comparison_table(res: SolidworksResult) -> str:
@@ -236,19 +238,22 @@ def run_solidworks(data=None, out_dir="out/solidworks", model="full", force=Fals
     robot = load_robot("iwr")
     ds = load_solidworks(data, robot=robot)
     out = Path(out_dir)
-    files = {"json": out / "solidworks.json", "cal": out / "solidworks_cal.json"}
+    files = {"json": out / "solidworks.json", "cal": out / "solidworks_cal.json",
+             "legs": out / "legs_before_after.png", "position": out / "position_before_after.png",
+             "orientation": out / "orientation_before_after.png"}
     for f in files.values():
         check_output_path(f, force=force, inputs=[data or DATA_PATH])
     res = reproduce(robot, ds, model=model)
     d = res.to_dict()
     atomic_write_text(files["json"], json.dumps(d, indent=1) + "\n", force=force)
     save_calibration(res.calibration, files["cal"], force=force, inputs=[data or DATA_PATH])
-    try:
-        from . import plots
+    from .plots import plot_pose_errors
 
-        plots.solidworks_figures(res, out, force=force)
-    except (ImportError, AttributeError):
-        pass
+    labels = res.per_pose["pose"]
+    for quantity, figs in (("legs", "25-26"), ("position", "29-30"), ("orientation", "27-28")):
+        plot_pose_errors(res.errors["before"], res.errors["after"], quantity=quantity, labels=labels,
+                         title=f"Solidworks verification poses 26-45 (thesis Figs. {figs})", path=files[quantity],
+                         force=force)
     if as_json:
         print(json.dumps(d, indent=1))
         return 0
@@ -262,5 +267,6 @@ def run_solidworks(data=None, out_dir="out/solidworks", model="full", force=Fals
     for o in res.outliers:
         print(f"outlier: {o['explanation']['text']}")
     print(comparison_table(res))
-    print(f"wrote {files['json']}\nwrote {files['cal']}")
+    for f in files.values():
+        print(f"wrote {f}")
     return 0

@@ -68,3 +68,16 @@ def test_verification_reaches_noise_floor_and_beats_thesis(result):
     assert after["pos_rms_m"] < thesis["pos_rms_m"] / 4
     table = SW.comparison_table(result)
     assert "thesis after" in table and "noise floor" in table
+
+
+def test_command_writes_json_calibration_and_figures(tmp_path, capsys):
+    import json
+
+    assert SW.run_solidworks(out_dir=tmp_path) == 0
+    out = capsys.readouterr().out
+    assert "thesis after" in out
+    d = json.loads((tmp_path / "solidworks.json").read_text())
+    assert {o["pose"] for o in d["outliers"]} >= {1, 2, 3}
+    for name in ("legs", "position", "orientation"):
+        png = tmp_path / f"{name}_before_after.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
