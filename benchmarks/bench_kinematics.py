@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from iwr_calib import closure as C
-from iwr_calib import kinematics as K
-from iwr_calib import workspace as W
-from iwr_calib.robot import load_robot
+from iwr_calib.model import closure as C
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import workspace as W
+from iwr_calib.model.robot import load_robot
 
 TARGET_US = 50.0
 OUT = Path(__file__).resolve().parent / "results" / "kinematics.json"

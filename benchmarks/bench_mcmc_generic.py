@@ -25,8 +25,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from iwr_calib.correlation import analyze_correlation  # noqa: E402
-from iwr_calib.mcmc import adaptive_metropolis  # noqa: E402
+from iwr_calib.bayes.correlation import analyze_correlation  # noqa: E402
+from iwr_calib.bayes.mcmc import adaptive_metropolis  # noqa: E402
 
 
 def make_problem(d: int = 36, m: int = 600, seed: int = 0, cost_us: float = 100.0):

@@ -73,7 +73,7 @@ _ROBOTS: dict = {}
 
 
 def robot(name: str):
-    from iwr_calib.robot import load_robot
+    from iwr_calib.model.robot import load_robot
 
     if name not in _ROBOTS:
         _ROBOTS[name] = load_robot(name)
@@ -90,7 +90,7 @@ def patch_de_if_broken() -> str | None:
     """
     import numpy as np
 
-    from iwr_calib import identify as I
+    from iwr_calib.calibrate import identify as I
 
     class _Probe:
         idx = np.array([0, 1])
@@ -146,10 +146,10 @@ def de_problem(model: str, n: int, noisy: bool, seed: int = 0) -> DEProblem:
     """
     import numpy as np
 
-    from iwr_calib import errormodels as EM
-    from iwr_calib.identify import calibrate
-    from iwr_calib.objectives import LASER_TRACKER, Objective
-    from iwr_calib.simulate import simulate
+    from iwr_calib.calibrate import errormodels as EM
+    from iwr_calib.calibrate.identify import calibrate
+    from iwr_calib.calibrate.objectives import LASER_TRACKER, Objective
+    from iwr_calib.measure.simulate import simulate
 
     p = DEProblem(key=f"{model}_{n}_{'noisy' if noisy else 'free'}", model=model, n=n, noisy=noisy, seed=seed)
     rb = robot(p.config)
@@ -222,7 +222,7 @@ def _de_result(p: DEProblem, tr: _Tracker, opts, wall: float, hist: list, f_fina
 
 def run_de(p: DEProblem, opts, method: str = "de", budget: float = 60.0, stop_at: float | None = None) -> dict:
     """One library DE (or DE+LM) calibration of ``p`` (``calibrate``), stopped at ``stop_at`` or ``budget`` s."""
-    from iwr_calib.identify import calibrate
+    from iwr_calib.calibrate.identify import calibrate
 
     tr = _Tracker(p, budget, stop_at)
     cal = calibrate(robot(p.config), p.exp.identification, model=p.model, method=method, de=opts,
@@ -282,14 +282,14 @@ def run_de_whitened(p: DEProblem, opts, budget: float = 60.0, stop_at: float | N
 # Each row function takes ``quick`` and returns a dict with at least ``value`` (in ``unit``).
 
 def _poses(n: int, config: str = "iwr", seed: int = 0):
-    from iwr_calib.workspace import sample_configurations
+    from iwr_calib.model.workspace import sample_configurations
 
     rb = robot(config)
     return sample_configurations(rb.geometry, rb.ranges, n, seed=seed)
 
 
 def row_fk_single(quick):
-    from iwr_calib import kinematics as K
+    from iwr_calib.model import kinematics as K
 
     c = _poses(1)
     g = robot("iwr").geometry
@@ -299,7 +299,7 @@ def row_fk_single(quick):
 
 
 def row_fk_batch(quick):
-    from iwr_calib import kinematics as K
+    from iwr_calib.model import kinematics as K
 
     n = 1000
     c = _poses(n)
@@ -312,7 +312,7 @@ def row_fk_batch(quick):
 
 
 def row_fk_closure(quick):
-    from iwr_calib import closure as C
+    from iwr_calib.model import closure as C
 
     n = 5 if quick else 20
     c = _poses(n)
@@ -323,7 +323,7 @@ def row_fk_closure(quick):
 
 
 def row_ik_batch(quick):
-    from iwr_calib import kinematics as K
+    from iwr_calib.model import kinematics as K
 
     n = 1000
     c = _poses(n)
@@ -333,8 +333,8 @@ def row_ik_batch(quick):
 
 
 def _objective_row(kind, quick):
-    from iwr_calib.objectives import Objective
-    from iwr_calib.simulate import simulate
+    from iwr_calib.calibrate.objectives import Objective
+    from iwr_calib.measure.simulate import simulate
 
     rb = robot("iwr")
     ex = simulate(rb, model="full", errors="random", n_identification=100, n_validation=1, seed=0)
@@ -355,8 +355,8 @@ def row_obj_forward(quick):
 
 
 def _lm(model, n, config, repeats, errors):
-    from iwr_calib.identify import calibrate
-    from iwr_calib.simulate import simulate
+    from iwr_calib.calibrate.identify import calibrate
+    from iwr_calib.measure.simulate import simulate
 
     rb = robot(config)
     ex = simulate(rb, model=model, errors=errors, n_identification=n, n_validation=1, seed=0)
@@ -402,7 +402,7 @@ def _de_row(model, n, noisy, which):
     """DE rows.  ``which``: thesis (DEOptions.thesis()), default (DEOptions()), recommended
     (DEOptions(**RECOMMENDED)), whitened (RECOMMENDED + the whitening proposal), de+lm."""
     def fn(quick):
-        from iwr_calib.identify import DEOptions
+        from iwr_calib.calibrate.identify import DEOptions
 
         note = patch_de_if_broken()
         p = de_problem(model, n, noisy)
@@ -514,7 +514,7 @@ def row_de_workers(quick):
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    from iwr_calib.identify import DEOptions
+    from iwr_calib.calibrate.identify import DEOptions
 
     note = patch_de_if_broken()
     p = de_problem("poe60", 100 if not quick else 25, True)
@@ -561,7 +561,7 @@ def row_de_workers(quick):
 
 def row_de_generation_scaling(quick):
     """DE generation time vs population (poe60, 100 noisy poses)."""
-    from iwr_calib.identify import DEOptions
+    from iwr_calib.calibrate.identify import DEOptions
 
     patch_de_if_broken()
     p = de_problem("poe60", 100, True)
@@ -578,13 +578,13 @@ def row_de_generation_scaling(quick):
 
 def row_mcmc(quick):
     try:
-        from iwr_calib import bayes
+        from iwr_calib.bayes import pipeline as bayes
     except Exception as e:  # noqa: BLE001 - the row says "not available"
         return {"value": None, "unit": "s", "available": False, "reason": f"{type(e).__name__}: {e}"[:200]}
     import inspect
 
-    from iwr_calib.identify import calibrate
-    from iwr_calib.simulate import simulate
+    from iwr_calib.calibrate.identify import calibrate
+    from iwr_calib.measure.simulate import simulate
 
     rb = robot("thesis_dh")
     ex = simulate(rb, model="dh36", errors="thesis", n_identification=100, n_validation=1, seed=0)
@@ -686,9 +686,9 @@ def child_main(key: str, quick: bool) -> int:
     import numpy  # noqa: F401  - import cost and memory outside the row
     import pinocchio  # noqa: F401
 
-    import iwr_calib.identify  # noqa: F401
+    import iwr_calib.calibrate.identify  # noqa: F401
 
-    for mod in ("iwr_calib.fastkin", "iwr_calib.bayes"):  # optional modules (numba, samplers)
+    for mod in ("iwr_calib.model.fastkin", "iwr_calib.bayes.pipeline"):  # optional modules (numba, samplers)
         try:
             importlib.import_module(mod)
         except Exception:  # noqa: BLE001

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from iwr_calib import se3
-from iwr_calib.objectives import LASER_TRACKER
-from iwr_calib.serial import SerialRobot, calibrate_serial, simulate_serial, validate_serial
+from iwr_calib.model import se3
+from iwr_calib.calibrate.objectives import LASER_TRACKER
+from iwr_calib.serial.chain import SerialRobot, calibrate_serial, simulate_serial, validate_serial
 
 
 def row(label: str, s: dict) -> str:

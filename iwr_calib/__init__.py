@@ -25,4 +25,24 @@ import os as _os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
+
+from iwr_calib import _compat  # noqa: E402
+
+_compat.install()
+
+
+def load_robot(*args, **kwargs):
+    """Load a robot: ``load_robot("iwr")``, ``"thesis_dh"`` or a config YAML path
+    (see :func:`iwr_calib.model.robot.load_robot`)."""
+    from iwr_calib.model.robot import load_robot as _load
+
+    return _load(*args, **kwargs)
+
+
+def __getattr__(name: str):
+    if name in _compat.MOVED:  # ``iwr_calib.kinematics`` as an attribute, as in release 0.1
+        import importlib
+
+        return importlib.import_module(f"iwr_calib.{_compat.MOVED[name]}")
+    raise AttributeError(f"module 'iwr_calib' has no attribute {name!r}")

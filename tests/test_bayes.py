@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from iwr_calib import bayes as B
-from iwr_calib import identify as I
-from iwr_calib import simulate as S
-from iwr_calib.objectives import Noise
-from iwr_calib.robot import load_robot
+from iwr_calib.bayes import pipeline as B
+from iwr_calib.calibrate import identify as I
+from iwr_calib.measure import simulate as S
+from iwr_calib.calibrate.objectives import Noise
+from iwr_calib.model.robot import load_robot
 
 
 @pytest.fixture(scope="module")

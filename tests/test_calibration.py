@@ -5,16 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from iwr_calib import errormodels as EM
-from iwr_calib import identify as I
-from iwr_calib import kinematics as K
-from iwr_calib import presets, se3
-from iwr_calib import simulate as S
-from iwr_calib import validate as V
-from iwr_calib.identifiability import analyse
-from iwr_calib.identify import DEOptions
-from iwr_calib.objectives import Dataset, Noise, Objective
-from iwr_calib.robot import load_robot
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate import identify as I
+from iwr_calib.model import kinematics as K
+from iwr_calib.calibrate import presets
+from iwr_calib.model import se3
+from iwr_calib.measure import simulate as S
+from iwr_calib.calibrate import validate as V
+from iwr_calib.calibrate.identifiability import analyse
+from iwr_calib.calibrate.identify import DEOptions
+from iwr_calib.calibrate.objectives import Dataset, Noise, Objective
+from iwr_calib.model.robot import load_robot
 
 
 @pytest.fixture(scope="module")
@@ -253,7 +254,7 @@ def test_too_few_poses_is_a_clear_error(iwr):
 
 def test_compensation_puts_the_true_robot_on_target(iwr):
     """Leg commands from the calibrated model drive the TRUE robot to the targets (noise level)."""
-    from iwr_calib.compensate import leg_commands
+    from iwr_calib.deploy.compensate import leg_commands
 
     ex = S.simulate(iwr, model="poe60", errors="thesis", n_identification=50, n_validation=20, noise=Noise(), seed=21)
     cal = I.calibrate(iwr, ex.identification, model="poe60")

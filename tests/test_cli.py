@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iwr_calib import kinematics as K
-from iwr_calib.calfile import load_calibration
-from iwr_calib.cli import build_parser, main
-from iwr_calib.closure import close_loops
-from iwr_calib.io import read_measurements
-from iwr_calib.robot import load_robot
+from iwr_calib.model import kinematics as K
+from iwr_calib.calibrate.calfile import load_calibration
+from iwr_calib.cli.app import build_parser, main
+from iwr_calib.model.closure import close_loops
+from iwr_calib.measure.csvio import read_measurements
+from iwr_calib.model.robot import load_robot
 
 N_ID, N_VA, SEED = 20, 8, 3
 SIX_KEYS = ("legs_rms_m", "legs_max_m", "pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from iwr_calib import errormodels as EM
-from iwr_calib import fastkin
-from iwr_calib import kinematics as K
-from iwr_calib import simulate as S
-from iwr_calib.robot import load_robot
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.model import fastkin
+from iwr_calib.model import kinematics as K
+from iwr_calib.measure import simulate as S
+from iwr_calib.model.robot import load_robot
 
 
 @pytest.mark.parametrize("config,model", [("thesis_dh", "dh54"), ("iwr", "full"), ("iwr", "poe60")])

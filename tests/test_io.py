@@ -1,4 +1,4 @@
-"""Tests of iwr_calib.io: the measurement CSV contract, its error messages, safe outputs."""
+"""Tests of iwr_calib.measure.csvio: the measurement CSV contract, its error messages, safe outputs."""
 
 from __future__ import annotations
 
@@ -14,17 +14,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from iwr_calib import io as iio
+from iwr_calib.measure import csvio as iio
 from iwr_calib.errors import InputError, OutputError, UserError
-from iwr_calib.io import (
-    Measurements,
-    atomic_write_bytes,
-    atomic_write_text,
-    check_output_path,
-    file_sha256,
-    read_measurements,
-    write_measurements,
-)
+from iwr_calib.files import atomic_write_bytes, atomic_write_text, check_output_path, file_sha256
+from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
 
 HEADER_POSE = "q1,q2,q3,q4,l1,l2,l3,l4,l5,l6,x,y,z,qx,qy,qz,qw"
 ROW_POSE = [

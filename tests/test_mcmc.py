@@ -1,4 +1,4 @@
-"""Tests of the generic sampler (iwr_calib.mcmc), the correlation analysis and the MCMC plots.
+"""Tests of the generic sampler (iwr_calib.bayes.mcmc), the correlation analysis and the MCMC plots.
 
 The reference case is a linear-Gaussian model y = J theta + e, e ~ N(0, sigma^2 I), flat prior,
 whose posterior is exactly N(theta_hat, sigma^2 (J^T J)^-1).  J has two nearly collinear columns
@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from iwr_calib.correlation import (
+from iwr_calib.bayes.correlation import (
     analyze_correlation,
     compare_with_null_space,
     correlated_groups,
     multiple_correlation,
 )
 from iwr_calib.errors import ClosureError, InputError, UserError
-from iwr_calib.mcmc import (
+from iwr_calib.bayes.mcmc import (
     Posterior,
     adaptive_metropolis,
     emcee_sample,
@@ -466,7 +466,7 @@ def banana(theta: np.ndarray, a: float = 1.0, b: float = 1.0) -> np.ndarray:
 
 
 def test_banana_smoke_and_plots(tmp_path) -> None:
-    from iwr_calib import mcmc_plots
+    from iwr_calib.present import mcmc_plots
 
     p = adaptive_metropolis(banana, np.array([0.0, 1.0]), n_samples=16_000, sigma=1.0,
                             cov0=np.eye(2), seed=0, names=["x1", "x2"])

@@ -20,14 +20,14 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from iwr_calib import closure as C
-from iwr_calib import kinematics as K
-from iwr_calib import se3
-from iwr_calib import workspace as W
-from iwr_calib.config import ACTUATED_JOINTS, read_config, validate_config
+from iwr_calib.model import closure as C
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.model import workspace as W
+from iwr_calib.model.config import ACTUATED_JOINTS, read_config, validate_config
 from iwr_calib.errors import ConfigError
-from iwr_calib.geometry import Geometry
-from iwr_calib.robot import expand_urdf, load_robot, load_robot_from_dict
+from iwr_calib.model.geometry import Geometry
+from iwr_calib.model.robot import expand_urdf, load_robot, load_robot_from_dict
 
 CONFIGS = ("iwr", "thesis_dh")
 

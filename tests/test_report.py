@@ -1,4 +1,4 @@
-"""Tests of the calibration report (iwr_calib.report), its figures (iwr_calib.plots) and the demo."""
+"""Tests of the calibration report (iwr_calib.present.report), its figures (iwr_calib.present.plots) and the demo."""
 
 from __future__ import annotations
 
@@ -11,18 +11,18 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from iwr_calib import plots as P
-from iwr_calib import se3
-from iwr_calib.calfile import load_calibration, save_calibration
-from iwr_calib.demo import limit_blas_threads, run_demo
+from iwr_calib.present import plots as P
+from iwr_calib.model import se3
+from iwr_calib.calibrate.calfile import load_calibration, save_calibration
+from iwr_calib.thesis.demo import limit_blas_threads, run_demo
 from iwr_calib.errors import DataError, OutputError
-from iwr_calib.identify import calibrate
-from iwr_calib.io import Measurements, read_measurements, write_measurements
-from iwr_calib.objectives import Dataset
-from iwr_calib.report import SECTIONS, write_report
-from iwr_calib.robot import load_robot
-from iwr_calib.simulate import simulate
-from iwr_calib.validate import before_after, pose_errors
+from iwr_calib.calibrate.identify import calibrate
+from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
+from iwr_calib.calibrate.objectives import Dataset
+from iwr_calib.present.report import SECTIONS, write_report
+from iwr_calib.model.robot import load_robot
+from iwr_calib.measure.simulate import simulate
+from iwr_calib.calibrate.validate import before_after, pose_errors
 
 URL = re.compile(r"(?:https?|ftp|wss?):|(?:src|href)\s*=\s*[\"']?//", re.IGNORECASE)
 
@@ -92,7 +92,7 @@ def test_plots_return_figures_and_write_png(small, robot, tmp_path):
 
 
 def test_display_units():
-    from iwr_calib.parameters import Parameter
+    from iwr_calib.calibrate.parameters import Parameter
 
     kinds = ("prismatic", "prismatic", "revolute", "revolute")
     assert P.display_unit(Parameter("A1", "point", "x"), kinds) == (1e3, "mm")
@@ -156,7 +156,8 @@ def test_report_without_data_and_posterior(small, tmp_path):
     d["provenance"]["sha256"] = "0" * 64
     names = [p["name"] for p in d["parameters"] if p["identifiable"]][:3]
     try:
-        from iwr_calib import mcmc, mcmc_plots  # noqa: F401  (another module's; optional here)
+        from iwr_calib.bayes import mcmc
+        from iwr_calib import mcmc_plots  # noqa: F401  (another module's; optional here)
     except ImportError:
         mcmc = None
     if mcmc is not None:

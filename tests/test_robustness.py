@@ -28,19 +28,19 @@ import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from iwr_calib import cli
-from iwr_calib import io as iio
-from iwr_calib import kinematics as K
-from iwr_calib import se3
-from iwr_calib import wires as W
-from iwr_calib.config import CONFIG_DIR
+from iwr_calib.cli import app as cli
+from iwr_calib.measure import csvio as iio
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.measure import wires as W
+from iwr_calib.model.config import CONFIG_DIR
 from iwr_calib.errors import ClosureError, ConfigError, DataError, InputError, UserError
-from iwr_calib.identify import calibrate
-from iwr_calib.io import Measurements, read_measurements, write_measurements
-from iwr_calib.objectives import Dataset
-from iwr_calib.robot import load_robot
-from iwr_calib.simulate import simulate
-from iwr_calib.validate import before_after
+from iwr_calib.calibrate.identify import calibrate
+from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
+from iwr_calib.calibrate.objectives import Dataset
+from iwr_calib.model.robot import load_robot
+from iwr_calib.measure.simulate import simulate
+from iwr_calib.calibrate.validate import before_after
 
 EXE = Path(sys.executable).with_name("iwr-calib")
 HEADER = ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6", "x", "y", "z", "qx", "qy", "qz", "qw"]
@@ -503,7 +503,7 @@ def test_outliers_are_flagged_with_their_residuals(outlier_runs):
 
 def test_fit_without_outliers_is_the_result(outlier_runs):
     """CAL.json is the fit of the other rows: the same predictions as calibrating them alone."""
-    from iwr_calib.calfile import load_calibration
+    from iwr_calib.calibrate.calfile import load_calibration
 
     assert outlier_runs["rest"]["cal"]["outliers"] == []
     d = outlier_runs["dir"]

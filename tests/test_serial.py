@@ -1,4 +1,4 @@
-"""Serial-robot calibration (iwr_calib.serial) on the UR5 of example-robot-data.
+"""Serial-robot calibration (iwr_calib.serial.chain) on the UR5 of example-robot-data.
 
 What is checked, and against what:
 
@@ -32,10 +32,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from iwr_calib import se3
+from iwr_calib.model import se3
 from iwr_calib.errors import ConfigError, DataError, UserError
-from iwr_calib.objectives import LASER_TRACKER, Noise
-from iwr_calib.serial import (ROUNDOFF, SerialObjective, SerialRobot, analyse_serial, base_parameter_values,
+from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
+from iwr_calib.serial.chain import (ROUNDOFF, SerialObjective, SerialRobot, analyse_serial, base_parameter_values,
                               calibrate_serial, random_errors, simulate_serial, validate_serial)
 
 TARGET = se3.exp6(np.array([0.05, 0.03, 0.04, 0.0, 0.0, 0.0]))   # a reflector 7 cm off the flange axis

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from iwr_calib import solidworks as SW
+from iwr_calib.thesis import solidworks as SW
 
 
 @pytest.fixture(scope="module")
@@ -33,11 +33,11 @@ def test_outliers_are_found_and_explained(result):
 def test_identifiability_reports_idle_joints(result):
     """q1 and q3 never move: the full model loses 6 of its 54 directions; the thesis' POE model
     (Table 13) cannot identify v1 and the twist of q3 -- reported, not 'identified'."""
-    from iwr_calib import errormodels as EM
-    from iwr_calib.identifiability import analyse
-    from iwr_calib.identify import idle_joint_notes
-    from iwr_calib.objectives import Objective
-    from iwr_calib.robot import load_robot
+    from iwr_calib.calibrate import errormodels as EM
+    from iwr_calib.calibrate.identifiability import analyse
+    from iwr_calib.calibrate.identify import idle_joint_notes
+    from iwr_calib.calibrate.objectives import Objective
+    from iwr_calib.model.robot import load_robot
 
     ident = result.identifiability
     assert ident["joints_never_moved"] == ["q1", "q3"]

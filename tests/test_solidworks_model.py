@@ -1,7 +1,7 @@
 """The ``iwr`` config reproduces the thesis' Solidworks data (Ch. 5, Tables 11 and 12).
 
 Table 12's wire lengths give the tool pose in the wire frame {w} (= the measurement frame M) by
-the 3-2-1 trilateration of :mod:`iwr_calib.wires` (Table 10 geometry with the errata of
+the 3-2-1 trilateration of :mod:`iwr_calib.measure.wires` (Table 10 geometry with the errata of
 ``shared/data/README.md``).  With M offset from S by a translation t fitted by least squares,
 the ``iwr`` inverse kinematics must then reproduce Table 11's leg lengths from those poses and
 Table 11's carriage readings.  Poses that do not fit (per-pose rms leg error > 5x the median)
@@ -24,9 +24,10 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from iwr_calib import kinematics as K
-from iwr_calib import se3, wires
-from iwr_calib.robot import load_robot
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.measure import wires
+from iwr_calib.model.robot import load_robot
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "data" / "solidworks_ch5.csv"

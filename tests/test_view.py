@@ -1,4 +1,4 @@
-"""Tests of the offline meshcat scenes (iwr_calib.view): HTML content, layout, errors, browser render."""
+"""Tests of the offline meshcat scenes (iwr_calib.present.view): HTML content, layout, errors, browser render."""
 
 from __future__ import annotations
 
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 import umsgpack
 
-from iwr_calib import view as V
-from iwr_calib.closure import close_loops
+from iwr_calib.present import view as V
+from iwr_calib.model.closure import close_loops
 from iwr_calib.errors import ClosureError, DataError, OutputError, UserError
-from iwr_calib.robot import load_robot
-from iwr_calib.workspace import sample_configurations
+from iwr_calib.model.robot import load_robot
+from iwr_calib.model.workspace import sample_configurations
 
 CHROMIUM = Path("/usr/bin/chromium")
 # what the pages may contain that looks like a URL but is never fetched (XML namespaces)
@@ -43,7 +43,7 @@ def pair(robot):
 
 
 def commands_of(html: str) -> list[dict]:
-    """Decode the meshcat commands embedded in a page written by iwr_calib.view."""
+    """Decode the meshcat commands embedded in a page written by iwr_calib.present.view."""
     block = html[html.index("var commands = ["):]
     block = block[:block.index("];")]
     return [umsgpack.unpackb(base64.b64decode(s)) for s in re.findall(r'"([A-Za-z0-9+/=]+)"', block)]

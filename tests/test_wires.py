@@ -1,4 +1,4 @@
-"""Tests of the 3-2-1 wire-based pose measurement system (iwr_calib.wires, thesis Ch. 5)."""
+"""Tests of the 3-2-1 wire-based pose measurement system (iwr_calib.measure.wires, thesis Ch. 5)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from iwr_calib import wires as W
+from iwr_calib.measure import wires as W
 from iwr_calib.errors import ConfigError, DataError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,0 +1,135 @@
+"""CAL.json: the calibration file (a contract: keys are kept and extended, never renamed).
+
+Top-level keys: ``format`` ("iwr-calib/calibration"), ``version`` (1), ``robot`` ("iwr"),
+``robot_name``, ``robot_config`` (the nominal config it was calibrated from), ``model``,
+``objective``, ``method``, ``noise``, ``parameters`` (list of {element, kind, axis, name, unit,
+value, std, identifiable}; SI units), ``identifiable`` (names), ``unidentifiable``
+(descriptions), ``identifiability`` (rank, condition number, observability indices...),
+``fit``, ``outliers`` (1-based data rows with their residuals), ``base`` (pose of the robot
+base frame in the measurement frame: ``xyz`` m, ``quat`` xyzw), ``nominal_base``,
+``geometry`` (the calibrated robot as a robot config), ``posterior`` (MCMC summary or null),
+``history`` (DE convergence), ``provenance`` (data file and hash, versions, seed, time).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from iwr_calib import __version__
+from iwr_calib.model import se3
+from iwr_calib.model.config import ROBOT_FAMILY, validate_config
+from iwr_calib.errors import ConfigError
+from iwr_calib.deploy.export import geometry_from_config, geometry_to_config
+from iwr_calib.model.geometry import Geometry
+from iwr_calib.files import atomic_write_text
+
+FORMAT = "iwr-calib/calibration"
+VERSION = 1
+
+
+def _pose_dict(T: np.ndarray) -> dict:
+    return {"xyz": [float(x) for x in T[:3, 3]], "quat": [float(x) for x in se3.matrix_to_quat(T[:3, :3])]}
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not np.isfinite(x) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    return x
+
+
+def versions() -> dict:
+    import pinocchio
+    import scipy
+
+    return {"iwr_calib": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
+            "scipy": scipy.__version__, "python": platform.python_version()}
+
+
+def calibration_to_dict(cal, extra_provenance: dict | None = None) -> dict:
+    """The CAL.json object of a :class:`~iwr_calib.calibrate.identify.Calibration`."""
+    ident = cal.identifiability
+    id_set = set(ident.identifiable)
+    params = []
+    for j, p in enumerate(cal.parameters):
+        d = p.to_dict()
+        d.update({"value": float(cal.theta[j]), "std": float(cal.std[j]) if np.isfinite(cal.std[j]) else None,
+                  "identifiable": j in id_set})
+        params.append(d)
+    geometry_cfg = geometry_to_config(cal.geometry, cal.robot_config, f"{cal.robot_name}_calibrated",
+                                      f"{cal.robot_name} calibrated with model {cal.model} ({cal.method})")
+    prov = dict(cal.provenance)
+    prov.update(versions())
+    prov["created"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    prov.update(extra_provenance or {})
+    return _clean({
+        "format": FORMAT, "version": VERSION, "robot": ROBOT_FAMILY, "robot_name": cal.robot_name,
+        "robot_config": cal.robot_config, "model": cal.model, "objective": cal.objective, "method": cal.method,
+        "noise": cal.noise.to_dict(), "parameters": params,
+        "identifiable": [cal.parameters[i].name for i in ident.identifiable],
+        "unidentifiable": ident.descriptions(),
+        "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
+        "fit": cal.fit, "outliers": cal.outliers, "base": _pose_dict(cal.geometry.base),
+        "nominal_base": _pose_dict(cal.nominal.base), "geometry": geometry_cfg, "posterior": cal.posterior,
+        "history": cal.history, "provenance": prov})
+
+
+def save_calibration(cal, path: str | Path, *, force: bool = False, inputs=(), extra_provenance=None) -> Path:
+    """Write CAL.json atomically (refusing to overwrite inputs, or existing files without force)."""
+    text = json.dumps(calibration_to_dict(cal, extra_provenance), indent=1)
+    return atomic_write_text(path, text + "\n", force=force, inputs=inputs)
+
+
+@dataclass
+class LoadedCalibration:
+    """A calibration read back: the raw dict, the calibrated geometry, the nominal config."""
+
+    data: dict
+    geometry: Geometry
+    robot_config: dict
+    path: Path
+
+    @property
+    def base(self) -> np.ndarray:
+        return self.geometry.base
+
+
+def load_calibration(path: str | Path, expect_robot: str | None = None) -> LoadedCalibration:
+    """Read CAL.json; :class:`ConfigError` if malformed, of another version or another robot."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: calibration file not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ConfigError(f"{path}: not a readable calibration file ({err})") from None
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise ConfigError(f"{path}: not an iwr-calib calibration file (format {d.get('format') if isinstance(d, dict) else None!r})")
+    if d.get("version") != VERSION:
+        raise ConfigError(f"{path}: calibration file version {d.get('version')!r} is not supported (this is version {VERSION})")
+    if d.get("robot") != ROBOT_FAMILY:
+        raise ConfigError(f"{path}: calibration is for robot {d.get('robot')!r}, not {ROBOT_FAMILY!r}")
+    for key in ("geometry", "robot_config", "parameters", "base"):
+        if key not in d:
+            raise ConfigError(f"{path}: calibration file lacks '{key}'")
+    geom_cfg = validate_config(d["geometry"], f"{path}: geometry")
+    nominal_cfg = validate_config(d["robot_config"], f"{path}: robot_config")
+    if expect_robot and nominal_cfg.get("name") != expect_robot:
+        raise ConfigError(f"{path}: calibration was made for robot config {nominal_cfg.get('name')!r}, "
+                          f"not {expect_robot!r}")
+    return LoadedCalibration(data=d, geometry=geometry_from_config(geom_cfg), robot_config=nominal_cfg, path=path)

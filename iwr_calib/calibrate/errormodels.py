@@ -1,0 +1,322 @@
+"""Error models: maps from a parameter vector to a perturbed robot geometry.
+
+Every model maps ``theta (n,)`` (or a population ``(P, n)``) to a :class:`Geometry` that the
+same exact kinematics as the nominal robot then use (no first-order expansion), and to a
+perturbed Pinocchio model (:meth:`ErrorModel.perturbed_robot`).  Models:
+
+* ``full`` (82 parameters, the default): base frame (6), a 6-DOF placement error and an offset
+  for each carriage joint (4 x 7), the carriage tip (6), A_i and B_i (36), leg offsets (6).
+  Deliberately redundant: :mod:`iwr_calib.calibrate.identifiability` finds what the data determine.
+* ``dh54`` / ``dh36``: the thesis' DH hybrid model (Ch. 3.1.2; 12 DH errors of the carriage,
+  42 / 24 of the hexapod; ``dh36`` has no A_i errors).  Needs a config with a ``dh`` table.
+* ``poe60``: the thesis' POE model (Ch. 3.2.2; 18 twist components of the carriage joints in S,
+  normalised to unit axes / orthogonal moments as in Ch. 4.3, plus the 42 hexapod errors).
+
+Derivatives: every model provides :meth:`ErrorModel.tangent_jacobian`, the derivative of the
+geometry w.r.t. theta expressed in the ``full`` tangent (right twists of placements, offsets,
+point shifts).  It does not depend on the poses and is taken by central differences of the
+cheap parameter-to-geometry map; all pose-dependent derivatives are analytic
+(:mod:`iwr_calib.calibrate.objectives`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from iwr_calib.model import se3
+from iwr_calib.errors import ConfigError, UserError
+from iwr_calib.model.geometry import Geometry
+from iwr_calib.model.kinematics import joint_motions
+from iwr_calib.calibrate.parameters import Parameter
+
+PLACEMENT_AXES = ("tx", "ty", "tz", "rx", "ry", "rz")
+XYZ = ("x", "y", "z")
+
+
+def full_parameters() -> tuple[Parameter, ...]:
+    """The 82 parameters of the ``full`` model (also the tangent layout of every model)."""
+    ps = [Parameter("base", "placement", a) for a in PLACEMENT_AXES]
+    for k in range(1, 5):
+        ps += [Parameter(f"q{k}", "placement", a) for a in PLACEMENT_AXES]
+        ps.append(Parameter(f"q{k}", "offset"))
+    ps += [Parameter("tip", "placement", a) for a in PLACEMENT_AXES]
+    ps += [Parameter(f"A{i}", "point", a) for i in range(1, 7) for a in XYZ]
+    ps += [Parameter(f"B{i}", "point", a) for i in range(1, 7) for a in XYZ]
+    ps += [Parameter(f"l{i}", "offset") for i in range(1, 7)]
+    return tuple(ps)
+
+
+FULL = full_parameters()
+N_TANGENT = len(FULL)
+# slices of the tangent vector
+T_BASE = slice(0, 6)
+T_JOINT = [slice(6 + 7 * k, 12 + 7 * k) for k in range(4)]
+T_OFFSET = [6 + 7 * k + 6 for k in range(4)]
+T_TIP = slice(34, 40)
+T_A = slice(40, 58)
+T_B = slice(58, 76)
+T_LEG = slice(76, 82)
+N_CHAIN = 40  # base, joints (placement + offset), tip
+
+
+def _stack(theta: np.ndarray) -> np.ndarray:
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim not in (1, 2):
+        raise ValueError("theta must be (n,) or (P, n)")
+    return theta
+
+
+def apply_tangent(g: Geometry, delta: np.ndarray) -> Geometry:
+    """Geometry perturbed by a ``full`` tangent vector ``delta (82,)`` or ``(P, 82)``."""
+    delta = _stack(delta)
+    lead = delta.shape[:-1]
+
+    def bc(x):
+        return np.broadcast_to(np.asarray(x, dtype=float), lead + np.shape(x))
+
+    base = np.asarray(g.base) @ se3.exp6(delta[..., T_BASE])
+    placements = np.stack([np.asarray(g.placements[k]) @ se3.exp6(delta[..., T_JOINT[k]]) for k in range(4)], axis=-3)
+    offsets = bc(g.joint_offsets) + np.stack([delta[..., i] for i in T_OFFSET], axis=-1)
+    tip = np.asarray(g.tip) @ se3.exp6(delta[..., T_TIP])
+    A = bc(g.A) + delta[..., T_A].reshape(lead + (6, 3))
+    B = bc(g.B) + delta[..., T_B].reshape(lead + (6, 3))
+    legs = bc(g.leg_offsets) + delta[..., T_LEG]
+    return Geometry(base=base, placements=placements, axes=g.axes, kinds=g.kinds, joint_offsets=offsets, tip=tip,
+                    A=A, B=B, leg_offsets=legs, home=g.home, axis_names=g.axis_names)
+
+
+def tangent_between(g0: Geometry, g1: Geometry) -> np.ndarray:
+    """The ``full`` tangent ``delta`` with ``apply_tangent(g0, delta) == g1`` (g0 unstacked)."""
+    lead = np.shape(g1.base)[:-2]
+    d = np.zeros(lead + (N_TANGENT,))
+    d[..., T_BASE] = se3.log6(se3.inv(g0.base) @ g1.base)
+    for k in range(4):
+        d[..., T_JOINT[k]] = se3.log6(se3.inv(g0.placements[k]) @ g1.placements[..., k, :, :])
+        d[..., T_OFFSET[k]] = g1.joint_offsets[..., k] - g0.joint_offsets[k]
+    d[..., T_TIP] = se3.log6(se3.inv(g0.tip) @ g1.tip)
+    d[..., T_A] = (g1.A - g0.A).reshape(lead + (18,))
+    d[..., T_B] = (g1.B - g0.B).reshape(lead + (18,))
+    d[..., T_LEG] = g1.leg_offsets - g0.leg_offsets
+    return d
+
+
+@dataclass(eq=False)
+class ErrorModel:
+    """Base class: ``parameters``, a nominal geometry, and ``geometry(theta)``."""
+
+    name: str
+    parameters: tuple[Parameter, ...]
+    nominal: Geometry
+
+    @property
+    def n(self) -> int:
+        return len(self.parameters)
+
+    def geometry(self, theta: np.ndarray) -> Geometry:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def zero(self) -> np.ndarray:
+        """The parameter vector of the nominal robot."""
+        return np.zeros(self.n)
+
+    def scales(self) -> np.ndarray:
+        """Typical magnitudes (1 mm, 1 mrad) used to scale columns and DE bounds."""
+        return np.array([1e-3 for _ in self.parameters])
+
+    def tangent_jacobian(self, theta: np.ndarray, step: float = 1e-6) -> np.ndarray:
+        """d(full tangent)/d(theta), ``(82, n)``, at ``geometry(theta)`` (central differences)."""
+        theta = np.asarray(theta, dtype=float)
+        h = step * self.scales()
+        pop = np.concatenate([theta + np.diag(h), theta - np.diag(h)])
+        g0 = self.geometry(theta)
+        tang = tangent_between(g0, self.geometry(pop))
+        return ((tang[: self.n] - tang[self.n:]) / (2 * h[:, None])).T
+
+    def index(self, p: Parameter) -> int:
+        return self.parameters.index(p)
+
+    def with_nominal(self, nominal: Geometry) -> "ErrorModel":
+        """The same model around another nominal geometry (e.g. after registering the base)."""
+        return make_error_model(self.name, nominal, config=getattr(self, "config", None))
+
+    def perturbed_robot(self, robot, theta: np.ndarray):
+        """A :class:`~iwr_calib.model.robot.Robot` whose Pinocchio model carries ``geometry(theta)``."""
+        return robot.with_geometry(self.geometry(np.asarray(theta, dtype=float)))
+
+
+@dataclass(eq=False)
+class FullModel(ErrorModel):
+    """``full``: every placement, offset and joint centre (82 parameters)."""
+
+    def geometry(self, theta: np.ndarray) -> Geometry:
+        return apply_tangent(self.nominal, theta)
+
+
+def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
+    """Rz(theta) Tz(d) Tx(a) Rx(alpha), broadcast over leading dimensions."""
+    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (theta, d, a, alpha)))
+    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    T = np.zeros(theta.shape + (4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
+    T[..., 3, 3] = 1.0
+    return T
+
+
+DH_PARAMS = (("link1", "theta"), ("link1", "alpha"), ("link2", "theta"), ("link2", "alpha"),
+             ("link3", "theta"), ("link3", "alpha"), ("link3", "d"), ("link3", "a"),
+             ("link4", "theta"), ("link4", "alpha"), ("link4", "d"), ("link4", "a"))
+
+
+@dataclass(eq=False)
+class DHModel(ErrorModel):
+    """``dh54`` / ``dh36``: DH errors of the carriage (thesis order), hexapod point/leg errors.
+
+    Link k's DH transform Rz(theta) Tz(d) Tx(a) Rx(alpha) is, without its joint variable, the
+    placement of joint k+1 (link 4: the tip); the measurement frame is DH frame {0}.
+    """
+
+    dh: np.ndarray = None  # (4, 4) rows: theta, d, a, alpha (constant parts)
+    with_A: bool = True
+    config: dict | None = None
+
+    def geometry(self, theta: np.ndarray) -> Geometry:
+        theta = _stack(theta)
+        lead = theta.shape[:-1]
+        dh = np.broadcast_to(self.dh, lead + (4, 4)).copy()
+        col = {"theta": 0, "d": 1, "a": 2, "alpha": 3}
+        for j, (link, axis) in enumerate(DH_PARAMS):
+            dh[..., int(link[4]) - 1, col[axis]] += theta[..., j]
+        fixed = _dh_matrix(dh[..., 0], dh[..., 1], dh[..., 2], dh[..., 3])  # (..., 4, 4, 4)
+        placements = np.concatenate([np.broadcast_to(np.eye(4), lead + (1, 4, 4)), fixed[..., :3, :, :]], axis=-3)
+        k = 12
+        nom = self.nominal
+        A = np.broadcast_to(nom.A, lead + (6, 3)).copy()
+        if self.with_A:
+            A = A + theta[..., k:k + 18].reshape(lead + (6, 3))
+            k += 18
+        B = nom.B + theta[..., k:k + 18].reshape(lead + (6, 3))
+        legs = nom.leg_offsets + theta[..., k + 18:k + 24]
+        return Geometry(base=np.broadcast_to(nom.base, lead + (4, 4)).copy(), placements=placements, axes=nom.axes,
+                        kinds=nom.kinds, joint_offsets=np.broadcast_to(nom.joint_offsets, lead + (4,)).copy(),
+                        tip=fixed[..., 3, :, :], A=A, B=B, leg_offsets=legs, home=nom.home, axis_names=nom.axis_names)
+
+
+@dataclass(eq=False)
+class POEModel(ErrorModel):
+    """``poe60``: joint twists in S (thesis Ch. 3.2), hexapod point and leg errors.
+
+    Twist k is ``[v, w]`` at the reference configuration (readings zero); prismatic joints
+    have ``w = 0`` (not a parameter) and a unit ``v``; revolute joints a unit ``w`` and
+    ``w . v = 0``.  The parameters perturb the components; the geometry uses the normalised
+    twist (unit axis, the line kept), so the six normalisation directions are unidentifiable by
+    construction and reported as such.
+    """
+
+    twists: np.ndarray = None      # (4, 6) nominal twists in S
+    frames0: np.ndarray = None     # (4, 4, 4) nominal pre-motion joint frames in S at q = 0
+    G0: np.ndarray = None          # pose of H in S at q = 0
+    config: dict | None = None
+
+    def geometry(self, theta: np.ndarray) -> Geometry:
+        theta = _stack(theta)
+        lead = theta.shape[:-1]
+        nom = self.nominal
+        frames = []
+        k = 0
+        for j in range(4):
+            F0 = self.frames0[j]
+            w0 = F0[:3, :3] @ nom.axes[j]
+            if nom.kinds[j] == "prismatic":
+                v = self.twists[j, :3] + theta[..., k:k + 3]
+                k += 3
+                axis = v / np.linalg.norm(v, axis=-1, keepdims=True)
+                origin = np.broadcast_to(F0[:3, 3], lead + (3,))
+            else:
+                w = self.twists[j, 3:] + theta[..., k:k + 3]
+                v = self.twists[j, :3] + theta[..., k + 3:k + 6]
+                k += 6
+                nw = np.linalg.norm(w, axis=-1, keepdims=True)
+                axis = w / nw
+                point = np.cross(w, v) / nw**2          # point of the line closest to S's origin
+                rel = F0[:3, 3] - point
+                origin = point + np.sum(rel * axis, -1, keepdims=True) * axis
+            cr = np.cross(w0, axis)
+            s = np.linalg.norm(cr, axis=-1, keepdims=True)
+            ang = np.arctan2(s, np.sum(w0 * axis, -1, keepdims=True))
+            rvec = np.where(s > 1e-15, cr / np.where(s > 1e-15, s, 1.0) * ang, 0.0)
+            F = np.zeros(lead + (4, 4))
+            F[..., :3, :3] = se3.exp3(rvec) @ F0[:3, :3]
+            F[..., :3, 3] = origin
+            F[..., 3, 3] = 1.0
+            frames.append(F)
+        placements = [frames[0]] + [se3.inv(frames[j - 1]) @ frames[j] for j in range(1, 4)]
+        tip = se3.inv(frames[3]) @ self.G0
+        A = nom.A + theta[..., k:k + 18].reshape(lead + (6, 3))
+        B = nom.B + theta[..., k + 18:k + 36].reshape(lead + (6, 3))
+        legs = nom.leg_offsets + theta[..., k + 36:k + 42]
+        return Geometry(base=np.broadcast_to(nom.base, lead + (4, 4)).copy(), placements=np.stack(placements, axis=-3),
+                        axes=nom.axes, kinds=nom.kinds, joint_offsets=np.zeros(lead + (4,)), tip=tip, A=A, B=B,
+                        leg_offsets=legs, home=nom.home, axis_names=nom.axis_names)
+
+    def scales(self) -> np.ndarray:
+        """1e-3 for every component (m for moments of revolute joints, unitless otherwise)."""
+        return np.full(self.n, 1e-3)
+
+
+def _hexapod_parameters(with_A: bool = True) -> list[Parameter]:
+    ps = []
+    if with_A:
+        ps += [Parameter(f"A{i}", "point", a) for i in range(1, 7) for a in XYZ]
+    ps += [Parameter(f"B{i}", "point", a) for i in range(1, 7) for a in XYZ]
+    ps += [Parameter(f"l{i}", "offset") for i in range(1, 7)]
+    return ps
+
+
+def _dh_table(config: dict | None) -> np.ndarray:
+    if not config or "dh" not in config.get("carriage", {}):
+        raise ConfigError("the DH models (dh54, dh36) need a robot config with a carriage 'dh' table "
+                          "(e.g. --robot thesis_dh)")
+    return np.array([[r["theta"], r["d"], r["a"], r["alpha"]] for r in config["carriage"]["dh"]], dtype=float)
+
+
+def poe_reference(nominal: Geometry):
+    """Nominal twists ``(4, 6)`` in S, pre-motion joint frames in S and the pose of H in S at q = 0."""
+    T = np.eye(4)
+    frames, twists = [], []
+    for k in range(4):
+        F = T @ nominal.placements[k]
+        frames.append(F)
+        w = F[:3, :3] @ nominal.axes[k]
+        o = F[:3, 3]
+        twists.append(np.concatenate([w, np.zeros(3)]) if nominal.kinds[k] == "prismatic"
+                      else np.concatenate([-np.cross(w, o), w]))
+        T = F @ joint_motions(nominal.kinds[k], nominal.axes[k], nominal.joint_offsets[k])
+    return np.array(twists), np.array(frames), T @ nominal.tip
+
+
+MODEL_NAMES = ("full", "dh54", "dh36", "poe60")
+
+
+def make_error_model(name: str, nominal: Geometry, config: dict | None = None) -> ErrorModel:
+    """Build error model ``name`` (one of ``full, dh54, dh36, poe60``) around ``nominal``."""
+    if name == "full":
+        return FullModel(name="full", parameters=FULL, nominal=nominal)
+    if name in ("dh54", "dh36"):
+        with_A = name == "dh54"
+        params = [Parameter(link, "dh", axis) for link, axis in DH_PARAMS] + _hexapod_parameters(with_A)
+        return DHModel(name=name, parameters=tuple(params), nominal=nominal, dh=_dh_table(config), with_A=with_A,
+                       config=config)
+    if name == "poe60":
+        twists, frames0, G0 = poe_reference(nominal)
+        params = []
+        for k in range(4):
+            axes = ("vx", "vy", "vz") if nominal.kinds[k] == "prismatic" else ("wx", "wy", "wz", "vx", "vy", "vz")
+            params += [Parameter(f"q{k + 1}", "twist", a) for a in axes]
+        params += _hexapod_parameters(True)
+        return POEModel(name="poe60", parameters=tuple(params), nominal=nominal, twists=twists, frames0=frames0,
+                        G0=G0, config=config)
+    raise UserError(f"unknown error model {name!r}; choose one of {', '.join(MODEL_NAMES)}")

@@ -1,0 +1,553 @@
+"""Parameter identification: register, analyse, fit (least squares, differential evolution).
+
+:func:`calibrate` is the whole pipeline:
+
+0. for the forward objective, leave out (and list in ``fit["unclosed_rows"]``) the poses whose
+   loops cannot be closed; refuse data with too few poses for the parameters that the joints
+   they move could identify (the message says how many poses of which kind are needed);
+1. register the base frame in closed form (:mod:`iwr_calib.calibrate.registration`) when the model has
+   base parameters or is ``poe60`` (``register="auto"``), so far-away measurement frames work;
+2. analyse identifiability at the nominal geometry and keep the base parameters only;
+3. fit: ``lm`` (trust-region least squares with analytic Jacobians), ``de`` (differential
+   evolution, scipy, population evaluated in one vectorized call), ``de+lm`` (DE polished by LM);
+4. reject outliers (robust soft-L1 fit, then an explicit test: a pose whose largest studentized
+   residual exceeds ``outlier_threshold`` robust sigmas) and refit without them; the rejected
+   poses (or, with ``reject_outliers=False``, the flagged ones) are listed with their residuals;
+5. standard deviations from the linearised covariance at the optimum.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import differential_evolution, least_squares
+
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.model import kinematics as K
+from iwr_calib.errors import DataError, UserError
+from iwr_calib.model.geometry import Geometry
+from iwr_calib.calibrate.identifiability import Identifiability, analyse
+from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise, Objective
+from iwr_calib.calibrate.registration import register_base
+
+METHODS = ("lm", "de", "de+lm", "mcmc")
+
+
+@dataclass
+class DEOptions:
+    """Differential-evolution settings (scipy ``differential_evolution``).
+
+    ``bound`` is the half-width of the search box per parameter in units of the model's
+    scale (1 mm, 1 mrad): a scalar, or an array with one entry per model parameter (or per
+    identifiable parameter); the thesis used +/-0.5 for everything, which leaves some of its
+    own preset errors outside the box (angles up to 1.4 mrad, twist tilts of 0.02).  ``population`` is the number of individuals
+    (the thesis' NP).  ``workers`` may be an int (processes) or a map-like callable; the
+    population is split into chunks evaluated through it.  ``whiten`` runs DE in coordinates
+    whitened by the identification Jacobian at the start (the default; measured in
+    ``benchmarks/``: poe60 with 100 noisy poses reaches the LM optimum in about 7 s, where
+    plain DE does not within 60 s).
+    """
+
+    strategy: str = "randtobest1bin"
+    mutation: float | tuple = 0.75
+    recombination: float = 0.95
+    population: int | None = 100       # None: 10 x number of parameters
+    maxiter: int = 3000
+    tol: float = 1e-10
+    atol: float = 0.0
+    bound: float | np.ndarray | str = 40.0
+    seed: int = 0
+    workers: int | object = 1
+    whiten: bool = True
+
+    @staticmethod
+    def thesis() -> "DEOptions":
+        """The thesis' preset (Ch. 4.1): DE/rand-to-best/1, F = 0.75, CR = 0.95, NP = 600, +/-0.5 bounds
+        in the thesis' units (mm for lengths, degrees for angles, unitless twist components)."""
+        return DEOptions(strategy="randtobest1bin", mutation=0.75, recombination=0.95, population=600, maxiter=40000,
+                         tol=0.0, atol=0.0, bound="thesis", whiten=False)
+
+
+@dataclass
+class Calibration:
+    """The result of :func:`calibrate` (everything CAL.json holds)."""
+
+    robot_name: str
+    robot_config: dict
+    model: str
+    objective: str
+    method: str
+    noise: Noise
+    parameters: tuple
+    theta: np.ndarray
+    std: np.ndarray
+    identifiability: Identifiability
+    nominal: Geometry
+    geometry: Geometry
+    fit: dict
+    outliers: list = field(default_factory=list)
+    history: list = field(default_factory=list)
+    posterior: dict | None = None
+    provenance: dict = field(default_factory=dict)
+    posterior_samples: object = None   # the mcmc.Posterior after bayes.run_mcmc (not saved in CAL.json)
+
+    @property
+    def base(self) -> np.ndarray:
+        """Pose of the robot base frame S in the measurement frame M (4x4)."""
+        return self.geometry.base
+
+
+def _robust_scale(r: np.ndarray) -> float:
+    mad = np.median(np.abs(r - np.median(r)))
+    return float(max(1.4826 * mad, 1e-12))
+
+
+#: Smallest robust residual scale used by the outlier test, in units of the stated noise: with
+#: noise-free data (residuals at rounding level) nothing below 0.6 stated sigmas is flagged.
+_OUTLIER_SIGMA_FLOOR = 0.1
+
+
+def _outlier_scores(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, keep: np.ndarray,
+                    prior_std: np.ndarray | None = None):
+    """Per-pose outlier scores at ``theta``: the largest standardized residual of each pose.
+
+    A pose's residual block r_i is standardized with the leverage block H_ii of the linearised
+    fit on the kept poses: ``(I - H_ii)^(-1/2) r_i`` for a kept pose, ``(I + H_ii)^(-1/2) r_i``
+    (prediction error) for one left out.  Both are N(0, sigma^2 I) for a clean pose and, by the
+    block-deletion identity, equal for a pose whichever way it is counted, however few redundant
+    poses there are.  sigma is the robust (MAD) scale of the kept poses' standardized residuals,
+    at least ``_OUTLIER_SIGMA_FLOOR``; a prior (``prior_std``) enters the leverage as extra rows.
+    Returns ``(scores (N,), residuals (m,), sigma)``.
+    """
+    n, k = obj.data.n, obj.per_pose
+    r = obj.residuals(em.geometry(theta))
+    J = obj.jacobian(em, theta)[:, idx]
+    rows = np.repeat(keep, k)
+    Jk = J[rows] if prior_std is None else np.vstack([J[rows], np.diag(1.0 / np.asarray(prior_std)[idx])])
+    _, s, Vt = np.linalg.svd(Jk, full_matrices=False)
+    good = s > (s[0] * 1e-10 if s.size else 0.0)
+    A = (J @ (Vt[good].T / s[good])).reshape(n, k, -1)
+    H = A @ np.swapaxes(A, 1, 2)                                    # (n, k, k) leverage blocks
+    M = np.where(keep[:, None, None], np.eye(k) - H, np.eye(k) + H)
+    w, U = np.linalg.eigh(M)
+    w = np.clip(w, 1e-6, None)
+    rr = r.reshape(n, k)
+    t = np.einsum("nij,nj,nkj,nk->ni", U, 1.0 / np.sqrt(w), U, rr)   # M^(-1/2) r_i
+    sigma = max(_robust_scale(t[keep].ravel()), _OUTLIER_SIGMA_FLOOR)
+    return np.max(np.abs(t), axis=1) / sigma, r, sigma
+
+
+def _find_outliers(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, threshold: float,
+                   prior_std: np.ndarray | None = None):
+    """``(kept mask, least-squares fit of the kept poses)``: the outlier search of :func:`calibrate`.
+
+    Each round proposes outliers with a robust (soft-L1) fit of the kept poses and then decides
+    with the least-squares fit without them: a pose is an outlier when its studentized score
+    (see :func:`_outlier_scores`) at that fit exceeds ``threshold``.  The proposal may be wrong
+    either way (a robust fit underestimates the scale, a gross outlier masks small ones); the
+    decision re-admits clean poses and catches what was missed, until the set settles.
+    """
+    data, kind, noise = obj.data, obj.kind, obj.noise
+    fits: dict = {}
+
+    def lsq(mask, starts):
+        """Least squares on the poses of ``mask``, the best of several starts (cached)."""
+        key = mask.tobytes()
+        if key not in fits:
+            sub = Objective(data.subset(np.nonzero(mask)[0]), kind, noise)
+            runs = [_Fitter(sub, em, idx, prior_std).lm(t0) for t0 in starts]
+            fits[key] = min(runs, key=lambda f: f[1].cost)[0]
+        return fits[key]
+
+    def enough(mask):
+        if mask.sum() * obj.per_pose <= len(idx):
+            raise DataError(f"{int((~mask).sum())} of {data.n} poses look like outliers; too few are left to "
+                            "calibrate (check the data and the stated noise)")
+
+    ok = np.ones(data.n, dtype=bool)
+    fits[ok.tobytes()] = theta
+    theta_t = theta
+    r_fit = np.median(np.abs(obj.residuals(em.geometry(theta))))
+    r_nom = obj.residuals(em.geometry(em.zero()))
+    if r_fit > 0.1 * np.median(np.abs(r_nom)):
+        # the fit has not explained the data: a gross outlier may have pulled it away; a robust fit
+        # from the nominal robot is the better start for the search when its residuals are smaller
+        theta_n, _ = _Fitter(obj, em, idx, prior_std).lm(em.zero(), loss="soft_l1",
+                                                         f_scale=3 * min(_robust_scale(r_nom), 1.0))
+        if np.median(np.abs(obj.residuals(em.geometry(theta_n)))) < r_fit:
+            theta_t = theta_n
+    for _ in range(6):
+        # proposal: robust fit of the kept poses, again on its own (smaller) scale until that
+        # settles; its scale is at most 3 stated sigmas, since a least-squares fit that absorbed
+        # small outliers inflates every residual and would hide them again
+        _, _, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
+        sub = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)
+        theta_r = theta_t
+        for _ in range(4):
+            theta_r, _ = _Fitter(sub, em, idx, prior_std).lm(theta_r, loss="soft_l1", f_scale=3 * min(sigma, 1.0),
+                                                             max_nfev=30)
+            z, _, s_r = _outlier_scores(obj, em, idx, theta_r, ok, prior_std)
+            settled = s_r > 0.8 * sigma
+            sigma = s_r
+            if settled:
+                break
+        cand = z <= threshold
+        need = min(len(idx) // obj.per_pose + 2, data.n)
+        if cand.sum() < need:  # too many proposed: decide on the poses that fit best
+            cand = np.zeros(data.n, dtype=bool)
+            cand[np.argsort(z)[:need]] = True
+        # decision: least squares without the proposed outliers (from the robust fit and from the
+        # nominal robot, the start of a clean calibration)
+        theta_c = lsq(cand, (theta_r, em.zero()))
+        z, _, _ = _outlier_scores(obj, em, idx, theta_c, cand, prior_std)
+        new_ok = z <= threshold
+        enough(new_ok)
+        if np.array_equal(new_ok, cand):
+            return cand, theta_c
+        ok, theta_t = new_ok, theta_c
+    return ok, lsq(ok, (theta_t, em.zero()))
+
+
+def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noise, rtol: float):
+    """``(rank, per_pose, need)``: the number of parameters plenty of poses would identify with the
+    joints these data move (each over its span in the data), the residuals per pose and the
+    fewest poses that give more residuals than that; ``None`` when it cannot be worked out."""
+    from iwr_calib.model.workspace import sample_configurations
+
+    per_pose = 6 if (kind == "inverse" or data.has_pose) else 3
+    ranges = dict(robot.ranges)
+    for k in range(4):
+        ranges[f"q{k + 1}"] = (float(np.min(data.q[:, k])), float(np.max(data.q[:, k])))
+    try:
+        cfg = sample_configurations(em.nominal, ranges, max(40, 3 * (em.n // per_pose + 1)), 0)
+        syn = Dataset(q=cfg.q, legs=cfg.legs, T_M_T=cfg.T_M_T) if per_pose == 6 else \
+            Dataset(q=cfg.q, legs=cfg.legs, position=cfg.T_M_T[:, :3, 3])
+        syn_obj = Objective(syn, kind, noise)
+        rank = analyse(syn_obj.jacobian(em, em.zero()), em.parameters, rtol=rtol).rank
+    except (UserError, np.linalg.LinAlgError):
+        return None
+    return rank, per_pose, rank // per_pose + 1
+
+
+class _Fitter:
+    """Least squares on a subset ``idx`` of an error model's parameters."""
+
+    def __init__(self, obj: Objective, em: EM.ErrorModel, idx: list[int], prior_std: np.ndarray | None = None):
+        self.obj, self.em, self.idx = obj, em, np.asarray(idx, dtype=int)
+        self.nfev = 0
+        # Gaussian prior N(0, prior_std^2) on the (kept) parameters, as extra residuals
+        self.prior = None if prior_std is None else np.asarray(prior_std, dtype=float)[self.idx]
+
+    def full(self, x: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """Full parameter vector(s) with the kept entries set to ``x`` ((k,) or (P, k))."""
+        x = np.asarray(x, dtype=float)
+        th = np.array(np.broadcast_to(base, x.shape[:-1] + np.shape(base)), dtype=float)
+        th[..., self.idx] = x
+        return th
+
+    def lm(self, theta0: np.ndarray, loss: str = "linear", f_scale: float = 1.0, max_nfev: int = 100):
+        prior = self.prior
+
+        def fun(x):
+            self.nfev += 1
+            r = self.obj.residuals(self.em.geometry(self.full(x, theta0)))
+            return r if prior is None else np.concatenate([r, x / prior])
+
+        def jac(x):
+            J = self.obj.jacobian(self.em, self.full(x, theta0))[:, self.idx]
+            return J if prior is None else np.vstack([J, np.diag(1.0 / prior)])
+
+        res = least_squares(fun, theta0[self.idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
+                            ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+        return self.full(res.x, theta0), res
+
+
+def thesis_bounds(em: EM.ErrorModel, half_width: float = 0.5) -> np.ndarray:
+    """The thesis' DE box (+/-0.5 in mm, degrees or unitless twist components) in SI, per parameter."""
+    out = []
+    for p in em.parameters:
+        if p.kind == "twist":
+            revolute_moment = p.axis.startswith("v") and em.nominal.kinds[int(p.element[1]) - 1] == "revolute"
+            out.append(half_width * 1e-3 if revolute_moment else half_width)
+        elif p.unit == "rad":
+            out.append(np.radians(half_width))
+        else:
+            out.append(half_width * 1e-3)
+    return np.array(out)
+
+
+class PopulationCost:
+    """Sum of squared weighted residuals for a population of kept-parameter vectors ``(S, k)``.
+
+    A plain picklable object, so a map-like ``workers`` (a process pool, Dask's or Ray's map)
+    can ship it to other processes or machines.
+    """
+
+    def __init__(self, fitter: "_Fitter", theta0: np.ndarray):
+        self.obj, self.em, self.idx, self.theta0 = fitter.obj, fitter.em, fitter.idx, np.asarray(theta0)
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        X = np.atleast_2d(X)
+        th = np.array(np.broadcast_to(self.theta0, (len(X),) + self.theta0.shape), dtype=float)
+        th[:, self.idx] = X
+        r = self.obj.residuals(self.em.geometry(th))
+        return np.sum(r * r, axis=-1)
+
+
+def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None):
+    """Differential evolution on the kept parameters, optionally in whitened coordinates.
+
+    Whitening: with ``J0 = U diag(s) V^T`` the weighted-residual Jacobian at the start, DE
+    searches ``z`` with ``x = x0 + V diag(1/s) z``; a unit step of ``z`` in any direction changes
+    the linearised residuals by one sigma, so the long thin valleys of correlated parameters
+    become round.  The z-box is the bounding box of the image of the x-box.
+    """
+    em, idx = fitter.em, fitter.idx
+    scale = em.scales()[idx]
+    bound = thesis_bounds(em) / em.scales() if isinstance(opts.bound, str) else np.asarray(opts.bound, dtype=float)
+    if bound.ndim and bound.shape[0] == em.n and em.n != len(idx):
+        bound = bound[idx]          # one entry per model parameter
+    bound = np.broadcast_to(bound, (len(idx),))   # a scalar, or one entry per identifiable parameter
+    x0 = theta0[idx]
+    half_x = bound * scale
+    D = len(idx)
+    if opts.whiten:
+        J0 = fitter.obj.jacobian(em, theta0)[:, idx]
+        _, sv, Vt = np.linalg.svd(J0, full_matrices=False)
+        sv = np.maximum(sv, sv[0] * 1e-12)
+        M = Vt.T / sv                                   # x = x0 + M z
+        half_z = np.abs(sv[:, None] * Vt) @ half_x
+        lo, hi = -half_z, half_z
+    else:
+        M = None
+        lo, hi = x0 - half_x, x0 + half_x
+    npop = opts.population or 10 * D
+    rng = np.random.default_rng(opts.seed)
+    init = rng.uniform(lo, hi, size=(npop, D))
+    mapper = opts.workers
+    pool = None
+    n_chunks = 1
+    if isinstance(mapper, int) and mapper > 1:
+        import multiprocessing as mp
+
+        pool = mp.get_context("fork").Pool(mapper)
+        n_chunks = mapper
+        mapper = pool.map
+    elif callable(mapper):
+        n_chunks = 8
+
+    cost_chunk = PopulationCost(fitter, theta0)
+
+    def to_x(Z):
+        return Z if M is None else x0 + Z @ M.T
+
+    def cost(Zt):  # Zt: (D, S)
+        X = to_x(np.atleast_2d(Zt.T))
+        if callable(mapper):
+            chunks = np.array_split(X, max(1, min(len(X), n_chunks)))
+            return np.concatenate(list(mapper(cost_chunk, chunks)))
+        return cost_chunk(X)
+
+    gen = [0]
+    t0 = time.perf_counter()
+
+    def callback(intermediate_result):
+        gen[0] += 1
+        f = float(intermediate_result.fun)
+        if history is not None:
+            history.append({"generation": gen[0], "cost": f, "seconds": time.perf_counter() - t0})
+        if progress:
+            progress(gen[0], opts.maxiter, f)
+
+    try:
+        res = differential_evolution(cost, list(zip(lo, hi)), strategy=opts.strategy, mutation=opts.mutation,
+                                     recombination=opts.recombination, maxiter=opts.maxiter, tol=opts.tol,
+                                     atol=opts.atol, seed=opts.seed, init=init, polish=False, vectorized=True,
+                                     updating="deferred", callback=callback)
+    finally:
+        if pool is not None:
+            pool.close()
+    return fitter.full(to_x(res.x[None, :])[0], theta0), res
+
+
+def closable_subset(geometry: Geometry, data: Dataset, kind: str) -> tuple[Dataset, list[int]]:
+    """For the forward objective, the poses whose loops close with ``geometry`` and the 1-based
+    rows of the others (left out, not fatal); the inverse objective needs no closure."""
+    if kind != "forward":
+        return data, []
+    closed = K.tool_poses(geometry, data.q, data.legs, raise_on_failure=False).converged
+    if closed.all():
+        return data, []
+    if not closed.any():
+        raise DataError(f"the loops of none of the {data.n} poses could be closed with the nominal "
+                        "geometry (readings outside the workspace?)")
+    return data.subset(np.nonzero(closed)[0]), [int(x) for x in data.rows[~closed]]
+
+
+def registered_error_model(robot, data: Dataset, model: str, register: str | bool = "auto"):
+    """Error model ``model`` around the nominal geometry, its base registered to the data in
+    closed form when the model has base parameters or is ``poe60`` (``register="auto"``).
+
+    Returns ``(error_model, nominal_geometry, registered)``.
+    """
+    em = EM.make_error_model(model, robot.geometry, robot.config)
+    has_base = any(p.element == "base" for p in em.parameters)
+    do_register = (has_base or model == "poe60") if register == "auto" else bool(register)
+    nominal = robot.geometry
+    if do_register:
+        nominal = nominal.copy(base=register_base(robot.geometry, data.q, data.legs, data.position))
+        em = em.with_nominal(nominal)
+    return em, nominal, do_register
+
+
+def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = "auto",
+                 noise: Noise = LASER_TRACKER, register: str | bool = "auto", rtol: float = 1e-8):
+    """Identifiability of ``model`` on ``data`` at the (registered) nominal geometry.
+
+    Returns ``(Identifiability, objective_kind, unclosed_rows)``; the descriptions say which
+    joints never move in the data.
+    """
+    kind = objective if objective != "auto" else ("inverse" if data.has_pose else "forward")
+    data, unclosed = closable_subset(robot.geometry, data, kind)
+    em, _, _ = registered_error_model(robot, data, model, register)
+    ident = analyse(Objective(data, kind, noise).jacobian(em, em.zero()), em.parameters, rtol=rtol)
+    ident.notes.update(idle_joint_notes(em, data))
+    return ident, kind, unclosed
+
+
+def _pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
+    """Per-pose residuals in physical units (m, rad), ``(N, per_pose)``."""
+    rr = r.reshape(obj.data.n, obj.per_pose).copy()
+    if obj.kind == "inverse":
+        return rr * obj.noise.leg
+    rr[:, :3] *= obj.noise.position
+    if obj.per_pose == 6:
+        rr[:, 3:] *= obj.noise.rotation
+    return rr
+
+
+def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "auto", method: str = "lm",
+              noise: Noise = LASER_TRACKER, register: str | bool = "auto", loss: str = "linear",
+              reject_outliers: bool = True, outlier_threshold: float = 6.0, de: DEOptions | None = None,
+              progress=None, rtol: float = 1e-8, prior: str | np.ndarray | None = None) -> Calibration:
+    """Calibrate ``robot`` on ``data``; see the module docstring for the steps.
+
+    ``objective``: ``inverse`` (legs; needs full poses), ``forward`` (poses or positions) or
+    ``auto`` (inverse when full poses are available).  ``loss``: ``linear`` or a robust scipy
+    loss (``soft_l1``, ``huber``, ``cauchy``) on residuals normalised by ``noise``.
+    """
+    if method not in METHODS[:3]:
+        raise UserError(f"unknown method {method!r}; choose lm, de or de+lm (mcmc: iwr_calib.bayes.pipeline)")
+    t_start = time.perf_counter()
+    kind = objective if objective != "auto" else ("inverse" if data.has_pose else "forward")
+    em = EM.make_error_model(model, robot.geometry, robot.config)
+    n_given = data.n
+    data, unclosed = closable_subset(robot.geometry, data, kind)
+    if prior is None:
+        needed = _poses_needed(robot, data, em, kind, noise, rtol)
+        if needed is not None and data.n * needed[1] <= needed[0]:
+            rank_s, per, need = needed
+            what = "full 6-DOF pose (x,y,z,qx,qy,qz,qw or wires r1..r6)" if per == 6 else "position (x,y,z)"
+            raise DataError(f"{data.n} pose(s) are too few for model {model!r} ({kind} objective): with the joints "
+                            f"these data move it has {rank_s} identifiable parameters and each measured {what} "
+                            f"gives {per} residuals; need at least {need} poses, preferably {3 * need} or more "
+                            "spread over the workspace")
+    em, nominal, do_register = registered_error_model(robot, data, model, register)
+    obj = Objective(data, kind, noise)
+    theta = em.zero()
+    J0 = obj.jacobian(em, theta)
+    ident = analyse(J0, em.parameters, rtol=rtol)
+    ident.notes.update(idle_joint_notes(em, data))
+    idx = ident.identifiable
+    if obj.m <= len(idx):
+        need = int(np.floor(len(idx) / obj.per_pose)) + 1
+        raise DataError(f"{data.n} poses give {obj.m} residuals for {len(idx)} identifiable parameters of model "
+                        f"{model!r} ({kind} objective, {obj.per_pose} per pose): need at least {need} poses, "
+                        f"preferably {3 * need} spread over the workspace")
+    prior_std = None
+    if isinstance(prior, str):
+        if prior != "tolerances":
+            raise UserError(f"unknown prior {prior!r} (tolerances or none)")
+        from iwr_calib.calibrate.presets import tolerances
+
+        prior_std = tolerances(em)
+    elif prior is not None:
+        prior_std = np.asarray(prior, dtype=float)
+    fitter = _Fitter(obj, em, idx, prior_std)
+    history: list = []
+    if method in ("de", "de+lm"):
+        theta, _ = _de(fitter, theta, de or DEOptions(), progress, history)
+    if method in ("lm", "de+lm"):
+        theta, res = fitter.lm(theta)
+    # outliers: robust (soft-L1) refit, explicit test on studentized residuals, refit without them
+    keep = np.ones(data.n, dtype=bool)
+    outliers: list = []
+    units = "m (legs)" if kind == "inverse" else "m (x,y,z), rad (rx,ry,rz)"
+    # the test needs redundancy: at least two poses' worth of residuals beyond the parameters
+    testable = data.n > 3 and obj.m - len(idx) >= 2 * obj.per_pose
+    sigma = None
+    if testable:
+        ok, theta_t = _find_outliers(obj, em, idx, theta, outlier_threshold, prior_std)
+        # scores and residuals of the fit without the outliers; with reject_outliers=False the
+        # poses it leaves out are only flagged and the result keeps every pose
+        z, r, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
+        if reject_outliers:
+            keep, theta = ok, theta_t
+        phys = _pose_residuals_physical(obj, r)
+        for j in np.nonzero(~ok)[0]:
+            outliers.append({"row": int(data.rows[j]), "score": float(z[j]), "rejected": bool(reject_outliers),
+                             "residuals": [float(x) for x in phys[j]], "units": units})
+    used = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
+    r_used = used.residuals(em.geometry(theta))
+    J = used.jacobian(em, theta)[:, idx]
+    if prior_std is not None:
+        J = np.vstack([J, np.diag(1.0 / prior_std[idx])])
+    dof = max(used.m - len(idx), 1)
+    chi2 = float(r_used @ r_used)
+    s2 = chi2 / dof
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+        std_id = np.sqrt(np.maximum(np.diag(cov), 0))
+    except np.linalg.LinAlgError:
+        std_id = np.full(len(idx), np.nan)
+    std = np.full(em.n, np.nan)
+    std[idx] = std_id
+    phys = _pose_residuals_physical(used, r_used)
+    fit = {"n_poses": int(n_given), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
+           "chi2": chi2, "reduced_chi2": s2, "rms_weighted": float(np.sqrt(np.mean(r_used**2))),
+           "seconds": time.perf_counter() - t_start, "function_evaluations": fitter.nfev,
+           "registered_base": bool(do_register), "prior": None if prior is None else
+           (prior if isinstance(prior, str) else "custom")}
+    fit["unclosed_rows"] = unclosed
+    fit["outlier_test"] = None if not testable else {  # scale: robust sigma, in units of the stated noise
+        "threshold": float(outlier_threshold), "scale": float(sigma), "rejecting": bool(reject_outliers)}
+    if kind == "inverse":
+        fit["legs_rms_m"] = float(np.sqrt(np.mean(phys**2)))
+        fit["legs_max_m"] = float(np.max(np.abs(phys)))
+    else:
+        fit["pos_rms_m"] = float(np.sqrt(np.mean(np.sum(phys[:, :3] ** 2, 1))))
+        if used.per_pose == 6:
+            fit["rot_rms_rad"] = float(np.sqrt(np.mean(np.sum(phys[:, 3:] ** 2, 1))))
+    return Calibration(robot_name=robot.name, robot_config=robot.config, model=model, objective=kind, method=method,
+                       noise=noise, parameters=em.parameters, theta=theta, std=std, identifiability=ident,
+                       nominal=nominal, geometry=em.geometry(theta), fit=fit, outliers=outliers, history=history,
+                       provenance={"source": data.source, "sha256": data.sha256})
+
+
+def idle_joint_notes(em: EM.ErrorModel, data: Dataset) -> dict:
+    """Why some parameters cannot act on these data: joints that never move, POE normalisation."""
+    notes = {}
+    idle = {f"q{k + 1}" for k in range(4) if np.ptp(data.q[:, k]) == 0}
+    for p in em.parameters:
+        if p.element in idle:
+            notes[p.name] = f"joint {p.element} never moves in these data"
+        elif p.kind == "twist":
+            notes[p.name] = "only the unit axis of a twist matters: the model normalises this component away"
+    return notes
+
+
+def error_model_of(cal: Calibration) -> EM.ErrorModel:
+    """The error model of a calibration, around its (registered) nominal geometry."""
+    return EM.make_error_model(cal.model, cal.nominal, cal.robot_config)

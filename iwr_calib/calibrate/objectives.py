@@ -1,0 +1,183 @@
+"""Calibration objectives: weighted residuals and their analytic Jacobians.
+
+Two objectives, both exact (the kinematics are solved, not linearised):
+
+* **inverse** (the thesis' way, eq. 30/36): residual = measured leg reading minus the reading
+  predicted from the measured tool pose and carriage readings; needs full 6-DOF poses.
+* **forward**: residual = measured tool pose (or position only) minus the pose predicted by the
+  closed-loop forward kinematics from all ten readings.  Works with position-only data.
+
+Residuals are divided by the stated measurement standard deviations (:class:`Noise`), so a
+well-fitted model has residuals of order one.  Layout per pose: inverse ``[l1..l6]``; forward
+``[x, y, z, rx, ry, rz]`` (position in M, rotation vector of ``R_meas^T R_pred``), or ``[x, y,
+z]`` for position-only data.
+
+Jacobians are taken w.r.t. the ``full`` tangent of the geometry (:mod:`iwr_calib.calibrate.errormodels`):
+chain errors act as a right twist of the hexapod base H, joint centres as point shifts, and
+the forward kinematics' dependence follows from the implicit-function theorem on the six leg
+equations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.errors import DataError
+from iwr_calib.measure.dataset import LASER_TRACKER, Dataset, Noise  # noqa: F401  (re-exported)
+from iwr_calib.model.geometry import Geometry
+
+
+def adjoint(T: np.ndarray) -> np.ndarray:
+    """Adjoint matrices ``(..., 6, 6)`` of poses, acting on twists ``[v, w]``."""
+    R, p = T[..., :3, :3], T[..., :3, 3]
+    Ad = np.zeros(T.shape[:-2] + (6, 6))
+    Ad[..., :3, :3] = R
+    Ad[..., 3:, 3:] = R
+    Ad[..., :3, 3:] = se3.skew(p) @ R
+    return Ad
+
+
+def chain_jacobian(geom: Geometry, q: np.ndarray) -> np.ndarray:
+    """Right twist of H per unit chain-tangent component, ``(N, 6, 40)`` (base, joints, tip)."""
+    frames = K.carriage_frames(geom, q)
+    T_M_H = frames[-1]
+    H_inv = se3.inv(T_M_H)
+    N = T_M_H.shape[0]
+    G = np.zeros((N, 6, EM.N_CHAIN))
+    G[:, :, EM.T_BASE] = adjoint(H_inv @ geom.base)
+    prev = np.broadcast_to(geom.base, (N, 4, 4))
+    for k in range(4):
+        P = prev @ geom.placements[k]
+        Ad = adjoint(H_inv @ P)
+        G[:, :, EM.T_JOINT[k]] = Ad
+        if geom.kinds[k] == "prismatic":
+            unit = np.concatenate([geom.axes[k], np.zeros(3)])
+        else:
+            unit = np.concatenate([np.zeros(3), geom.axes[k]])
+        G[:, :, EM.T_OFFSET[k]] = Ad @ unit
+        prev = frames[k]
+    G[:, :, EM.T_TIP] = np.eye(6)
+    return G
+
+
+def _jr_inv(r: np.ndarray) -> np.ndarray:
+    """Inverse right Jacobian of SO(3) at rotation vectors ``r (..., 3)``."""
+    theta = np.linalg.norm(r, axis=-1)
+    W = se3.skew(r)
+    small = theta < 1e-6
+    ts = np.where(small, 1.0, theta)
+    c = np.where(small, 1 / 12 + theta**2 / 720, 1 / ts**2 - (1 + np.cos(ts)) / (2 * ts * np.sin(np.where(small, 1.0, ts))))
+    return np.eye(3) + 0.5 * W + c[..., None, None] * (W @ W)
+
+
+@dataclass
+class Objective:
+    """Weighted residuals of a dataset for geometries; ``kind`` is inverse or forward."""
+
+    data: Dataset
+    kind: str = "inverse"
+    noise: Noise = LASER_TRACKER
+    position_only: bool = False
+
+    def __post_init__(self):
+        if self.kind not in ("inverse", "forward"):
+            raise DataError(f"unknown objective {self.kind!r} (inverse or forward)")
+        if self.kind == "inverse" and not self.data.has_pose:
+            raise DataError("inverse calibration needs full tool poses (x,y,z,qx,qy,qz,qw or wires); "
+                            "the data have positions only: use the forward objective")
+        if not self.data.has_position and not self.data.has_pose:
+            raise DataError("the data have no measured tool poses or positions")
+        if self.kind == "forward" and not self.data.has_pose:
+            self.position_only = True
+
+    @property
+    def per_pose(self) -> int:
+        return 6 if self.kind == "inverse" else (3 if self.position_only else 6)
+
+    @property
+    def m(self) -> int:
+        return self.per_pose * self.data.n
+
+    # ------------------------------------------------------------------ residuals
+    def forward_poses(self, geom: Geometry, raise_on_failure: bool = False) -> K.ForwardResult:
+        d = self.data
+        T0 = d.T_M_T if d.has_pose else None
+        return K.tool_poses(geom, d.q, d.legs, T0, raise_on_failure=raise_on_failure)
+
+    def residuals(self, geom: Geometry) -> np.ndarray:
+        """Weighted residuals ``(..., m)``; a population geometry gives one row per member."""
+        d = self.data
+        if self.kind == "inverse":
+            from iwr_calib.model.fastkin import leg_lengths_population
+
+            r = (d.legs - leg_lengths_population(geom, d.q, d.T_M_T)) / self.noise.leg
+            return r.reshape(r.shape[:-2] + (-1,))
+        fk = self.forward_poses(geom)
+        T = fk.T_M_T
+        e_p = (T[..., :3, 3] - d.position) / self.noise.position
+        if self.position_only:
+            out = e_p
+        else:
+            e_r = se3.log3(np.einsum("nji,...njk->...nik", d.T_M_T[:, :3, :3], T[..., :3, :3])) / self.noise.rotation
+            out = np.concatenate([e_p, e_r], axis=-1)
+        out = np.where(fk.converged[..., None], out, 1e6)  # unclosable poses: a large, finite penalty
+        return out.reshape(out.shape[:-2] + (-1,))
+
+    # ------------------------------------------------------------------ Jacobian
+    def tangent_jacobian(self, geom: Geometry) -> np.ndarray:
+        """d(weighted residuals)/d(full tangent), ``(m, 82)``, at a single geometry."""
+        d = self.data
+        N = d.n
+        G = chain_jacobian(geom, d.q)                       # (N, 6, 40)
+        T_M_H = K.carriage_poses(geom, d.q)
+        if self.kind == "inverse":
+            a = se3.transform_points(T_M_H, geom.A)
+            b = se3.transform_points(d.T_M_T, geom.B)
+            dv = b - a
+            u = dv / np.linalg.norm(dv, axis=-1, keepdims=True)          # (N, 6, 3) in M
+            w = np.einsum("nji,nkj->nki", T_M_H[:, :3, :3], u)             # in H
+            wt = np.einsum("nji,nkj->nki", d.T_M_T[:, :3, :3], u)          # in T
+            dl_eta = -np.concatenate([w, np.cross(np.broadcast_to(geom.A, w.shape), w)], axis=-1)  # (N,6,6)
+            J = np.zeros((N, 6, EM.N_TANGENT))
+            J[:, :, :EM.N_CHAIN] = dl_eta @ G
+            for i in range(6):
+                J[:, i, EM.T_A.start + 3 * i:EM.T_A.start + 3 * i + 3] = -w[:, i]
+                J[:, i, EM.T_B.start + 3 * i:EM.T_B.start + 3 * i + 3] = wt[:, i]
+                J[:, i, EM.T_LEG.start + i] = -1.0
+            return (-J / self.noise.leg).reshape(N * 6, EM.N_TANGENT)
+        fk = self.forward_poses(geom, raise_on_failure=True)
+        X = fk.T_H_T
+        T = fk.T_M_T
+        B_H = se3.transform_points(X, geom.B)
+        dv = B_H - geom.A
+        u_H = dv / np.linalg.norm(dv, axis=-1, keepdims=True)
+        w_T = np.einsum("nji,nkj->nki", X[:, :3, :3], u_H)
+        JX = np.concatenate([w_T, np.cross(np.broadcast_to(geom.B, w_T.shape), w_T)], axis=-1)   # (N,6,6)
+        JXinv = np.linalg.inv(JX)
+        eps = np.zeros((N, 6, EM.N_TANGENT))
+        eps[:, :, :EM.N_CHAIN] = adjoint(se3.inv(X)) @ G
+        for i in range(6):
+            col = JXinv[:, :, i]                                                  # (N, 6)
+            eps[:, :, EM.T_A.start + 3 * i:EM.T_A.start + 3 * i + 3] = col[:, :, None] * u_H[:, i, None, :]
+            eps[:, :, EM.T_B.start + 3 * i:EM.T_B.start + 3 * i + 3] = -col[:, :, None] * w_T[:, i, None, :]
+            eps[:, :, EM.T_LEG.start + i] = col
+        Jp = np.einsum("nij,njk->nik", T[:, :3, :3], eps[:, :3]) / self.noise.position
+        if self.position_only:
+            return Jp.reshape(N * 3, EM.N_TANGENT)
+        r = se3.log3(np.einsum("nji,njk->nik", d.T_M_T[:, :3, :3], T[:, :3, :3]))
+        Jr = np.einsum("nij,njk->nik", _jr_inv(r), eps[:, 3:]) / self.noise.rotation
+        return np.concatenate([Jp, Jr], axis=1).reshape(N * 6, EM.N_TANGENT)
+
+    def jacobian(self, model: EM.ErrorModel, theta: np.ndarray) -> np.ndarray:
+        """d(weighted residuals)/d(theta) of an error model, ``(m, n)``."""
+        geom = model.geometry(theta)
+        return self.tangent_jacobian(geom) @ model.tangent_jacobian(theta)
+
+    def pose_residual_norms(self, r: np.ndarray) -> np.ndarray:
+        """Per-pose RMS of the weighted residuals ``(N,)``."""
+        return np.sqrt(np.mean(r.reshape(self.data.n, self.per_pose) ** 2, axis=1))

@@ -1,0 +1,78 @@
+"""Validation on held-out poses: before/after accuracy in the layout of thesis Table 9.
+
+For each pose the tool pose predicted by forward kinematics from the ten readings is compared
+with the measured one (position error norm in m, orientation error angle in rad), and the leg
+readings predicted from the measured pose (inverse kinematics) with the measured ones.
+"Before" uses the nominal geometry with its base frame registered to the data in closed form
+(unless ``register=False``), so the figure measures the robot, not where the tracker stood.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.model.geometry import Geometry
+from iwr_calib.calibrate.objectives import Dataset
+from iwr_calib.calibrate.registration import register_base
+
+KEYS = ("legs_rms_m", "legs_max_m", "pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")
+
+
+def pose_errors(geom: Geometry, data: Dataset, reference: np.ndarray | None = None) -> dict:
+    """Per-pose errors of ``geom`` on ``data`` (reference poses default to the measured ones).
+
+    Returns arrays ``position (N,)`` m, ``rotation (N,)`` rad (nan for position-only data),
+    ``legs (N, 6)`` m (nan without full poses), ``position_vectors (N, 3)`` (predicted minus
+    measured, in M), ``converged (N,)``.
+    """
+    T_ref = data.T_M_T if reference is None else reference
+    fk = K.tool_poses(geom, data.q, data.legs, T_ref, raise_on_failure=False)
+    p_ref = data.position if reference is None else reference[:, :3, 3]
+    dp = fk.T_M_T[:, :3, 3] - p_ref
+    out = {"position": np.linalg.norm(dp, axis=1), "position_vectors": dp, "converged": fk.converged,
+           "predicted": fk.T_M_T}
+    if T_ref is not None:
+        out["rotation"] = se3.rotation_error(fk.T_M_T[:, :3, :3], T_ref[:, :3, :3])
+        out["legs"] = K.leg_lengths(geom, data.q, T_ref) - data.legs
+    else:
+        out["rotation"] = np.full(data.n, np.nan)
+        out["legs"] = np.full((data.n, 6), np.nan)
+    return out
+
+
+def finite_rms(x: np.ndarray) -> float | None:
+    """Root mean square of the finite entries of ``x`` (None when there are none)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
+
+
+def finite_max(x: np.ndarray) -> float | None:
+    """Largest absolute finite entry of ``x`` (None when there are none)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.max(np.abs(x))) if x.size else None
+
+
+def summarize(err: dict) -> dict:
+    """rms/max statistics with the JSON keys of ``iwr-calib validate --json``."""
+    ok = err["converged"]
+    rms, mx = finite_rms, finite_max
+    legs = err["legs"][ok].ravel()
+    return {"legs_rms_m": rms(legs), "legs_max_m": mx(legs), "pos_rms_m": rms(err["position"][ok]),
+            "pos_max_m": mx(err["position"][ok]), "rot_rms_rad": rms(err["rotation"][ok]),
+            "rot_max_rad": mx(err["rotation"][ok]), "n_poses": int(len(ok)), "n_closed": int(ok.sum())}
+
+
+def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, *, register: bool = True,
+                 reference: np.ndarray | None = None) -> dict:
+    """``{"before": stats, "after": stats}`` (after is None without a calibrated geometry)."""
+    g0 = nominal
+    if register and (data.has_position or data.has_pose):
+        g0 = nominal.copy(base=register_base(nominal, data.q, data.legs, data.position))
+    out = {"before": summarize(pose_errors(g0, data, reference)), "after": None}
+    if calibrated is not None:
+        out["after"] = summarize(pose_errors(calibrated, data, reference))
+    return out

@@ -1,0 +1,1 @@
+"""Using a calibration: exported robot models (URDF, config) and compensated commands."""

@@ -1,0 +1,149 @@
+"""Writing outputs safely: never over an input, never a partial file.
+
+:func:`check_output_path` refuses to overwrite an input (never allowed, even with ``force``)
+or an existing file (unless ``force``); :func:`atomic_write_text` / :func:`atomic_write_bytes`
+write through a temporary file in the destination directory and ``os.replace``, so a reader
+never sees a partial file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import secrets
+import stat
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Union
+
+from iwr_calib.errors import InputError, OutputError
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+__all__ = ["check_output_path", "atomic_write_text", "atomic_write_bytes", "file_sha256"]
+
+
+def _same_file(a: str, b: str) -> bool:
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)  # hard links, case-insensitive file systems
+    except OSError:  # one of them does not exist (or cannot be inspected)
+        return False
+
+
+def check_output_path(
+    path: PathLike, *, inputs: Iterable[PathLike] = (), force: bool = False
+) -> Path:
+    """Return ``Path(path)`` if it may be written, else raise :class:`OutputError`.
+
+    Refused: the path of any of ``inputs`` (after resolving symbolic links, and the same file
+    under another name or hard link) -- even with ``force``; a directory; an existing file
+    unless ``force``.
+    """
+    out = os.fspath(path)
+    for inp in inputs:
+        inp_s = os.fspath(inp)
+        if _same_file(out, inp_s):
+            raise OutputError(f"{out}: refusing to overwrite the input file {inp_s}")
+    if os.path.isdir(out):
+        raise OutputError(f"{out}: is a directory")
+    if os.path.lexists(out) and not force:
+        raise OutputError(f"{out}: already exists; use --force to overwrite it")
+    return Path(out)
+
+
+def atomic_write_bytes(
+    path: PathLike, data: bytes, *, force: bool = False, inputs: Iterable[PathLike] = ()
+) -> Path:
+    """Write ``data`` to ``path`` atomically; return the path.
+
+    After :func:`check_output_path`, parent directories are created, the data go to a
+    temporary file in the same directory, which is flushed, fsynced and renamed over ``path``
+    with ``os.replace``.  On any failure the temporary file is removed and ``path`` is left as
+    it was.  A new file gets the usual permissions (umask applies); an overwritten one keeps
+    its mode.  OS failures raise :class:`OutputError`.
+    """
+    out = check_output_path(path, inputs=inputs, force=force)
+    parent = out.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        reason = exc.strerror or exc
+        raise OutputError(f"{out}: cannot create directory {parent} ({reason})") from None
+    try:
+        mode = stat.S_IMODE(os.stat(out).st_mode)
+    except OSError:
+        mode = None
+    tmp = None
+    fd = -1
+    try:
+        for _ in range(100):
+            cand = parent / f".{out.name}.{secrets.token_hex(6)}.tmp"
+            try:
+                fd = os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            except FileExistsError:
+                continue
+            tmp = cand
+            break
+        else:  # pragma: no cover - 100 random name collisions
+            raise OutputError(f"{out}: cannot create a temporary file in {parent}")
+        with os.fdopen(fd, "wb") as fh:
+            fd = -1  # now owned by fh
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if mode is not None:
+            os.chmod(tmp, mode)
+        os.replace(tmp, out)
+        tmp = None
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+    _fsync_dir(parent)
+    return out
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename durable (best effort; not possible on every platform)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_text(
+    path: PathLike, text: str, *, force: bool = False, inputs: Iterable[PathLike] = ()
+) -> Path:
+    """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically; see
+    :func:`atomic_write_bytes`."""
+    return atomic_write_bytes(path, text.encode("utf-8"), force=force, inputs=inputs)
+
+
+def file_sha256(path: PathLike) -> str:
+    """SHA-256 (hex) of a file's bytes; :class:`InputError` if it cannot be read."""
+    src = os.fspath(path)
+    h = hashlib.sha256()
+    try:
+        with open(src, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    except FileNotFoundError:
+        raise InputError(f"{src}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{src}: is a directory") from None
+    except OSError as exc:
+        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
+    return h.hexdigest()

@@ -1,0 +1,93 @@
+"""Calibration data in SI units, and the stated measurement noise.
+
+A :class:`Dataset` is what the objectives consume: carriage and leg readings ``q (N, 4)``,
+``legs (N, 6)`` (m, rad) and the measured tool poses ``T_M_T (N, 4, 4)`` in the measurement
+frame M, or positions only ``(N, 3)``.  It is built from a CSV file's
+:class:`~iwr_calib.measure.csvio.Measurements` by :meth:`Dataset.from_measurements`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from iwr_calib.model import se3
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Measurement standard deviations (m, rad).  Default: the thesis' laser tracker."""
+
+    leg: float = 3e-6
+    position: float = 3e-6
+    rotation: float = 3e-6
+
+    def to_dict(self) -> dict:
+        return {"leg_m": self.leg, "position_m": self.position, "rotation_rad": self.rotation}
+
+
+LASER_TRACKER = Noise()
+
+
+@dataclass
+class Dataset:
+    """Calibration data in SI units; ``T_M_T`` full poses or ``position`` only (N, 3)."""
+
+    q: np.ndarray
+    legs: np.ndarray
+    T_M_T: np.ndarray | None = None
+    position: np.ndarray | None = None
+    rows: np.ndarray | None = None
+    source: str | None = None
+    sha256: str | None = None
+    extra: dict = field(default_factory=dict)
+    wires: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.q = np.atleast_2d(np.asarray(self.q, dtype=float))
+        self.legs = np.atleast_2d(np.asarray(self.legs, dtype=float))
+        if self.T_M_T is not None:
+            self.T_M_T = np.asarray(self.T_M_T, dtype=float)
+            self.position = self.T_M_T[:, :3, 3].copy()
+        elif self.position is not None:
+            self.position = np.atleast_2d(np.asarray(self.position, dtype=float))
+        if self.rows is None:
+            self.rows = np.arange(1, len(self.q) + 1)
+
+    @property
+    def n(self) -> int:
+        return len(self.q)
+
+    @property
+    def has_pose(self) -> bool:
+        return self.T_M_T is not None
+
+    @property
+    def has_position(self) -> bool:
+        return self.position is not None
+
+    def subset(self, idx) -> "Dataset":
+        idx = np.asarray(idx)
+        return Dataset(q=self.q[idx], legs=self.legs[idx], T_M_T=None if self.T_M_T is None else self.T_M_T[idx],
+                       position=None if self.position is None else self.position[idx], rows=self.rows[idx],
+                       source=self.source, sha256=self.sha256,
+                       extra={k: np.asarray(v)[idx] for k, v in self.extra.items()},
+                       wires=None if self.wires is None else self.wires[idx])
+
+    @staticmethod
+    def from_measurements(meas, wire_system=None) -> "Dataset":
+        """From :class:`iwr_calib.measure.csvio.Measurements`; wires become poses via the 3-2-1 system."""
+        T = None
+        pos = None
+        if getattr(meas, "quat", None) is not None and meas.position is not None:
+            T = se3.pose_from_position_quat(meas.position, meas.quat)
+        elif meas.position is not None:
+            pos = meas.position
+        elif getattr(meas, "wires", None) is not None:
+            from iwr_calib.measure.wires import load_wire_system, pose_from_wires
+
+            T = pose_from_wires(wire_system or load_wire_system(), meas.wires)
+        return Dataset(q=meas.q, legs=meas.legs, T_M_T=T, position=pos, rows=np.asarray(meas.rows),
+                       source=meas.source, sha256=meas.sha256, extra=dict(getattr(meas, "extra", {}) or {}),
+                       wires=getattr(meas, "wires", None))

@@ -1,0 +1,1 @@
+"""Presenting results: matplotlib plots, meshcat 3-D views and the HTML report."""
