@@ -301,18 +301,20 @@ def test_usage_errors_are_one_line(capsys, base):
         assert text in msg, msg
 
 
-def test_debug_shows_the_traceback(base, tmp_path):
-    with pytest.raises(InputError):
-        cli.main(["validate", str(tmp_path / "nope.csv"), "--debug"])
-    with pytest.raises(InputError):
-        cli.main(["--debug", "validate", str(tmp_path / "nope.csv")])
+def test_debug_shows_the_traceback(base, tmp_path, capsys):
+    # issue 16: --debug adds the traceback but keeps the exit status of a user mistake (2)
+    for argv in (["validate", str(tmp_path / "nope.csv"), "--debug"], ["--debug", "validate", str(tmp_path / "nope.csv")]):
+        rc, _, err = run(capsys, *argv)
+        assert rc == 2 and "Traceback" in err and "InputError" in err and "nope.csv" in err
 
 
 def test_internal_errors_are_one_line_too(monkeypatch, capsys, base):
     def boom(*a, **k):
         raise RuntimeError("something broke\nsecond line")
 
-    monkeypatch.setattr(cli, "load_dataset", boom)
+    import iwr_calib.measure.load as load_module
+
+    monkeypatch.setattr(load_module, "read_measurements", boom)
     rc, _, err = run(capsys, "validate", base["valid"])
     assert rc == 1 and len(err.strip().splitlines()) == 1 and "internal error: RuntimeError: something broke" in err
     assert "Traceback" not in err

@@ -7,6 +7,7 @@ turns into a URDF whose joint values are the sensor readings.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -81,3 +82,36 @@ def export_robot(geom: Geometry, template: dict, out_dir: str | Path, name: str,
     robot = load_robot(yaml_path)
     urdf_path = atomic_write_text(out / f"{name}.urdf", robot.urdf, force=force, inputs=inputs)
     return yaml_path, urdf_path
+
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+def export_calibration(calibration: str | Path, out_dir: str | Path, *, name: str | None = None,
+                       force: bool = False) -> list[Path]:
+    """Export a CAL.json as ``<out_dir>/<name>.yaml`` (config for ``load_robot``) and ``.urdf``.
+
+    ``name`` defaults to the calibrated geometry's name.  Every output is checked first.
+    """
+    from iwr_calib.calibrate.calfile import load_calibration
+    from iwr_calib.errors import OutputError, UserError
+    from iwr_calib.files import check_output_path
+
+    cal = load_calibration(calibration)
+    if name is not None:
+        if not _NAME.fullmatch(name):
+            raise UserError(f"--name {name!r}: give a plain file name stem (letters, digits, '_', '-', '.'; "
+                            "no directory)")
+    else:
+        name = re.sub(r"[^A-Za-z0-9_.-]", "_", str(cal.data.get("geometry", {}).get("name") or "iwr_calibrated"))
+        name = name.lstrip("._-") or "iwr_calibrated"
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a directory (--out names the output directory)")
+    for suffix in (".yaml", ".urdf"):
+        check_output_path(out / f"{name}{suffix}", inputs=[calibration], force=force)
+    header = (f"Calibrated IWR geometry exported by iwr-calib from {cal.path.name}\n"
+              f"model {cal.data.get('model')}, method {cal.data.get('method')}; SI units; load with "
+              f"iwr_calib.load_robot(path)")
+    return list(export_robot(cal.geometry, cal.robot_config, out, name, header=header, force=force,
+                             inputs=[calibration]))

@@ -91,3 +91,41 @@ class Dataset:
         return Dataset(q=meas.q, legs=meas.legs, T_M_T=T, position=pos, rows=np.asarray(meas.rows),
                        source=meas.source, sha256=meas.sha256, extra=dict(getattr(meas, "extra", {}) or {}),
                        wires=getattr(meas, "wires", None))
+
+
+NOISE_HELP = ("measurement noise: 'laser-tracker' (0.003 mm, 3e-6 rad), 'none', or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] "
+              "(position in m, rotation in rad, leg in m; SIGMA alone sets all three; for simulate, "
+              "an explicit SIGMA_LEG also adds noise to the leg readings)")
+
+
+def parse_noise(text: str | None, allow_none: bool = True) -> Noise | None:
+    """``--noise``: ``laser-tracker``, ``none`` (simulation only) or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] (m, rad, m).
+
+    With ``allow_none=False`` (a stated uncertainty for a fit) every sigma must be positive.
+    Raises :class:`~iwr_calib.errors.UserError` on a bad value.
+    """
+    from iwr_calib.errors import UserError
+
+    if text is None or text == "laser-tracker":
+        return LASER_TRACKER
+    if text == "none":
+        if not allow_none:
+            raise UserError("--noise none is not a measurement uncertainty; give SIGMA (m) or laser-tracker")
+        return None
+    try:
+        parts = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise UserError(f"--noise {text!r}: {NOISE_HELP}") from None
+    if not 1 <= len(parts) <= 3 or any(not np.isfinite(p) or p < 0 for p in parts):
+        raise UserError(f"--noise {text!r}: {NOISE_HELP}")
+    if any(p >= 0.1 for p in parts):
+        raise UserError(f"--noise {text!r}: sigmas are in m and rad (0.003 mm is 3e-6); {max(parts):g} is not "
+                        "a plausible measurement uncertainty")
+    if not allow_none and any(p == 0 for p in parts):
+        raise UserError(f"--noise {text!r}: a stated measurement uncertainty must be positive (e.g. 3e-6)")
+    pos = parts[0]
+    rot = parts[1] if len(parts) > 1 else pos
+    leg = parts[2] if len(parts) > 2 else pos
+    if pos == 0 and rot == 0 and leg == 0:
+        return None
+    return Noise(leg=leg or 1e-12, position=pos or 1e-12, rotation=rot or 1e-12)

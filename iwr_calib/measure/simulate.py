@@ -18,7 +18,7 @@ from iwr_calib.model import kinematics as K
 from iwr_calib.calibrate import presets
 from iwr_calib.model import se3
 from iwr_calib.errors import UserError
-from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise
+from iwr_calib.measure.dataset import LASER_TRACKER, Dataset, Noise
 from iwr_calib.model.workspace import WorkspaceLimits, sample_configurations
 
 
@@ -112,3 +112,40 @@ def truth_dict(robot, ex: Experiment, *, errors: str, seed: int, equivalent: np.
         "true_geometry": geometry_to_config(ex.true_geometry, robot.config, f"{robot.name}_true"),
         "validation_true_poses": [{"xyz": T[:3, 3].tolist(), "quat": se3.matrix_to_quat(T[:3, :3]).tolist()}
                                   for T in ex.validation_truth]})
+
+
+def simulate_to_directory(out_dir, *, robot: str | None = None, model: str | None = None, errors: str = "random",
+                          n_identification: int = 50, n_validation: int = 25, noise: Noise | None = None,
+                          leg_noise: float = 0.0, seed: int = 0, force: bool = False) -> tuple[object, Experiment, list]:
+    """Simulate a robot and write ``identification.csv``, ``validation.csv`` and ``truth.json`` to ``out_dir``.
+
+    ``model`` defaults to the thesis' model of the config with ``errors="thesis"`` (``dh54`` for a
+    DH carriage, else ``poe60``), else ``full``.  Returns the robot, the experiment and the written paths.
+    """
+    import json
+    from pathlib import Path
+
+    from iwr_calib.errors import OutputError, UserError
+    from iwr_calib.files import atomic_write_text, check_output_path
+    from iwr_calib.calibrate.pipeline import input_files, robot_for
+
+    rob = robot_for(robot)
+    thesis_model = "dh54" if "dh" in rob.config["carriage"] else "poe60"
+    model = model or (thesis_model if errors == "thesis" else "full")
+    if errors == "thesis" and model == "full":
+        raise UserError("--errors thesis: the thesis' preset errors exist for its models only; "
+                        "use --model dh54, dh36 (with a DH config such as --robot thesis_dh) or poe60")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a directory (--out names the output directory)")
+    files = [out / "identification.csv", out / "validation.csv", out / "truth.json"]
+    inputs = input_files(rob)
+    for f in files:
+        check_output_path(f, inputs=inputs, force=force)
+    ex = simulate(rob, model=model, errors=errors, n_identification=n_identification, n_validation=n_validation,
+                  noise=noise, seed=seed, leg_noise=leg_noise)
+    write_dataset(files[0], ex.identification, force=force, inputs=inputs)
+    write_dataset(files[1], ex.validation, force=force, inputs=inputs)
+    truth = truth_dict(rob, ex, errors=errors, seed=seed)
+    atomic_write_text(files[2], json.dumps(truth, indent=1) + "\n", force=force, inputs=inputs)
+    return rob, ex, files

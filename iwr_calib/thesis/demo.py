@@ -144,7 +144,7 @@ def run_demo(out_dir="out", seed: int = 0, force: bool = True, quick: bool = Fal
     :class:`~iwr_calib.errors.OutputError` is raised before anything is written.
     """
     from iwr_calib.calibrate.calfile import save_calibration
-    from iwr_calib.cli.app import format_before_after
+    from iwr_calib.present.tables import format_before_after
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.files import atomic_write_text, check_output_path
     from iwr_calib.calibrate.objectives import LASER_TRACKER

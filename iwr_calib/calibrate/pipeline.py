@@ -1,0 +1,233 @@
+"""The jobs behind the commands, one function each: file in, result (and files) out.
+
+* :func:`calibrate_file`: read -> register -> analyse -> fit -> outliers -> (MCMC) -> check -> save;
+* :func:`validate_file`: before/after accuracy of a calibration on measured data;
+* :func:`identifiability_file`: rank, identifiable parameters and lost directions of data.
+
+The command line (:mod:`iwr_calib.cli`) parses its arguments, calls one of these and prints the
+result, so the Python API and the CLI give the same results by construction.  Warnings go to
+the ``iwr_calib`` logger (:mod:`iwr_calib.messages`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from iwr_calib.errors import ClosureError, ConfigError, DataError
+from iwr_calib.measure.dataset import LASER_TRACKER, Noise
+from iwr_calib.messages import warn_rows
+
+UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
+
+#: A fitted error beyond these (m, rad) is a diverged fit, not a robot's manufacturing error.
+MAX_ERROR = {"m": 0.1, "rad": 0.5}
+
+
+# ----------------------------------------------------------------------------- shared steps
+def robot_for(robot: str | None = None, cal=None):
+    """The robot of ``--robot`` (default: the calibration's own config, else ``iwr``).
+
+    An explicit ``robot`` must be the config ``cal`` was made for (:class:`ConfigError` otherwise).
+    """
+    from iwr_calib.model.robot import load_robot, load_robot_from_dict
+
+    if robot is None and cal is not None:
+        return load_robot_from_dict(cal.robot_config, source=f"{cal.path}: robot_config")
+    r = load_robot(robot or "iwr")
+    if cal is not None and cal.robot_config.get("name") != r.name:
+        raise ConfigError(f"{cal.path}: the calibration was made for robot config "
+                          f"{cal.robot_config.get('name')!r}, not {r.name!r} (--robot {robot}); "
+                          "leave out --robot to use the calibration's own")
+    return r
+
+
+def input_files(robot=None, *paths) -> list:
+    """Input files an output must never replace (the given paths and the robot's config file)."""
+    out = [p for p in paths if p]
+    path = getattr(robot, "config_path", None)
+    if path is not None and Path(path).is_file():
+        out.append(path)
+    return out
+
+
+@contextlib.contextmanager
+def about(path):
+    """Name the data file in the messages of errors about what its data cannot support."""
+    try:
+        yield
+    except (DataError, ClosureError) as err:
+        msg = str(err).strip()
+        if str(path) in msg:
+            raise
+        raise type(err)(f"{path}: {msg}") from None
+
+
+def load_calibration_file(path: str | None):
+    """CAL.json as a :class:`~iwr_calib.calibrate.calfile.LoadedCalibration`, or None for no path.
+
+    An empty string is a mistake (not "no calibration"): :class:`ConfigError`.
+    """
+    if path is None:
+        return None
+    if not str(path).strip():
+        raise ConfigError("--calibration: empty path")
+    from iwr_calib.calibrate.calfile import load_calibration
+
+    return load_calibration(path)
+
+
+def check_converged(cal) -> None:
+    """Refuse a calibration whose parameters ran away (a gross error in the data): :class:`DataError`."""
+    kept = [o["row"] for o in cal.outliers if not o.get("rejected", True)]
+    hint = (f"; rows {', '.join(map(str, kept[:10]))}{' ...' if len(kept) > 10 else ''} look like outliers and "
+            "were kept (--keep-outliers)") if kept else ""
+    for p, v in zip(cal.parameters, cal.theta):
+        limit = MAX_ERROR.get(p.unit)
+        if limit is not None and not abs(v) <= limit:
+            raise DataError(f"the fit diverged: {p.name} ({p.describe()}) moved {v:.4g} {p.unit} from nominal; "
+                            f"check the data for gross errors, the units (--units) and the robot (--robot){hint}")
+
+
+# ----------------------------------------------------------------------------- calibrate
+@dataclass
+class CalibrationRun:
+    """What :func:`calibrate_file` did: the calibration, the data, where it was written."""
+
+    calibration: object
+    data: object
+    robot: object
+    path: Path
+    idle_joints: list[str] = field(default_factory=list)
+
+    def lines(self) -> list[str]:
+        """The console summary (mm for lengths)."""
+        cal, ident, fit = self.calibration, self.calibration.identifiability, self.calibration.fit
+        out = [f"calibrated '{self.robot.name}' with model {cal.model} ({cal.objective} objective, {cal.method}): "
+               f"{len(ident.identifiable)} of {ident.n_parameters} parameters identifiable, "
+               f"{fit['n_used']}/{fit['n_poses']} poses used"]
+        if "legs_rms_m" in fit:
+            out.append(f"  leg residuals: rms {fit['legs_rms_m'] * 1e3:.4f} mm, max {fit['legs_max_m'] * 1e3:.4f} mm")
+        if "pos_rms_m" in fit:
+            out.append(f"  position residuals: rms {fit['pos_rms_m'] * 1e3:.4f} mm")
+        b = cal.geometry.base
+        out.append(f"  base (S in M): xyz {np.round(b[:3, 3] * 1e3, 4).tolist()} mm")
+        for o in cal.outliers:
+            worst = max(abs(x) for x in o["residuals"][:3]) if cal.objective == "forward" else \
+                max(abs(x) for x in o["residuals"])
+            state = "excluded" if o.get("rejected", True) else "flagged, kept (--keep-outliers)"
+            out.append(f"  outlier: data row {o['row']} (score {o['score']:.1f} robust sigmas, largest residual "
+                       f"{worst * 1e3:.4f} mm) {state}")
+        if self.idle_joints:
+            out.append(f"  joints never moved in these data: {', '.join(self.idle_joints)}")
+        if ident.dropped:
+            out.append(f"  {len(ident.dropped)} unidentifiable direction(s) held at nominal (listed under "
+                       f"'unidentifiable' in {self.path.name}; 'iwr-calib identifiability' explains them)")
+        out.append(f"wrote {self.path}")
+        return out
+
+
+def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units: str = "si", model: str = "full",
+                   method: str = "lm", objective: str = "auto", noise: Noise = LASER_TRACKER, loss: str = "linear",
+                   keep_outliers: bool = False, de_preset: str = "default", generations: int | None = None,
+                   workers=1, samples: int = 200_000, chains: int = 4, seed: int = 0, force: bool = False,
+                   progress=None, mcmc_progress=None, provenance: dict | None = None) -> CalibrationRun:
+    """Calibrate from a measurement CSV and write CAL.json (and ``.chain.npz`` for MCMC).
+
+    Every output is checked before anything is computed.  ``method``: ``lm``, ``de``, ``de+lm`` or
+    ``mcmc`` (LM, then the posterior).  Raises :class:`~iwr_calib.errors.UserError` subclasses on
+    bad input and on a diverged fit.
+    """
+    from iwr_calib.calibrate.calfile import save_calibration
+    from iwr_calib.calibrate.identify import DEOptions, calibrate
+    from iwr_calib.files import check_output_path
+    from iwr_calib.measure.load import load_dataset
+
+    rob = robot_for(robot)
+    inputs = input_files(rob, data_path)
+    path = check_output_path(out, inputs=inputs, force=force)
+    chain = path.with_suffix(".chain.npz")
+    if method == "mcmc":
+        check_output_path(chain, inputs=inputs, force=force)
+    data = load_dataset(data_path, rob, units, need_pose=True)
+    de = DEOptions.thesis() if de_preset == "thesis" else DEOptions()
+    de.seed = seed
+    if generations:
+        de.maxiter = generations
+    de.workers = workers
+    with about(data_path):
+        cal = calibrate(rob, data, model=model, objective=objective, method="lm" if method == "mcmc" else method,
+                        noise=noise, loss=loss, reject_outliers=not keep_outliers, de=de, progress=progress)
+    if method == "mcmc":
+        from iwr_calib.bayes.pipeline import run_mcmc
+
+        cal = run_mcmc(rob, data, cal, n_samples=samples, n_chains=chains, seed=seed, progress=mcmc_progress,
+                       chain_path=chain, force=force)
+        cal.method = "mcmc"
+    with about(data_path):
+        check_converged(cal)
+    if cal.fit.get("unclosed_rows"):
+        warn_rows(data_path, cal.fit["unclosed_rows"], f"{UNCLOSED}; pose left out of the calibration")
+    extra = dict(provenance or {}, seed=seed)
+    saved = save_calibration(cal, path, force=force, inputs=inputs, extra_provenance=extra)
+    idle = [f"q{k + 1}" for k in range(4) if np.ptp(data.q[:, k]) == 0]
+    return CalibrationRun(calibration=cal, data=data, robot=rob, path=Path(saved), idle_joints=idle)
+
+
+# ----------------------------------------------------------------------------- validate
+def validate_file(data_path: str, calibration: str | None = None, *, robot: str | None = None,
+                  units: str = "si") -> dict:
+    """Before/after accuracy on measured data: ``{"before", "after", "unclosed_rows"}`` (SI statistics).
+
+    "before" is the nominal robot with the measurement frame registered in closed form; "after"
+    the calibrated robot (None without a calibration).
+    """
+    from iwr_calib.calibrate.registration import register_base
+    from iwr_calib.calibrate.validate import pose_errors, summarize
+    from iwr_calib.measure.load import load_dataset
+
+    cal = load_calibration_file(calibration)
+    rob = robot_for(robot, cal)
+    data = load_dataset(data_path, rob, units, need_pose=True)
+    with about(data_path):
+        g0 = rob.geometry.copy(base=register_base(rob.geometry, data.q, data.legs, data.position))
+    stages = [("before", g0)] + ([("after", cal.geometry)] if cal is not None else [])
+    ba: dict = {"before": None, "after": None}
+    unclosed: dict = {"before": [], "after": None}
+    for stage, geom in stages:
+        err = pose_errors(geom, data)
+        ba[stage] = summarize(err)
+        unclosed[stage] = [int(r) for r in data.rows[~err["converged"]]]
+        which = "the nominal robot" if stage == "before" else "the calibrated robot"
+        warn_rows(data_path, unclosed[stage], f"{UNCLOSED.replace('closed', 'closed with ' + which, 1)}; "
+                  "pose left out of the statistics")
+    return dict(ba, unclosed_rows=unclosed, n_poses=data.n, robot=rob.name)
+
+
+# ----------------------------------------------------------------------------- identifiability
+def identifiability_file(data_path: str, *, robot: str | None = None, units: str = "si", model: str = "full",
+                         objective: str = "auto", noise: Noise = LASER_TRACKER):
+    """Identifiability of measured data: ``(Identifiability, summary dict)``.
+
+    The dict is the JSON of ``iwr-calib identifiability --json`` (rank, condition number,
+    identifiable parameters, lost directions in words, observability indices O1-O5, idle joints).
+    """
+    from iwr_calib.calibrate.identify import analyse_data
+    from iwr_calib.measure.load import load_dataset
+
+    rob = robot_for(robot)
+    data = load_dataset(data_path, rob, units, need_pose=True)
+    with about(data_path):
+        ident, kind, unclosed = analyse_data(rob, data, model=model, objective=objective, noise=noise)
+    warn_rows(data_path, unclosed, f"{UNCLOSED}; pose left out of the analysis")
+    used = ~np.isin(data.rows, unclosed)
+    d = ident.to_dict()
+    d["model"] = model
+    d["objective"] = kind
+    d["n_poses"] = data.n - len(unclosed)
+    d["joints_never_moved"] = [f"q{k + 1}" for k in range(4) if np.ptp(data.q[used, k]) == 0]
+    d["unclosed_rows"] = unclosed
+    return ident, d

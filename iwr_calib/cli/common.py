@@ -1,0 +1,57 @@
+"""What every command shares: the one-line-error parser, option types and common options."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+
+from iwr_calib.errors import OutputError, UserError
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (exit status 2)."""
+
+    def error(self, message: str):
+        self.exit(2, f"iwr-calib: error: {message} (see '{self.prog} --help')\n")
+
+
+def count(low: int, what: str = "number"):
+    """argparse type: an integer >= ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole {what}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is below the minimum {low}")
+        return value
+
+    parse.__name__ = what
+    return parse
+
+
+def add_common(sp, robot: bool = True, units: bool = True, force: bool = True) -> None:
+    """``--robot``, ``--units``, ``--force`` and the hidden per-command ``--debug``."""
+    if robot:
+        sp.add_argument("--robot", default=None,
+                        help="robot config: iwr, thesis_dh or a YAML path (default: the calibration's, else iwr)")
+    if units:
+        sp.add_argument("--units", choices=("si", "mm-deg"), default="si",
+                        help="units of input CSV files: si (m, rad) or mm-deg (mm, deg); outputs are SI")
+    if force:
+        sp.add_argument("--force", action="store_true", help="overwrite existing outputs (never inputs)")
+    sp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+
+
+def out_path(path: str, option: str = "--out") -> str:
+    """An output path option must not be empty."""
+    if not str(path).strip():
+        raise OutputError(f"{option}: empty path")
+    return path
+
+
+def require(module: str, what: str) -> None:
+    """A missing optional part of the installation is a user-facing error, not a traceback."""
+    if importlib.util.find_spec(f"iwr_calib.{module}") is None:
+        raise UserError(f"{what} is not available in this installation (module iwr_calib.{module} is missing)")

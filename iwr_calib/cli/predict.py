@@ -1,0 +1,24 @@
+"""``iwr-calib predict``: forward kinematics of readings (exit 3 when some rows cannot be closed)."""
+
+from __future__ import annotations
+
+from iwr_calib.cli.common import add_common
+
+
+def add(sub) -> None:
+    s = sub.add_parser("predict", help="forward kinematics of readings")
+    add_common(s)
+    s.add_argument("input")
+    s.add_argument("--out", required=True)
+    s.add_argument("--calibration")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from iwr_calib.cli.common import out_path
+    from iwr_calib.deploy.predict import predict_file
+
+    pred = predict_file(args.input, out_path(args.out), calibration=args.calibration, robot=args.robot,
+                        units=args.units, force=args.force)
+    print(f"predicted {pred.n - pred.n_failed} of {pred.n} tool poses (SI: m, quaternion xyzw) -> {pred.path}")
+    return 3 if pred.n_failed else 0

@@ -1,0 +1,22 @@
+"""``iwr-calib show``: an HTML (meshcat) view of the robot."""
+
+from __future__ import annotations
+
+from iwr_calib.cli.common import add_common
+
+
+def add(sub) -> None:
+    s = sub.add_parser("show", help="write an HTML (meshcat) view of the robot")
+    add_common(s, units=False)
+    s.add_argument("--out", default="robot.html")
+    s.add_argument("--readings", help="q1..q4,l1..l6 comma-separated (m, rad); default home")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from iwr_calib.cli.common import out_path
+    from iwr_calib.present.show import show_readings
+
+    path = show_readings(args.robot, args.readings, out_path(args.out), force=args.force)
+    print(f"wrote {path}")
+    return 0

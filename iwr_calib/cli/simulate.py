@@ -1,0 +1,38 @@
+"""``iwr-calib simulate``: identification and validation data of a simulated robot."""
+
+from __future__ import annotations
+
+from iwr_calib.cli.common import add_common, count
+from iwr_calib.measure.dataset import NOISE_HELP
+
+
+def add(sub) -> None:
+    s = sub.add_parser("simulate", help="simulate identification and validation data")
+    add_common(s, units=False)
+    s.add_argument("--out", required=True, help="output directory")
+    s.add_argument("--poses", type=count(1, "pose count"), default=50)
+    s.add_argument("--validation-poses", type=count(1, "pose count"), default=25)
+    s.add_argument("--noise", default="laser-tracker", help=NOISE_HELP)
+    s.add_argument("--errors", choices=("thesis", "random", "none"), default="random")
+    s.add_argument("--model", choices=("full", "dh54", "dh36", "poe60"), help="error model of the true robot")
+    s.add_argument("--seed", type=count(0, "seed"), default=0)
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from iwr_calib.cli.common import out_path
+    from iwr_calib.measure.dataset import parse_noise
+    from iwr_calib.measure.simulate import simulate_to_directory
+
+    noise = parse_noise(args.noise)
+    # SIGMA,SIGMA_ROT,SIGMA_LEG: the third number also perturbs the simulated leg readings
+    leg_noise = noise.leg if (noise is not None and args.noise and args.noise.count(",") == 2) else 0.0
+    rob, ex, files = simulate_to_directory(out_path(args.out), robot=args.robot, model=args.model, errors=args.errors,
+                                      n_identification=args.poses, n_validation=args.validation_poses,
+                                      noise=noise, leg_noise=leg_noise, seed=args.seed, force=args.force)
+    print(f"simulated {args.poses} identification + {args.validation_poses} validation poses of "
+          f"'{rob.name}' (model {ex.model.name}, errors {args.errors}, noise {args.noise or 'laser-tracker'}, "
+          f"seed {args.seed})")
+    for f in files:
+        print(f"  wrote {f}")
+    return 0

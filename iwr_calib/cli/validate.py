@@ -1,0 +1,30 @@
+"""``iwr-calib validate``: before/after accuracy on measurements."""
+
+from __future__ import annotations
+
+from iwr_calib.cli.common import add_common
+
+
+def add(sub) -> None:
+    s = sub.add_parser("validate", help="before/after accuracy on measurements")
+    add_common(s, force=False)
+    s.add_argument("data")
+    s.add_argument("--calibration")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+
+    from iwr_calib.calibrate.pipeline import validate_file
+    from iwr_calib.present.tables import format_before_after
+
+    res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units)
+    if args.json:
+        print(json.dumps({k: res[k] for k in ("before", "after", "unclosed_rows")}, indent=1))
+    else:
+        print(f"validation on {res['n_poses']} poses of {args.data} (before: nominal '{res['robot']}' with the "
+              "base registered)")
+        print(format_before_after(res))
+    return 0

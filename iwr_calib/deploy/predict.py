@@ -1,0 +1,91 @@
+"""Forward kinematics of recorded readings to a CSV of tool poses (``iwr-calib predict``).
+
+Output columns (SI, a contract): the readings ``q1..q4,l1..l6``, the tool pose ``x,y,z`` (m, in
+the measurement frame M) and ``qx,qy,qz,qw`` (scalar last), then the input's extra columns.
+Rows whose loops cannot be closed keep empty pose cells and are reported (logged).
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _stdio
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from iwr_calib.messages import warn_rows
+
+READINGS = ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
+TOOL_POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
+
+
+def csv_cell(v) -> str:
+    """CSV text of a value: shortest exact repr for floats, empty for a missing (nan) value."""
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v)) if np.isfinite(v) else ""
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return str(v)
+
+
+def write_table(path, columns: list[str], values: np.ndarray, extra: dict, *, force: bool, inputs) -> Path:
+    """Write a CSV with ``columns`` from ``values (N, len(columns))`` and then the ``extra`` columns."""
+    from iwr_calib.files import atomic_write_text
+
+    buf = _stdio.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(columns + list(extra))
+    cols = list(extra.values())
+    for j in range(len(values)):
+        writer.writerow([csv_cell(v) for v in values[j]] + [csv_cell(c[j]) for c in cols])
+    return atomic_write_text(path, buf.getvalue(), force=force, inputs=inputs)
+
+
+@dataclass
+class Prediction:
+    """Result of :func:`predict_file`: poses ``T_M_T (N, 4, 4)`` (nan where unclosed) and the rows."""
+
+    T_M_T: np.ndarray
+    converged: np.ndarray
+    rows: np.ndarray
+    path: Path
+
+    @property
+    def n(self) -> int:
+        return len(self.rows)
+
+    @property
+    def n_failed(self) -> int:
+        return int(np.count_nonzero(~self.converged))
+
+
+def predict_file(input_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
+                 units: str = "si", force: bool = False) -> Prediction:
+    """Predict the tool poses of the readings in ``input_path`` (nominal robot, or a calibration)."""
+    from iwr_calib.calibrate.pipeline import UNCLOSED, input_files, load_calibration_file, robot_for
+    from iwr_calib.files import check_output_path
+    from iwr_calib.measure.csvio import read_measurements
+    from iwr_calib.model import kinematics as K
+    from iwr_calib.model import se3
+
+    cal = load_calibration_file(calibration)
+    rob = robot_for(robot, cal)
+    inputs = input_files(rob, input_path, calibration)
+    check_output_path(out, inputs=inputs, force=force)
+    meas = read_measurements(input_path, units=units, ranges=rob.ranges)
+    geom = cal.geometry if cal is not None else rob.geometry
+    fk = K.tool_poses(geom, meas.q, meas.legs, raise_on_failure=False)
+    bad = ~fk.converged
+    warn_rows(input_path, meas.rows[bad], f"{UNCLOSED}; pose written as empty cells")
+    pos = fk.T_M_T[:, :3, 3].copy()
+    quat = se3.matrix_to_quat(fk.T_M_T[:, :3, :3])
+    pos[bad] = np.nan
+    quat[bad] = np.nan
+    values = np.concatenate([meas.q, meas.legs, pos, quat], axis=1)
+    path = write_table(out, READINGS + TOOL_POSE, values, dict(meas.extra), force=force, inputs=inputs)
+    T = np.array(fk.T_M_T, dtype=float)
+    T[bad] = np.nan
+    return Prediction(T_M_T=T, converged=np.asarray(fk.converged), rows=np.asarray(meas.rows), path=Path(path))

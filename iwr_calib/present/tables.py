@@ -1,0 +1,37 @@
+"""Plain-text tables for the console (millimetres and degrees, by the edge rule)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _mm(x) -> str:
+    return "-" if x is None else f"{x * 1e3:.4f}"
+
+
+def _deg(x) -> str:
+    return "-" if x is None else f"{np.degrees(x):.5f}"
+
+
+def format_before_after(ba: dict, thesis: dict | None = None) -> str:
+    """A Table 9-style text table (mm and degrees) of ``{"before": stats, "after": stats}``.
+
+    ``stats`` are :func:`iwr_calib.calibrate.validate.summarize` dicts (SI); ``thesis`` maps the
+    same keys to printed ``(before, after)`` strings.
+    """
+    rows = [("RMS position (mm)", "pos_rms_m", _mm), ("Max. position (mm)", "pos_max_m", _mm),
+            ("RMS orientation (deg)", "rot_rms_rad", _deg), ("Max. orientation (deg)", "rot_max_rad", _deg),
+            ("RMS leg error (mm)", "legs_rms_m", _mm), ("Max. leg error (mm)", "legs_max_m", _mm)]
+    head = f"{'':24s} {'before':>12s} {'after':>12s}"
+    if thesis:
+        head += f" {'thesis before':>14s} {'thesis after':>13s}"
+    lines = [head]
+    for label, key, fmt in rows:
+        b = ba["before"].get(key) if ba.get("before") else None
+        a = ba["after"].get(key) if ba.get("after") else None
+        line = f"{label:24s} {fmt(b):>12s} {fmt(a):>12s}"
+        if thesis:
+            tb, ta = thesis.get(key, (None, None))
+            line += f" {tb if tb is not None else '-':>14} {ta if ta is not None else '-':>13}"
+        lines.append(line)
+    return "\n".join(lines)
