@@ -16,9 +16,11 @@ from pathlib import Path
 
 import pytest
 
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
-pytest.importorskip("ipykernel")
+from _ci import need_module  # noqa: E402  (skips locally, fails in CI)
+
+nbformat = need_module("nbformat")
+nbclient = need_module("nbclient")
+need_module("ipykernel")
 
 NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))

@@ -11,10 +11,39 @@ def result():
     return SW.reproduce(mc_samples=60)
 
 
+def _independent_frame_offset():
+    """T_M_S from the thesis' own printed tool positions (CSV columns thesis_x/y/z, Table 12's
+    poses as the thesis computed them) against the nominal forward kinematics of the readings,
+    by scipy's Kabsch (Rotation.align_vectors) on the identification poses 4-25 (1-3 are the
+    q4 outliers): no code of the calibration involved."""
+    import csv
+    from pathlib import Path
+
+    from scipy.spatial.transform import Rotation
+
+    from iwr_calib.model import kinematics as K
+    from iwr_calib.model.robot import load_robot
+
+    rows = list(csv.DictReader((Path(__file__).resolve().parent.parent / "data" / "solidworks_ch5.csv").open()))
+    col = lambda names: np.array([[float(r[c]) for c in names] for r in rows])  # noqa: E731
+    sel = np.array([r["set"] == "identification" and int(r["pose"]) > 3 for r in rows])
+    g = load_robot("iwr").geometry
+    assert np.allclose(g.base, np.eye(4))
+    src = K.tool_poses(g, col(["q1", "q2", "q3", "q4"]), col([f"l{i}" for i in range(1, 7)])).T_M_T[sel, :3, 3]
+    dst = col(["thesis_x", "thesis_y", "thesis_z"])[sel]
+    rot, _ = Rotation.align_vectors(dst - dst.mean(0), src - src.mean(0))
+    return dst.mean(0) - rot.apply(src.mean(0)), rot.magnitude()
+
+
 def test_measurement_frame_offset(result):
     # {w} -> S: hundreds of mm, with the 1 mm assembly error of q2 along x (thesis Ch. 5.3)
     off = np.array(result.base_xyz_m) * 1e3
-    assert np.allclose(off, [-1.0, 643.25, -487.74], atol=0.1), off
+    t, angle = _independent_frame_offset()
+    assert np.all(np.abs(t) > [0.5e-3, 0.5, 0.4])          # the fit sees a real offset
+    # the calibrated base is that fit up to the part of the offset the prior ("tolerances") hands to
+    # the carriage placements, which move the tool like the base does (here < 0.1 mm)
+    assert np.allclose(off, t * 1e3, atol=0.1), (off, t * 1e3)
+    assert angle < np.radians(0.01)
     assert result.base_rotation_rad < np.radians(0.05)   # a pure translation, up to the data's noise
 
 

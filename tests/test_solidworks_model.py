@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import least_squares
+from _ci import need
 
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
@@ -58,7 +59,7 @@ def _load_data() -> dict:
         return _read_repo_csv(DATA)
     if SHARED.is_file():
         return _read_shared_csv(SHARED)
-    pytest.skip("no Solidworks data (data/solidworks_ch5.csv or the shared transcription)")
+    need(False, "no Solidworks data (data/solidworks_ch5.csv or the shared transcription)")
 
 
 def _translation(t):
@@ -181,8 +182,8 @@ def test_leg_numbering_matches_table11(fit):
         assert np.sqrt(np.mean(sol.fun ** 2)) > 1e-3, shift
 
 
-@pytest.mark.skipif(not (DATA.is_file() and SHARED.is_file()), reason="needs both data files")
 def test_repo_csv_is_the_shared_transcription_in_si():
+    need(DATA.is_file() and SHARED.is_file(), f"needs both {DATA} and {SHARED} (../shared beside the repository)")
     a, b = _read_repo_csv(DATA), _read_shared_csv(SHARED)
     for key in ("pose", "q", "legs", "r"):
         np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-12, err_msg=key)

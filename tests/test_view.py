@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import umsgpack
+from _ci import need
 
 from iwr_calib.present import view as V
 from iwr_calib.model.closure import close_loops
@@ -223,9 +224,8 @@ def robot_pixels(img: np.ndarray) -> dict:
 
 
 @pytest.mark.browser
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (Debian package 'chromium'; .ci/run "
-                                                  "installs it)")
 def test_browser_renders_robot(robot, pair, tmp_path):
+    need(CHROMIUM.exists(), "needs /usr/bin/chromium (Debian package 'chromium'; .ci/run installs it)")
     perturbed, readings, measured = pair
     pages = [V.write_robot_html(robot, None, tmp_path / "home.html"),
              V.write_robot_html(perturbed, readings, tmp_path / "pair.html", ghost=robot, measured=measured)]

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
+from _ci import need
 
 from iwr_calib.measure import wires as W
 from iwr_calib.errors import ConfigError, DataError
@@ -409,8 +410,8 @@ def test_csv_header_and_units(sw: dict[str, np.ndarray]) -> None:
     assert np.all(sw["pos"][:, 2] < -0.25)
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="thesis transcription not available")
 def test_csv_regenerates_from_source(tmp_path: Path) -> None:
+    need(SHARED.exists(), f"thesis transcription {SHARED} (../shared beside the repository) not available")
     out = tmp_path / "sw.csv"
     subprocess.run([sys.executable, str(ROOT / "data" / "make_solidworks_csv.py"), str(SHARED), "-o", str(out)],
                    check=True, capture_output=True)
