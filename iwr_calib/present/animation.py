@@ -1,0 +1,235 @@
+"""Before/after views that step through the poses one at a time (a meshcat animation).
+
+:func:`pose_scene` draws, for every pose of a data file (named ``pose_07`` by its number in
+the file):
+
+* the nominal robot as a translucent grey ghost (``/meshcat/nominal/pose_07``),
+* the calibrated robot solid orange (``/meshcat/calibrated/pose_07``),
+* the measured target(s) in magenta (``/meshcat/measured/pose_07/point`` for the tool position,
+  ``.../<name>`` for other targets), with a triad when the tool pose is measured,
+* the error vectors predicted -> measured of the nominal robot (teal, ``/meshcat/errors_before/
+  pose_07``) and of the calibrated robot (black, ``/meshcat/errors_after/pose_07``), both drawn
+  ``error_scale`` times their length (the scale is written on screen).
+
+With ``animate`` (the default) a meshcat animation shows one pose at a time (``dwell`` seconds
+each, looping; meshcat's Open Controls > Animations panel pauses and scrubs it) and an on-screen
+label gives the pose number and its errors in mm and deg.  The page reads its URL fragment:
+``view.html#pose=7`` stops at the pose numbered 7, ``#frame=2`` at the third pose drawn,
+``#all`` shows every pose at once.  ``animate=False`` draws every pose at once.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from iwr_calib.errors import DataError, UserError
+from iwr_calib.present import palette as C
+from iwr_calib.present.drawing import as_robot, pose_labels, readings_rows, safe_name
+from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
+
+DWELL_S = 1.5  # seconds each pose is shown by the animation
+
+
+@dataclass
+class Target:
+    """One measured target over the poses (m, in M).
+
+    ``measured`` (N,3) holds NaN rows where the target was not seen.  ``before`` / ``after``
+    (N,3): the positions the nominal / calibrated robot predicts for it; for the target named
+    ``tool`` they may be None (then the tool positions of the drawn robots are used).
+    """
+
+    name: str
+    measured: np.ndarray
+    before: np.ndarray | None = None
+    after: np.ndarray | None = None
+
+
+def tool_target(measured) -> Target:
+    """The tool position (or the position of measured tool poses (N,4,4)) as the single target."""
+    M = np.asarray(measured, dtype=float)
+    return Target("tool", M[:, :3, 3] if M.ndim == 3 else M)
+
+
+def _norms(P, M) -> np.ndarray:
+    if P is None:
+        return np.full(len(M), np.nan)
+    return np.linalg.norm(np.asarray(P, float) - np.asarray(M, float), axis=1)
+
+
+def _fmt(x: float, unit: str, digits: int) -> str:
+    return "-" if not np.isfinite(x) else f"{x:.{digits}f} {unit}"
+
+
+def pose_texts(numbers, targets: Sequence[Target], rot_before=None, rot_after=None, *,
+               scale: float = DEFAULT_ERROR_SCALE) -> list[str]:
+    """The on-screen label of each pose: its number and its errors before/after (mm, deg)."""
+    n = len(numbers)
+    out = []
+    for i, num in enumerate(numbers):
+        lines = [f"pose {num} ({i + 1} of {n})"]
+        for t in targets:
+            b = 1e3 * _norms(t.before, t.measured)[i]
+            a = 1e3 * _norms(t.after, t.measured)[i]
+            what = "position error" if t.name == "tool" else f"target {t.name}"
+            if not np.isfinite(t.measured[i]).all():
+                lines.append(f"{what}: not seen in this pose")
+            else:
+                lines.append(f"{what}: before {_fmt(b, 'mm', 3)}, after {_fmt(a, 'mm', 4)}")
+        if rot_before is not None or rot_after is not None:
+            rb = np.degrees(np.asarray(rot_before, float)[i]) if rot_before is not None else np.nan
+            ra = np.degrees(np.asarray(rot_after, float)[i]) if rot_after is not None else np.nan
+            if np.isfinite(rb) or np.isfinite(ra):
+                lines.append(f"orientation error: before {_fmt(rb, 'deg', 4)}, after {_fmt(ra, 'deg', 5)}")
+        lines.append(f"error vectors drawn x{scale:g}: teal before, black after")
+        out.append("\n".join(lines))
+    return out
+
+
+_ANIMATION_JS = """  (function (paths, texts, dwell) {
+    var label = document.getElementById("iwr-label"), anim = viewer.animator, shown = -1;
+    function show(k) {
+      if (k !== shown) { shown = k; label.textContent = texts[k]; document.body.dataset.pose = k; }
+    }
+    function now() {
+      var t = 0;
+      for (var i = 0; i < anim.actions.length; i++) t = Math.max(t, anim.actions[i].time);
+      return t;
+    }
+    var h = decodeURIComponent(location.hash.replace(/^#/, "")), m, k = null;
+    if ((m = /^frame=(\\d+)$/.exec(h))) k = Math.min(texts.length - 1, parseInt(m[1], 10));
+    if ((m = /^pose=(\\d+)$/.exec(h))) {
+      for (var i = 0; i < texts.length; i++) if (paths[i][0] === parseInt(m[1], 10)) k = i;
+    }
+    if (h === "all") {
+      anim.pause();
+      paths.forEach(function (p) { p[1].forEach(function (q) { viewer.scene_tree.find(q).object.visible = true; }); });
+      label.textContent = "all " + texts.length + " poses at once (" + texts[0].split("\\n").pop() + ")";
+      viewer.set_dirty();
+      return;
+    }
+    if (k !== null) { anim.pause(); anim.seek((k + 0.5) * dwell); show(k); return; }
+    show(0);
+    (function tick() {
+      show(Math.max(0, Math.min(texts.length - 1, Math.floor(now() / dwell))));
+      requestAnimationFrame(tick);
+    })();
+  })(%s, %s, %s);"""
+
+
+def _animate(scene: RobotScene, numbers, groups: list[list[str]], texts: list[str], dwell: float) -> None:
+    """One pose visible at a time: a meshcat animation of the ``visible`` property of each group."""
+    import meshcat.animation as ma
+
+    n = len(numbers)
+    anim = ma.Animation(default_framerate=1)  # key times in seconds
+    for i, paths in enumerate(groups):
+        for path in paths:
+            for k in range(n + 1):
+                with anim.at_frame(scene.vis, k * dwell) as frame:
+                    frame[path].set_property("visible", "boolean", bool(min(k, n - 1) == i))
+    scene.vis.set_animation(anim, play=True, repetitions=math.inf)
+    js_paths = [[int(num), [["meshcat", *p.split("/")] for p in paths]] for num, paths in zip(numbers, groups)]
+    scene.scripts.append(_ANIMATION_JS % (json.dumps(js_paths), json.dumps(texts), json.dumps(float(dwell))))
+
+
+def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequence[int] | None = None,
+               measured=None, targets: Sequence[Target] = (), rot_before=None, rot_after=None,
+               error_scale: float = DEFAULT_ERROR_SCALE, animate: bool = True, dwell: float = DWELL_S,
+               title: str | None = None, skip_unclosable: bool = True) -> RobotScene:
+    """A before/after view of the poses ``readings_list`` (N,10) (see the module docstring).
+
+    ``calibrated``/``nominal``: :class:`~iwr_calib.model.robot.Robot` or config names (the
+    nominal ghost is optional).  ``pose_numbers``: the poses' numbers in the data file (default
+    1..N).  ``measured``: measured tool positions (N,3) or poses (N,4,4) (the ``tool`` target);
+    ``targets``: further :class:`Target` s (NaN where unseen).  ``rot_before``/``rot_after``
+    (N,) rad: orientation errors for the label.  Poses whose loops cannot be closed are left out
+    (``skip_unclosable``) and named in the legend.  Error vectors are drawn ``error_scale`` times.
+    """
+    cal = as_robot(calibrated)
+    ghost = None if nominal is None else as_robot(nominal)
+    R = readings_rows(readings_list)
+    n = len(R)
+    numbers = list(range(1, n + 1)) if pose_numbers is None else [int(x) for x in pose_numbers]
+    if len(numbers) != n or len(set(numbers)) != n:
+        raise DataError(f"{len(numbers)} pose numbers for {n} poses: give one distinct number per pose")
+    if not (np.isfinite(dwell) and dwell > 0):
+        raise DataError(f"dwell must be a positive number of seconds, got {dwell}")
+    labels = pose_labels(numbers)
+    tgts = ([tool_target(measured)] if measured is not None else []) + list(targets)
+    for t in tgts:
+        if np.shape(t.measured) != (n, 3):
+            raise DataError(f"target {t.name!r}: {np.shape(t.measured)} measured points for {n} poses "
+                            "(give one (x, y, z) per pose, NaN when unseen)")
+    scene = RobotScene(title or f"iwr-calib: {cal.name}")
+    scene.add_frames(cal.geometry)
+    drawn, missing = [], []
+    T_cal = np.full((n, 4, 4), np.nan)
+    T_nom = np.full((n, 4, 4), np.nan)
+    for i, (r, lab) in enumerate(zip(R, labels)):
+        try:
+            if ghost is not None:
+                T_nom[i] = scene.add_robot(ghost, r, name="nominal", label=lab, color=C.rgb(C.GHOST),
+                                           opacity=C.GHOST_OPACITY)
+            T_cal[i] = scene.add_robot(cal, r, name="calibrated", label=lab)
+            drawn.append(i)
+        except UserError:
+            if not skip_unclosable:
+                raise
+            missing.append(numbers[i])
+    if ghost is not None:
+        scene.add_legend(f"nominal: {ghost.name} as designed (translucent grey ghost)", C.GHOST)
+    scene.add_legend(f"calibrated: {cal.name} (solid), {len(drawn)} of {n} pose(s)"
+                     + (f"; loops not closable for pose(s) {missing}" if missing else ""), C.ROBOT)
+    groups = [[f"calibrated/{labels[i]}"] + ([f"nominal/{labels[i]}"] if ghost is not None else []) for i in drawn]
+    for j, t in enumerate(tgts):
+        if t.name == "tool":
+            t = tgts[j] = replace(t, before=T_nom[:, :3, 3] if t.before is None and ghost is not None else t.before,
+                                  after=T_cal[:, :3, 3] if t.after is None else t.after)
+        meas = np.asarray(measured, float) if t.name == "tool" and measured is not None else t.measured
+        keep = np.zeros(n, bool)
+        keep[drawn] = True
+        sel = np.where(keep[:, None, None] if meas.ndim == 3 else keep[:, None], meas, np.nan)
+        scene.add_measured(sel, labels=labels, target="point" if t.name == "tool" else t.name)
+        suffix = "" if t.name == "tool" else f"_{safe_name(t.name)}"
+        for pred, name, color, when in ((t.before, "errors_before", C.ERROR_BEFORE, "nominal robot (before)"),
+                                        (t.after, "errors_after", C.ERROR_AFTER, "calibrated robot (after)")):
+            if pred is None:
+                continue
+            P = np.where(keep[:, None], np.asarray(pred, float), np.nan)
+            scene.add_errors(P, t.measured, scale=error_scale, name=name + suffix, color=color, labels=labels,
+                             per_pose=True, legend=f"errors of the {when}, {t.name}")
+            for g, i in zip(groups, drawn):
+                if np.isfinite(P[i]).all() and np.isfinite(t.measured[i]).all():
+                    g.append(f"{name}{suffix}/{labels[i]}")
+        for g, i in zip(groups, drawn):
+            if np.isfinite(t.measured[i]).all():
+                g.append(f"measured/{labels[i]}")
+    groups = [sorted(set(g)) for g in groups]
+    texts = pose_texts([numbers[i] for i in drawn], [_subset(t, drawn) for t in tgts],
+                       None if rot_before is None else np.asarray(rot_before, float)[drawn],
+                       None if rot_after is None else np.asarray(rot_after, float)[drawn], scale=error_scale)
+    if not drawn:
+        scene.recorder.label = "no pose could be drawn (loops not closable)"
+    elif animate and len(drawn) > 1:
+        _animate(scene, [numbers[i] for i in drawn], groups, texts, dwell)
+        scene.add_legend(f"one pose at a time, {dwell:g} s each (Open Controls > Animations to pause); "
+                         "add #all to the address to see all poses, #pose=N for pose N")
+        scene.recorder.label = texts[0]
+    else:
+        scene.recorder.label = texts[0] if len(drawn) == 1 else \
+            f"all {len(drawn)} poses at once; error vectors drawn x{error_scale:g}: teal before, black after"
+    return scene
+
+
+def _subset(t: Target, idx) -> Target:
+    sub = (lambda a: None if a is None else np.asarray(a, float)[idx])
+    return Target(t.name, np.asarray(t.measured, float)[idx], sub(t.before), sub(t.after))
+
+
+__all__ = ["Target", "tool_target", "pose_scene", "pose_texts", "DWELL_S"]
