@@ -799,6 +799,15 @@ _READING = st.one_of(st.floats(-1.0, 4.0), st.sampled_from([0.0, -0.0, 1e-300, 1
        near=st.booleans())
 def test_forward_kinematics_never_leaks_nan(robot, q, legs, near):
     g = robot.geometry
+    real = near and all(math.isfinite(v) for v in q)
+    if real:  # legs of a real platform pose near home: closing must succeed (the success path)
+        xi = np.clip(np.nan_to_num(np.array(legs, dtype=float)), -1.0, 4.0) / 4.0 * [0.02, 0.02, 0.03, 0.05, 0.05, 0.05]
+        home = robot.home_readings()
+        qq = np.array([[home[k] + np.clip(v, -1, 1) * 0.3 for k, v in enumerate(q)]])
+        T = K.carriage_poses(g, qq) @ g.home @ se3.exp6(xi)
+        res = K.tool_poses(g, qq, K.leg_lengths(g, qq, T), raise_on_failure=False)
+        assert res.converged[0]
+        np.testing.assert_allclose(res.T_M_T[0], T[0], atol=1e-9)
     if near:  # readings close to the workspace, where closing mostly succeeds
         home = robot.home_readings()
         q = [home[k] + np.clip(v, -1, 1) * 0.3 if math.isfinite(v) else v for k, v in enumerate(q)]
@@ -838,6 +847,7 @@ def test_trilateration_never_leaks_nan(r, xi, from_pose):
             T = W.pose_from_wires(_WS, r)
         except DataError as err:
             assert str(err) and "\n" not in str(err)
+            assert not from_pose, f"wire lengths of a real pose refused: {err}"   # the success path is tested
             return
     assert np.all(np.isfinite(T))
     assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-9)
@@ -847,14 +857,20 @@ def test_trilateration_never_leaks_nan(r, xi, from_pose):
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(C=st.lists(st.floats(-2, 2), min_size=9, max_size=9), rad=st.lists(st.floats(0, 3), min_size=3, max_size=3),
-       side=st.sampled_from([-1, 1]))
-def test_three_sphere_intersection_is_a_point_or_an_error(C, rad, side):
+       side=st.sampled_from([-1, 1]), point=st.one_of(st.none(), st.lists(st.floats(-2, 2), min_size=3, max_size=3)))
+def test_three_sphere_intersection_is_a_point_or_an_error(C, rad, side, point):
     C = np.array(C).reshape(3, 3)
     rad = np.array(rad)
+    if point is not None:   # spheres through a real point: they meet, so a point must come back
+        rad = np.linalg.norm(C - np.array(point), axis=1)
+    e1, e2 = C[1] - C[0], C[2] - C[0]
+    spread = np.linalg.norm(np.cross(e1, e2)) / max(np.linalg.norm(e1) * np.linalg.norm(e2), 1e-300)
     with np.errstate(all="ignore"):
         try:
             p = W.trilaterate(C, rad, side)
-        except DataError:
+        except DataError as err:
+            # only clearly non-collinear centres must succeed (sin of the angle at c1 > 1e-3)
+            assert point is None or spread < 1e-3 or min(np.linalg.norm(e1), np.linalg.norm(e2)) < 1e-3, err
             return
     assert np.all(np.isfinite(p))
     assert np.max(np.abs(np.linalg.norm(p - C, axis=1) - rad)) < 1e-3
@@ -892,3 +908,20 @@ def test_predict_on_random_readings(robot, readings):
     assert (rc == 3) == bool(empty)
     for i in empty:
         assert f"row {i}: loops could not be closed" in err
+
+
+def test_fuzz_success_paths(base, robot, tmp_path):
+    """The fuzz tests above accept a clean error; here the unmutated inputs must succeed."""
+    rc, _, err = call("predict", base["valid"], "--calibration", base["cal"], "--out", tmp_path / "p.csv")
+    assert rc == 0, err
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "robot.yaml"
+        f.write_text(yaml.safe_dump(_iwr_config()))
+        assert load_robot(f).geometry.A.shape == (6, 3)
+    home = robot.home_readings()
+    rows = [HEADER[:10], [repr(float(v)) for v in home]]
+    src = write_rows(tmp_path / "readings.csv", rows)
+    rc, _, err = call("predict", src, "--out", tmp_path / "pred.csv")
+    assert rc == 0, err
+    got = rows_of(tmp_path / "pred.csv")
+    assert len(got) == 2 and all(v != "" for v in got[1][10:])

@@ -1,0 +1,123 @@
+"""Outlier scores against a leave-one-out refit (identify._outlier_scores).
+
+For a left-out pose i the score is its prediction error from the fit WITHOUT it, standardized by
+its predicted covariance I + J_i (J_-i^T J_-i)^-1 J_i^T.  Here that refit is done explicitly
+(a separate least-squares fit on the other poses, scipy), and the leverage computed with plain
+numpy; the code's scores must agree, both for the pose counted as left out at the refit and,
+through the block-deletion identity, for the pose kept in the full fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate import identify as I
+from iwr_calib.calibrate.identifiability import analyse
+from iwr_calib.calibrate.objectives import Dataset, Noise, Objective
+from iwr_calib.measure import simulate as S
+from iwr_calib.model.robot import load_robot
+
+NOISE = Noise(leg=3e-6, position=3e-6, rotation=3e-6)
+BAD = 4          # the pose with a planted gross error
+
+
+@pytest.fixture(scope="module")
+def setup():
+    robot = load_robot("thesis_dh")
+    ex = S.simulate(robot, model="dh36", errors="thesis", n_identification=12, n_validation=1, noise=NOISE, seed=5)
+    d = ex.identification
+    legs = d.legs.copy()
+    legs[BAD, 2] += 60e-6     # 20 sigma on one leg
+    data = Dataset(q=d.q, legs=legs, T_M_T=d.T_M_T)
+    em = EM.make_error_model("dh36", robot.geometry, robot.config)
+    obj = Objective(data, "inverse", NOISE)
+    idx = analyse(obj.jacobian(em, em.zero()), em.parameters).identifiable
+    return em, obj, idx
+
+
+def _fit(obj, em, idx, keep):
+    """Least squares on the poses of ``keep`` with scipy directly (finite-difference free: analytic
+    Jacobian columns ``idx``)."""
+    sub = Objective(obj.data.subset(np.nonzero(keep)[0]), obj.kind, obj.noise)
+
+    def full(x):
+        th = em.zero()
+        th[idx] = x
+        return th
+
+    res = least_squares(lambda x: sub.residuals(em.geometry(full(x))), np.zeros(len(idx)),
+                        jac=lambda x: sub.jacobian(em, full(x))[:, idx], method="lm", xtol=1e-15, ftol=1e-15,
+                        gtol=1e-15)
+    return full(res.x)
+
+
+def _inv_sqrt(M):
+    w, U = np.linalg.eigh(M)
+    return U @ np.diag(1 / np.sqrt(w)) @ U.T
+
+
+def _loo_standardized(obj, em, idx, i):
+    """Prediction error of pose i from the fit without it, standardized by its covariance."""
+    n, k = obj.data.n, obj.per_pose
+    keep = np.ones(n, dtype=bool)
+    keep[i] = False
+    th = _fit(obj, em, idx, keep)
+    r = obj.residuals(em.geometry(th)).reshape(n, k)
+    J = obj.jacobian(em, th)[:, idx].reshape(n, k, -1)
+    Jk = J[keep].reshape(-1, len(idx))
+    C = np.linalg.inv(Jk.T @ Jk)
+    V = np.eye(k) + J[i] @ C @ J[i].T
+    return th, keep, _inv_sqrt(V) @ r[i]
+
+
+@pytest.mark.parametrize("i", [BAD, 0, 9])
+def test_left_out_score_is_the_leave_one_out_prediction_error(setup, i):
+    em, obj, idx = setup
+    th, keep, t = _loo_standardized(obj, em, idx, i)
+    z, r, sigma = I._outlier_scores(obj, em, idx, th, keep)
+    assert z[i] * sigma == pytest.approx(np.max(np.abs(t)), rel=1e-6)
+    assert sigma >= I._OUTLIER_SIGMA_FLOOR
+    if i == BAD:
+        # ~20 stated sigmas of error on one leg, seen through the leverage
+        assert 10 < np.max(np.abs(t)) < 30 and z[i] > 6
+
+
+def test_kept_score_equals_the_left_out_one(setup):
+    """Block deletion: the kept pose's (I - H_ii)^(-1/2) r_i at the full fit equals its
+    leave-one-out standardized prediction error (up to the model's nonlinearity)."""
+    em, obj, idx = setup
+    n = obj.data.n
+    th_all = _fit(obj, em, idx, np.ones(n, dtype=bool))
+    z, r, sigma = I._outlier_scores(obj, em, idx, th_all, np.ones(n, dtype=bool))
+    # plain-numpy kept-pose standardization at the full fit, and the robust scale of all poses
+    k = obj.per_pose
+    J = obj.jacobian(em, th_all)[:, idx]
+    Hfull = J @ np.linalg.inv(J.T @ J) @ J.T
+    rr = r.reshape(n, k)
+    t_all = np.array([_inv_sqrt(np.eye(k) - Hfull[j * k:(j + 1) * k, j * k:(j + 1) * k]) @ rr[j] for j in range(n)])
+    mad = np.median(np.abs(t_all.ravel() - np.median(t_all.ravel())))
+    assert sigma == pytest.approx(max(1.4826 * mad, I._OUTLIER_SIGMA_FLOOR), rel=1e-6)
+    np.testing.assert_allclose(z * sigma, np.max(np.abs(t_all), axis=1), rtol=1e-6)
+    for i in (BAD, 0):
+        _, _, t = _loo_standardized(obj, em, idx, i)
+        assert np.max(np.abs(t_all[i])) == pytest.approx(np.max(np.abs(t)), rel=1e-3)
+    assert int(np.argmax(z)) == BAD
+
+
+def test_calibrate_rejects_exactly_the_planted_pose(setup):
+    from iwr_calib.model.robot import load_robot
+
+    em, obj, idx = setup
+    cal = I.calibrate(load_robot("thesis_dh"), obj.data, model="dh36", noise=NOISE, register=False)
+    assert [o["row"] for o in cal.outliers] == [BAD + 1]
+    o = cal.outliers[0]
+    assert o["rejected"] and o["score"] > 6
+    # its reported residual is the leave-one-out prediction error in metres, leg 3 the largest
+    th, keep, _ = _loo_standardized(obj, em, idx, BAD)
+    pred = (obj.residuals(em.geometry(th)).reshape(obj.data.n, 6)[BAD]) * NOISE.leg
+    np.testing.assert_allclose(o["residuals"], pred, rtol=1e-4, atol=1e-9)
+    assert int(np.argmax(np.abs(o["residuals"]))) == 2
+    assert cal.fit["n_used"] == obj.data.n - 1
