@@ -60,6 +60,58 @@ T_B = slice(58, 76)
 T_LEG = slice(76, 82)
 N_CHAIN = 40  # base, joints (placement + offset), tip
 
+# Measured targets extend the tangent after the 82 robot entries: a point target by a shift
+# (x, y, z in T, m), a frame target by a right twist of its placement (tx..rz), in target order.
+TARGET_DIM = {"point": 3, "frame": 6}
+
+
+def target_parameters(g: Geometry) -> list[Parameter]:
+    """Parameters of the (unknown) targets of ``g``: element = target name."""
+    ps: list[Parameter] = []
+    for name, kind in zip(g.target_names, g.target_kinds):
+        axes = XYZ if kind == "point" else PLACEMENT_AXES
+        ps += [Parameter(name, "point" if kind == "point" else "placement", a) for a in axes]
+    return ps
+
+
+def n_tangent(g: Geometry) -> int:
+    """Length of the full tangent of ``g``: 82 robot entries and the targets' entries."""
+    return N_TANGENT + sum(TARGET_DIM[k] for k in g.target_kinds)
+
+
+def target_slices(g: Geometry) -> list[slice]:
+    """Tangent slice of each target of ``g``."""
+    out, start = [], N_TANGENT
+    for k in g.target_kinds:
+        out.append(slice(start, start + TARGET_DIM[k]))
+        start += TARGET_DIM[k]
+    return out
+
+
+def _perturb_targets(g: Geometry, delta_t: np.ndarray, lead: tuple) -> np.ndarray:
+    """Target placements ``(lead, K, 4, 4)`` moved by their tangent entries ``delta_t (lead, nt)``."""
+    P = np.array(np.broadcast_to(np.asarray(g.targets, dtype=float), lead + np.shape(g.targets)))
+    j = 0
+    for k, kind in enumerate(g.target_kinds):
+        d = TARGET_DIM[kind]
+        if kind == "point":
+            P[..., k, :3, 3] += delta_t[..., j:j + 3]
+        else:
+            P[..., k, :, :] = P[..., k, :, :] @ se3.exp6(delta_t[..., j:j + 6])
+        j += d
+    return P
+
+
+def with_targets(g: Geometry, nominal: Geometry, delta_t: np.ndarray | None = None) -> Geometry:
+    """``g`` (a robot geometry, possibly a population) carrying ``nominal``'s targets, moved by ``delta_t``."""
+    if not nominal.n_targets:
+        return g
+    lead = np.shape(g.base)[:-2]
+    nt = n_tangent(nominal) - N_TANGENT
+    delta_t = np.zeros(lead + (nt,)) if delta_t is None else delta_t
+    return g.copy(targets=_perturb_targets(nominal, delta_t, lead), target_kinds=nominal.target_kinds,
+                  target_names=nominal.target_names)
+
 
 def _stack(theta: np.ndarray) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
@@ -69,7 +121,7 @@ def _stack(theta: np.ndarray) -> np.ndarray:
 
 
 def apply_tangent(g: Geometry, delta: np.ndarray) -> Geometry:
-    """Geometry perturbed by a ``full`` tangent vector ``delta (82,)`` or ``(P, 82)``."""
+    """Geometry perturbed by a ``full`` tangent vector ``delta (n_tangent,)`` or ``(P, n_tangent)``."""
     delta = _stack(delta)
     lead = delta.shape[:-1]
 
@@ -83,14 +135,15 @@ def apply_tangent(g: Geometry, delta: np.ndarray) -> Geometry:
     A = bc(g.A) + delta[..., T_A].reshape(lead + (6, 3))
     B = bc(g.B) + delta[..., T_B].reshape(lead + (6, 3))
     legs = bc(g.leg_offsets) + delta[..., T_LEG]
-    return Geometry(base=base, placements=placements, axes=g.axes, kinds=g.kinds, joint_offsets=offsets, tip=tip,
-                    A=A, B=B, leg_offsets=legs, home=g.home, axis_names=g.axis_names)
+    out = Geometry(base=base, placements=placements, axes=g.axes, kinds=g.kinds, joint_offsets=offsets, tip=tip,
+                   A=A, B=B, leg_offsets=legs, home=g.home, axis_names=g.axis_names)
+    return with_targets(out, g, delta[..., N_TANGENT:])
 
 
 def tangent_between(g0: Geometry, g1: Geometry) -> np.ndarray:
     """The ``full`` tangent ``delta`` with ``apply_tangent(g0, delta) == g1`` (g0 unstacked)."""
     lead = np.shape(g1.base)[:-2]
-    d = np.zeros(lead + (N_TANGENT,))
+    d = np.zeros(lead + (n_tangent(g0),))
     d[..., T_BASE] = se3.log6(se3.inv(g0.base) @ g1.base)
     for k in range(4):
         d[..., T_JOINT[k]] = se3.log6(se3.inv(g0.placements[k]) @ g1.placements[..., k, :, :])
@@ -99,6 +152,11 @@ def tangent_between(g0: Geometry, g1: Geometry) -> np.ndarray:
     d[..., T_A] = (g1.A - g0.A).reshape(lead + (18,))
     d[..., T_B] = (g1.B - g0.B).reshape(lead + (18,))
     d[..., T_LEG] = g1.leg_offsets - g0.leg_offsets
+    for k, (kind, sl) in enumerate(zip(g0.target_kinds, target_slices(g0))):
+        if kind == "point":
+            d[..., sl] = g1.targets[..., k, :3, 3] - g0.targets[k, :3, 3]
+        else:
+            d[..., sl] = se3.log6(se3.inv(g0.targets[k]) @ g1.targets[..., k, :, :])
     return d
 
 
@@ -114,8 +172,19 @@ class ErrorModel:
     def n(self) -> int:
         return len(self.parameters)
 
-    def geometry(self, theta: np.ndarray) -> Geometry:  # pragma: no cover - abstract
+    @property
+    def n_robot(self) -> int:
+        """Parameters of the robot (the targets' follow them)."""
+        return self.n - (n_tangent(self.nominal) - N_TANGENT)
+
+    def robot_geometry(self, theta: np.ndarray) -> Geometry:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def geometry(self, theta: np.ndarray) -> Geometry:
+        """The geometry of ``theta (n,)`` or a population ``(P, n)``, targets included."""
+        theta = _stack(theta)
+        nr = self.n_robot
+        return with_targets(self.robot_geometry(theta[..., :nr]), self.nominal, theta[..., nr:])
 
     def zero(self) -> np.ndarray:
         """The parameter vector of the nominal robot."""
@@ -126,7 +195,7 @@ class ErrorModel:
         return np.array([1e-3 for _ in self.parameters])
 
     def tangent_jacobian(self, theta: np.ndarray, step: float = 1e-6) -> np.ndarray:
-        """d(full tangent)/d(theta), ``(82, n)``, at ``geometry(theta)`` (central differences)."""
+        """d(full tangent)/d(theta), ``(n_tangent, n)``, at ``geometry(theta)`` (central differences)."""
         theta = np.asarray(theta, dtype=float)
         h = step * self.scales()
         pop = np.concatenate([theta + np.diag(h), theta - np.diag(h)])
@@ -150,8 +219,9 @@ class ErrorModel:
 class FullModel(ErrorModel):
     """``full``: every placement, offset and joint centre (82 parameters)."""
 
-    def geometry(self, theta: np.ndarray) -> Geometry:
-        return apply_tangent(self.nominal, theta)
+    def robot_geometry(self, theta: np.ndarray) -> Geometry:
+        return apply_tangent(self.nominal.copy(targets=np.zeros((0, 4, 4)), target_kinds=(), target_names=()),
+                             theta)
 
 
 def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
@@ -183,7 +253,7 @@ class DHModel(ErrorModel):
     with_A: bool = True
     config: dict | None = None
 
-    def geometry(self, theta: np.ndarray) -> Geometry:
+    def robot_geometry(self, theta: np.ndarray) -> Geometry:
         theta = _stack(theta)
         lead = theta.shape[:-1]
         dh = np.broadcast_to(self.dh, lead + (4, 4)).copy()
@@ -221,7 +291,7 @@ class POEModel(ErrorModel):
     G0: np.ndarray = None          # pose of H in S at q = 0
     config: dict | None = None
 
-    def geometry(self, theta: np.ndarray) -> Geometry:
+    def robot_geometry(self, theta: np.ndarray) -> Geometry:
         theta = _stack(theta)
         lead = theta.shape[:-1]
         nom = self.nominal
@@ -303,12 +373,13 @@ MODEL_NAMES = ("full", "dh54", "dh36", "poe60")
 
 def make_error_model(name: str, nominal: Geometry, config: dict | None = None) -> ErrorModel:
     """Build error model ``name`` (one of ``full, dh54, dh36, poe60``) around ``nominal``."""
+    tp = tuple(target_parameters(nominal))
     if name == "full":
-        return FullModel(name="full", parameters=FULL, nominal=nominal)
+        return FullModel(name="full", parameters=FULL + tp, nominal=nominal)
     if name in ("dh54", "dh36"):
         with_A = name == "dh54"
         params = [Parameter(link, "dh", axis) for link, axis in DH_PARAMS] + _hexapod_parameters(with_A)
-        return DHModel(name=name, parameters=tuple(params), nominal=nominal, dh=_dh_table(config), with_A=with_A,
+        return DHModel(name=name, parameters=tuple(params) + tp, nominal=nominal, dh=_dh_table(config), with_A=with_A,
                        config=config)
     if name == "poe60":
         twists, frames0, G0 = poe_reference(nominal)
@@ -317,6 +388,6 @@ def make_error_model(name: str, nominal: Geometry, config: dict | None = None) -
             axes = ("vx", "vy", "vz") if nominal.kinds[k] == "prismatic" else ("wx", "wy", "wz", "vx", "vy", "vz")
             params += [Parameter(f"q{k + 1}", "twist", a) for a in axes]
         params += _hexapod_parameters(True)
-        return POEModel(name="poe60", parameters=tuple(params), nominal=nominal, twists=twists, frames0=frames0,
+        return POEModel(name="poe60", parameters=tuple(params) + tp, nominal=nominal, twists=twists, frames0=frames0,
                         G0=G0, config=config)
     raise UserError(f"unknown error model {name!r}; choose one of {', '.join(MODEL_NAMES)}")

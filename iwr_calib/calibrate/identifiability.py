@@ -129,8 +129,15 @@ def observability_indices(s: np.ndarray, m: int) -> dict:
             "O4": float(s[-1] ** 2 / s[0]), "O5": float(1.0 / np.sum(1.0 / s))}
 
 
-def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8) -> Identifiability:
-    """Identifiability from the Jacobian ``J (m, n)`` of the weighted residuals."""
+def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8,
+            fixed: list[int] | tuple[int, ...] = ()) -> Identifiability:
+    """Identifiability from the Jacobian ``J (m, n)`` of the weighted residuals.
+
+    ``fixed``: parameters known beforehand (e.g. a target placement given as known): held at
+    nominal and reported as such, they take no part in the analysis.
+    """
+    if fixed:
+        return _analyse_with_fixed(J, parameters, rtol, sorted(set(fixed)))
     J = np.array(J, dtype=float)
     m, n = J.shape
     norms = np.linalg.norm(J, axis=0)
@@ -170,3 +177,26 @@ def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8
     return Identifiability(parameters=tuple(parameters), rank=rank, singular_values=s_full, condition_number=cond,
                            identifiable=ident, dropped=dropped_sorted, null_space=N_phys, column_norms=norms,
                            observability=observability_indices(s_id, m), rtol=rtol)
+
+
+def _analyse_with_fixed(J, parameters, rtol, fixed) -> Identifiability:
+    n = len(parameters)
+    free = [i for i in range(n) if i not in fixed]
+    sub = analyse(np.asarray(J)[:, free], tuple(parameters[i] for i in free), rtol)
+    dropped = sorted(fixed + [free[i] for i in sub.dropped])
+    N = np.zeros((n, len(dropped)))
+    for j, d in enumerate(dropped):
+        if d in fixed:
+            N[d, j] = 1.0
+        else:
+            col = sub.null_space[:, sub.dropped.index(free.index(d))]
+            N[free, j] = col
+    norms = np.zeros(n)
+    norms[free] = sub.column_norms
+    notes = {parameters[i].name: "known: fixed by the targets file" for i in fixed}
+    for i in fixed:   # zero column norm: described as "no effect ... (known ...)"
+        norms[i] = 0.0
+    return Identifiability(parameters=tuple(parameters), rank=sub.rank, singular_values=sub.singular_values,
+                           condition_number=sub.condition_number, identifiable=[free[i] for i in sub.identifiable],
+                           dropped=dropped, null_space=N, column_norms=norms, observability=sub.observability,
+                           rtol=rtol, notes=notes)

@@ -386,20 +386,52 @@ def closable_subset(geometry: Geometry, data: Dataset, kind: str) -> tuple[Datas
     return data.subset(np.nonzero(closed)[0]), [int(x) for x in data.rows[~closed]]
 
 
-def registered_error_model(robot, data: Dataset, model: str, register: str | bool = "auto"):
+def registered_error_model(robot, data: Dataset, model: str, register: str | bool = "auto",
+                           noise: Noise = LASER_TRACKER):
     """Error model ``model`` around the nominal geometry, its base registered to the data in
     closed form when the model has base parameters or is ``poe60`` (``register="auto"``).
 
-    Returns ``(error_model, nominal_geometry, registered)``.
+    With measured targets the measurement frame and the unknown target placements are estimated
+    together in closed form (:mod:`iwr_calib.calibrate.target_registration`) and the model gains
+    the targets' parameters.  Returns ``(error_model, nominal_geometry, registered)``.
     """
-    em = EM.make_error_model(model, robot.geometry, robot.config)
+    nominal = robot.geometry
+    if data.has_targets:
+        from iwr_calib.calibrate.target_registration import register_targets
+        from iwr_calib.measure.targets import with_targets
+
+        tg = data.targets.targets
+        nominal = with_targets(nominal, tg)
+        do_register = register != False  # noqa: E712  (auto or True)
+        if do_register:
+            base, P = register_targets(nominal, data, noise)
+            P = np.array([t.placement if t.known else P[k] for k, t in enumerate(tg)])
+            nominal = nominal.copy(base=base, targets=P)
+        return EM.make_error_model(model, nominal, robot.config), nominal, do_register
+    em = EM.make_error_model(model, nominal, robot.config)
     has_base = any(p.element == "base" for p in em.parameters)
     do_register = (has_base or model == "poe60") if register == "auto" else bool(register)
-    nominal = robot.geometry
     if do_register:
         nominal = nominal.copy(base=register_base(robot.geometry, data.q, data.legs, data.position))
         em = em.with_nominal(nominal)
     return em, nominal, do_register
+
+
+def target_prior_and_fixed(em: EM.ErrorModel, data: Dataset) -> tuple[np.ndarray | None, list[int]]:
+    """Prior std per parameter from the targets' ``std`` (inf = none) and the indices of known targets."""
+    if not data.has_targets:
+        return None, []
+    std = np.full(em.n, np.inf)
+    fixed = []
+    for t in data.targets.targets:
+        for j, p in enumerate(em.parameters):
+            if p.element != t.name:
+                continue
+            if t.known:
+                fixed.append(j)
+            elif t.std is not None:
+                std[j] = t.std[1] if p.unit == "rad" else t.std[0]
+    return (std if np.isfinite(std).any() else None), fixed
 
 
 def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = "auto",
@@ -409,10 +441,11 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
     Returns ``(Identifiability, objective_kind, unclosed_rows)``; the descriptions say which
     joints never move in the data.
     """
-    kind = objective if objective != "auto" else ("inverse" if data.has_pose else "forward")
+    kind = objective if objective != "auto" else ("inverse" if data.has_pose and not data.has_targets else "forward")
     data, unclosed = closable_subset(robot.geometry, data, kind)
-    em, _, _ = registered_error_model(robot, data, model, register)
-    ident = analyse(Objective(data, kind, noise).jacobian(em, em.zero()), em.parameters, rtol=rtol)
+    em, _, _ = registered_error_model(robot, data, model, register, noise)
+    _, fixed = target_prior_and_fixed(em, data)
+    ident = analyse(Objective(data, kind, noise).jacobian(em, em.zero()), em.parameters, rtol=rtol, fixed=fixed)
     ident.notes.update(idle_joint_notes(em, data))
     return ident, kind, unclosed
 
@@ -420,6 +453,14 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
 def _pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
     """Per-pose residuals in physical units (m, rad), ``(N, per_pose)``."""
     rr = r.reshape(obj.data.n, obj.per_pose).copy()
+    if obj.data.has_targets:
+        j = 0
+        for tg in obj.data.targets.targets:
+            rr[:, j:j + 3] *= obj.noise.position
+            if tg.kind == "frame":
+                rr[:, j + 3:j + 6] *= obj.noise.rotation
+            j += tg.dim
+        return rr
     if obj.kind == "inverse":
         return rr * obj.noise.leg
     rr[:, :3] *= obj.noise.position
@@ -441,11 +482,11 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     if method not in METHODS[:3]:
         raise UserError(f"unknown method {method!r}; choose lm, de or de+lm (mcmc: iwr_calib.bayes.pipeline)")
     t_start = time.perf_counter()
-    kind = objective if objective != "auto" else ("inverse" if data.has_pose else "forward")
+    kind = objective if objective != "auto" else ("inverse" if data.has_pose and not data.has_targets else "forward")
     em = EM.make_error_model(model, robot.geometry, robot.config)
     n_given = data.n
     data, unclosed = closable_subset(robot.geometry, data, kind)
-    if prior is None:
+    if prior is None and not data.has_targets:
         needed = _poses_needed(robot, data, em, kind, noise, rtol)
         if needed is not None and data.n * needed[1] <= needed[0]:
             rank_s, per, need = needed
@@ -454,14 +495,15 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                             f"these data move it has {rank_s} identifiable parameters and each measured {what} "
                             f"gives {per} residuals; need at least {need} poses, preferably {3 * need} or more "
                             "spread over the workspace")
-    em, nominal, do_register = registered_error_model(robot, data, model, register)
+    em, nominal, do_register = registered_error_model(robot, data, model, register, noise)
     obj = Objective(data, kind, noise)
     theta = em.zero()
     J0 = obj.jacobian(em, theta)
-    ident = analyse(J0, em.parameters, rtol=rtol)
+    target_std, fixed = target_prior_and_fixed(em, data)
+    ident = analyse(J0, em.parameters, rtol=rtol, fixed=fixed)
     ident.notes.update(idle_joint_notes(em, data))
     idx = ident.identifiable
-    if obj.m <= len(idx):
+    if int(obj.observed.sum()) <= len(idx):
         need = int(np.floor(len(idx) / obj.per_pose)) + 1
         raise DataError(f"{data.n} poses give {obj.m} residuals for {len(idx)} identifiable parameters of model "
                         f"{model!r} ({kind} objective, {obj.per_pose} per pose): need at least {need} poses, "
@@ -475,6 +517,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         prior_std = tolerances(em)
     elif prior is not None:
         prior_std = np.asarray(prior, dtype=float)
+    if target_std is not None:
+        prior_std = target_std if prior_std is None else np.where(np.isfinite(target_std), target_std, prior_std)
     fitter = _Fitter(obj, em, idx, prior_std)
     history: list = []
     if method in ("de", "de+lm"):
@@ -504,7 +548,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     J = used.jacobian(em, theta)[:, idx]
     if prior_std is not None:
         J = np.vstack([J, np.diag(1.0 / prior_std[idx])])
-    dof = max(used.m - len(idx), 1)
+    dof = max(int(used.observed.sum()) - len(idx), 1)
     chi2 = float(r_used @ r_used)
     s2 = chi2 / dof
     try:
@@ -523,7 +567,9 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     fit["unclosed_rows"] = unclosed
     fit["outlier_test"] = None if not testable else {  # scale: robust sigma, in units of the stated noise
         "threshold": float(outlier_threshold), "scale": float(sigma), "rejecting": bool(reject_outliers)}
-    if kind == "inverse":
+    if data.has_targets:
+        fit.update(target_fit_statistics(used, phys))
+    elif kind == "inverse":
         fit["legs_rms_m"] = float(np.sqrt(np.mean(phys**2)))
         fit["legs_max_m"] = float(np.max(np.abs(phys)))
     else:
@@ -534,6 +580,24 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                        noise=noise, parameters=em.parameters, theta=theta, std=std, identifiability=ident,
                        nominal=nominal, geometry=em.geometry(theta), fit=fit, outliers=outliers, history=history,
                        provenance={"source": data.source, "sha256": data.sha256})
+
+
+def target_fit_statistics(obj: Objective, phys: np.ndarray) -> dict:
+    """Residual statistics per measured target (m, rad) over the rows where it was seen."""
+    td = obj.data.targets
+    out, allp, j = {}, [], 0
+    for k, tg in enumerate(td.targets):
+        seen = td.seen[:, k]
+        e = np.linalg.norm(phys[seen, j:j + 3], axis=1)
+        allp.append(e)
+        d = {"n_seen": int(seen.sum()), "pos_rms_m": float(np.sqrt(np.mean(e**2))) if e.size else None,
+             "pos_max_m": float(np.max(e)) if e.size else None}
+        if tg.kind == "frame" and e.size:
+            d["rot_rms_rad"] = float(np.sqrt(np.mean(np.sum(phys[seen, j + 3:j + 6] ** 2, 1))))
+        out[tg.name] = d
+        j += tg.dim
+    e = np.concatenate(allp)
+    return {"targets": out, "pos_rms_m": float(np.sqrt(np.mean(e**2))) if e.size else None}
 
 
 def idle_joint_notes(em: EM.ErrorModel, data: Dataset) -> dict:

@@ -87,6 +87,12 @@ class Objective:
     def __post_init__(self):
         if self.kind not in ("inverse", "forward"):
             raise DataError(f"unknown objective {self.kind!r} (inverse or forward)")
+        if self.data.has_targets:
+            if self.kind == "inverse":
+                raise DataError("the inverse (legs) objective needs the tool frame's own pose; with measured "
+                                "targets use the forward objective")
+            self.position_only = not any(t.kind == "frame" for t in self.data.targets.targets)
+            return
         if self.kind == "inverse" and not self.data.has_pose:
             raise DataError("inverse calibration needs full tool poses (x,y,z,qx,qy,qz,qw or wires); "
                             "the data have positions only: use the forward objective")
@@ -97,7 +103,18 @@ class Objective:
 
     @property
     def per_pose(self) -> int:
+        if self.data.has_targets:
+            return self.data.targets.per_pose
         return 6 if self.kind == "inverse" else (3 if self.position_only else 6)
+
+    @property
+    def observed(self) -> np.ndarray:
+        """``(m,)`` True where a residual comes from a measured value (unseen targets: False)."""
+        if self.data.has_targets:
+            from iwr_calib.calibrate.target_residuals import observed_mask
+
+            return observed_mask(self.data.targets)
+        return np.ones(self.m, dtype=bool)
 
     @property
     def m(self) -> int:
@@ -106,7 +123,7 @@ class Objective:
     # ------------------------------------------------------------------ residuals
     def forward_poses(self, geom: Geometry, raise_on_failure: bool = False) -> K.ForwardResult:
         d = self.data
-        T0 = d.T_M_T if d.has_pose else None
+        T0 = d.T_M_T if (d.has_pose and not d.has_targets) else None
         return K.tool_poses(geom, d.q, d.legs, T0, raise_on_failure=raise_on_failure)
 
     def residuals(self, geom: Geometry) -> np.ndarray:
@@ -118,6 +135,10 @@ class Objective:
             r = (d.legs - leg_lengths_population(geom, d.q, d.T_M_T)) / self.noise.leg
             return r.reshape(r.shape[:-2] + (-1,))
         fk = self.forward_poses(geom)
+        if d.has_targets:
+            from iwr_calib.calibrate import target_residuals
+
+            return target_residuals.residuals(fk, geom, d.targets, self.noise)
         T = fk.T_M_T
         e_p = (T[..., :3, 3] - d.position) / self.noise.position
         if self.position_only:
@@ -130,9 +151,10 @@ class Objective:
 
     # ------------------------------------------------------------------ Jacobian
     def tangent_jacobian(self, geom: Geometry) -> np.ndarray:
-        """d(weighted residuals)/d(full tangent), ``(m, 82)``, at a single geometry."""
+        """d(weighted residuals)/d(full tangent), ``(m, n_tangent)``, at a single geometry."""
         d = self.data
         N = d.n
+        ntan = EM.n_tangent(geom)
         G = chain_jacobian(geom, d.q)                       # (N, 6, 40)
         T_M_H = K.carriage_poses(geom, d.q)
         if self.kind == "inverse":
@@ -143,13 +165,13 @@ class Objective:
             w = np.einsum("nji,nkj->nki", T_M_H[:, :3, :3], u)             # in H
             wt = np.einsum("nji,nkj->nki", d.T_M_T[:, :3, :3], u)          # in T
             dl_eta = -np.concatenate([w, np.cross(np.broadcast_to(geom.A, w.shape), w)], axis=-1)  # (N,6,6)
-            J = np.zeros((N, 6, EM.N_TANGENT))
+            J = np.zeros((N, 6, ntan))
             J[:, :, :EM.N_CHAIN] = dl_eta @ G
             for i in range(6):
                 J[:, i, EM.T_A.start + 3 * i:EM.T_A.start + 3 * i + 3] = -w[:, i]
                 J[:, i, EM.T_B.start + 3 * i:EM.T_B.start + 3 * i + 3] = wt[:, i]
                 J[:, i, EM.T_LEG.start + i] = -1.0
-            return (-J / self.noise.leg).reshape(N * 6, EM.N_TANGENT)
+            return (-J / self.noise.leg).reshape(N * 6, ntan)
         fk = self.forward_poses(geom, raise_on_failure=True)
         X = fk.T_H_T
         T = fk.T_M_T
@@ -159,19 +181,23 @@ class Objective:
         w_T = np.einsum("nji,nkj->nki", X[:, :3, :3], u_H)
         JX = np.concatenate([w_T, np.cross(np.broadcast_to(geom.B, w_T.shape), w_T)], axis=-1)   # (N,6,6)
         JXinv = np.linalg.inv(JX)
-        eps = np.zeros((N, 6, EM.N_TANGENT))
+        eps = np.zeros((N, 6, ntan))
         eps[:, :, :EM.N_CHAIN] = adjoint(se3.inv(X)) @ G
         for i in range(6):
             col = JXinv[:, :, i]                                                  # (N, 6)
             eps[:, :, EM.T_A.start + 3 * i:EM.T_A.start + 3 * i + 3] = col[:, :, None] * u_H[:, i, None, :]
             eps[:, :, EM.T_B.start + 3 * i:EM.T_B.start + 3 * i + 3] = -col[:, :, None] * w_T[:, i, None, :]
             eps[:, :, EM.T_LEG.start + i] = col
+        if d.has_targets:
+            from iwr_calib.calibrate import target_residuals
+
+            return target_residuals.tangent_jacobian(T, eps, geom, d.targets, self.noise, _jr_inv)
         Jp = np.einsum("nij,njk->nik", T[:, :3, :3], eps[:, :3]) / self.noise.position
         if self.position_only:
-            return Jp.reshape(N * 3, EM.N_TANGENT)
+            return Jp.reshape(N * 3, ntan)
         r = se3.log3(np.einsum("nji,njk->nik", d.T_M_T[:, :3, :3], T[:, :3, :3]))
         Jr = np.einsum("nij,njk->nik", _jr_inv(r), eps[:, 3:]) / self.noise.rotation
-        return np.concatenate([Jp, Jr], axis=1).reshape(N * 6, EM.N_TANGENT)
+        return np.concatenate([Jp, Jr], axis=1).reshape(N * 6, ntan)
 
     def jacobian(self, model: EM.ErrorModel, theta: np.ndarray) -> np.ndarray:
         """d(weighted residuals)/d(theta) of an error model, ``(m, n)``."""

@@ -43,6 +43,7 @@ class Dataset:
     sha256: str | None = None
     extra: dict = field(default_factory=dict)
     wires: np.ndarray | None = None
+    targets: object = None   # TargetData (iwr_calib.measure.targets) when targets are measured
 
     def __post_init__(self):
         self.q = np.atleast_2d(np.asarray(self.q, dtype=float))
@@ -60,6 +61,11 @@ class Dataset:
         return len(self.q)
 
     @property
+    def has_targets(self) -> bool:
+        """Measured targets (reflectors, probes) rather than the tool frame T itself."""
+        return self.targets is not None
+
+    @property
     def has_pose(self) -> bool:
         return self.T_M_T is not None
 
@@ -73,7 +79,8 @@ class Dataset:
                        position=None if self.position is None else self.position[idx], rows=self.rows[idx],
                        source=self.source, sha256=self.sha256,
                        extra={k: np.asarray(v)[idx] for k, v in self.extra.items()},
-                       wires=None if self.wires is None else self.wires[idx])
+                       wires=None if self.wires is None else self.wires[idx],
+                       targets=None if self.targets is None else self.targets.subset(idx))
 
     @staticmethod
     def from_measurements(meas, wire_system=None) -> "Dataset":

@@ -10,7 +10,10 @@
 * ``A[i]``: universal-joint centre of leg i in H; ``B[i]``: spherical-joint centre in T (6,3);
 * ``leg_offsets[i]``: model leg length |A_i B_i| = reading + offset (m);
 * ``home``: pose of T in H at the home configuration (orients the universal joints; initial
-  guess of the forward kinematics).
+  guess of the forward kinematics);
+* ``targets``: placements of the measured targets in T, ``(K, 4, 4)`` (reflectors, probes; see
+  :mod:`iwr_calib.measure.targets`), with ``target_kinds[k]`` ``"point"`` (rotation unused,
+  identity) or ``"frame"``; ``K = 0`` (the default) means the instrument sees T itself.
 
 The Pinocchio model built from the URDF is the source of these numbers
 (:meth:`Geometry.from_model`); :meth:`Geometry.apply_to` writes a (perturbed) geometry back into
@@ -60,6 +63,13 @@ class Geometry:
     leg_offsets: np.ndarray
     home: np.ndarray
     axis_names: tuple[str, str, str, str] = field(default=("x", "z", "y", "x"))
+    targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
+    target_kinds: tuple[str, ...] = ()
+    target_names: tuple[str, ...] = ()
+
+    @property
+    def n_targets(self) -> int:
+        return len(self.target_kinds)
 
     def copy(self, **changes) -> "Geometry":
         """A deep copy, with some fields replaced."""
