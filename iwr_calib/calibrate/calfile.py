@@ -86,7 +86,7 @@ def calibration_to_dict(cal, extra_provenance: dict | None = None) -> dict:
         "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
         "fit": cal.fit, "outliers": cal.outliers, "base": _pose_dict(cal.geometry.base),
         "nominal_base": _pose_dict(cal.nominal.base), "geometry": geometry_cfg, "posterior": cal.posterior,
-        "history": cal.history, "provenance": prov})
+        "history": cal.history, "provenance": prov, "targets": targets_of(cal)})
 
 
 def save_calibration(cal, path: str | Path, *, force: bool = False, inputs=(), extra_provenance=None) -> Path:
@@ -132,4 +132,37 @@ def load_calibration(path: str | Path, expect_robot: str | None = None) -> Loade
     if expect_robot and nominal_cfg.get("name") != expect_robot:
         raise ConfigError(f"{path}: calibration was made for robot config {nominal_cfg.get('name')!r}, "
                           f"not {expect_robot!r}")
-    return LoadedCalibration(data=d, geometry=geometry_from_config(geom_cfg), robot_config=nominal_cfg, path=path)
+    geometry = geometry_from_config(geom_cfg)
+    targets = d.get("targets") or []
+    if targets:
+        from iwr_calib.measure.targets import Target, with_targets
+
+        if not isinstance(targets, list):
+            raise ConfigError(f"{path}: targets: expected a list of targets")
+        geometry = with_targets(geometry, tuple(Target.from_dict(
+            {k: v for k, v in (x.items() if isinstance(x, dict) else []) if k in ("name", "kind", "placement", "known")},
+            f"{path}: targets[{i}]") for i, x in enumerate(targets)))
+    return LoadedCalibration(data=d, geometry=geometry, robot_config=nominal_cfg, path=path)
+
+
+def targets_of(cal) -> list[dict]:
+    """The ``targets`` entry of CAL.json: name, kind, placement in T (xyz m, quat xyzw), std of the fit."""
+    g = cal.geometry
+    if not g.n_targets:
+        return []
+    declared = {t.name: t for t in getattr(cal, "targets", ())}
+    out = []
+    for k, name in enumerate(g.target_names):
+        P = g.targets[k]
+        std = {}
+        for j, prm in enumerate(cal.parameters):
+            if prm.element == name and np.isfinite(cal.std[j]):
+                std[prm.axis] = float(cal.std[j])
+        t = declared.get(name)
+        out.append({"name": name, "kind": g.target_kinds[k],
+                    "placement": {"xyz": [float(x) for x in P[:3, 3]],
+                                  "quat": [float(x) for x in se3.matrix_to_quat(P[:3, :3])]},
+                    "known": bool(t.known) if t else False,
+                    "std": std or None,
+                    "prior_std": None if t is None or t.std is None else [float(s) for s in t.std]})
+    return out

@@ -92,6 +92,7 @@ class Calibration:
     posterior: dict | None = None
     provenance: dict = field(default_factory=dict)
     posterior_samples: object = None   # the mcmc.Posterior after bayes.run_mcmc (not saved in CAL.json)
+    targets: tuple = ()                # the declared targets (iwr_calib.measure.targets.Target), if any
 
     @property
     def base(self) -> np.ndarray:
@@ -579,7 +580,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     return Calibration(robot_name=robot.name, robot_config=robot.config, model=model, objective=kind, method=method,
                        noise=noise, parameters=em.parameters, theta=theta, std=std, identifiability=ident,
                        nominal=nominal, geometry=em.geometry(theta), fit=fit, outliers=outliers, history=history,
-                       provenance={"source": data.source, "sha256": data.sha256})
+                       provenance={"source": data.source, "sha256": data.sha256},
+                       targets=data.targets.targets if data.has_targets else ())
 
 
 def target_fit_statistics(obj: Objective, phys: np.ndarray) -> dict:

@@ -92,6 +92,15 @@ def check_converged(cal) -> None:
                             f"check the data for gross errors, the units (--units) and the robot (--robot){hint}")
 
 
+def _targets(path: str | None):
+    """Declared targets of ``--targets FILE`` (None without a file)."""
+    if path is None:
+        return None
+    from iwr_calib.measure.targets import load_targets
+
+    return load_targets(path)
+
+
 # ----------------------------------------------------------------------------- calibrate
 @dataclass
 class CalibrationRun:
@@ -134,11 +143,13 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
                    method: str = "lm", objective: str = "auto", noise: Noise = LASER_TRACKER, loss: str = "linear",
                    keep_outliers: bool = False, de_preset: str = "default", generations: int | None = None,
                    workers=1, samples: int = 200_000, chains: int = 4, seed: int = 0, force: bool = False,
-                   progress=None, mcmc_progress=None, provenance: dict | None = None) -> CalibrationRun:
+                   progress=None, mcmc_progress=None, provenance: dict | None = None,
+                   targets: str | None = None) -> CalibrationRun:
     """Calibrate from a measurement CSV and write CAL.json (and ``.chain.npz`` for MCMC).
 
     Every output is checked before anything is computed.  ``method``: ``lm``, ``de``, ``de+lm`` or
-    ``mcmc`` (LM, then the posterior).  Raises :class:`~iwr_calib.errors.UserError` subclasses on
+    ``mcmc`` (LM, then the posterior).  ``targets``: a target YAML (:mod:`iwr_calib.measure.targets`)
+    naming the reflectors/probes the data columns ``xk,yk,zk[,qxk..qwk]`` measure.  Raises :class:`~iwr_calib.errors.UserError` subclasses on
     bad input and on a diverged fit.
     """
     from iwr_calib.calibrate.calfile import save_calibration
@@ -152,7 +163,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     chain = path.with_suffix(".chain.npz")
     if method == "mcmc":
         check_output_path(chain, inputs=inputs, force=force)
-    data = load_dataset(data_path, rob, units, need_pose=True)
+    data = load_dataset(data_path, rob, units, need_pose=True, targets=_targets(targets))
     de = DEOptions.thesis() if de_preset == "thesis" else DEOptions()
     de.seed = seed
     if generations:
@@ -209,7 +220,7 @@ def validate_file(data_path: str, calibration: str | None = None, *, robot: str 
 
 # ----------------------------------------------------------------------------- identifiability
 def identifiability_file(data_path: str, *, robot: str | None = None, units: str = "si", model: str = "full",
-                         objective: str = "auto", noise: Noise = LASER_TRACKER):
+                         objective: str = "auto", noise: Noise = LASER_TRACKER, targets: str | None = None):
     """Identifiability of measured data: ``(Identifiability, summary dict)``.
 
     The dict is the JSON of ``iwr-calib identifiability --json`` (rank, condition number,
@@ -219,7 +230,7 @@ def identifiability_file(data_path: str, *, robot: str | None = None, units: str
     from iwr_calib.measure.load import load_dataset
 
     rob = robot_for(robot)
-    data = load_dataset(data_path, rob, units, need_pose=True)
+    data = load_dataset(data_path, rob, units, need_pose=True, targets=_targets(targets))
     with about(data_path):
         ident, kind, unclosed = analyse_data(rob, data, model=model, objective=objective, noise=noise)
     warn_rows(data_path, unclosed, f"{UNCLOSED}; pose left out of the analysis")

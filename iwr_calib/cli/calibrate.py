@@ -12,6 +12,7 @@ def add(sub) -> None:
     s = sub.add_parser("calibrate", help="identify the parameters from measurements")
     add_common(s)
     s.add_argument("data")
+    s.add_argument("--targets", help="YAML of the measured targets (reflectors, probes) on the platform")
     s.add_argument("--out", required=True)
     s.add_argument("--model", choices=("full", "dh54", "dh36", "poe60"), default="full")
     s.add_argument("--method", choices=("lm", "de", "de+lm", "mcmc"), default="lm")
@@ -47,6 +48,7 @@ def run(args) -> int:
                               keep_outliers=args.keep_outliers, de_preset=args.de_preset,
                               generations=args.generations, workers=args.workers, samples=args.samples,
                               chains=args.chains, seed=args.seed, force=args.force, progress=de_bar,
-                              mcmc_progress=mcmc_bar, provenance={"command": command})
+                              mcmc_progress=mcmc_bar, provenance={"command": command},
+                              targets=args.targets)
     print("\n".join(run_.lines()))
     return 0

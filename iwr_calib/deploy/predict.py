@@ -44,6 +44,24 @@ def write_table(path, columns: list[str], values: np.ndarray, extra: dict, *, fo
     return atomic_write_text(path, buf.getvalue(), force=force, inputs=inputs)
 
 
+def target_columns(geom, T_M_T: np.ndarray, bad: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """Columns ``xk,yk,zk`` (and ``qxk..qwk`` for frame targets) of the targets ``geom`` carries, in M."""
+    from iwr_calib.model import se3
+
+    cols, vals = [], []
+    for k, (name, kind) in enumerate(zip(geom.target_names, geom.target_kinds)):
+        i = name[len("target"):]
+        Tk = T_M_T @ geom.targets[k]
+        cols += [f"x{i}", f"y{i}", f"z{i}"]
+        vals.append(Tk[:, :3, 3])
+        if kind == "frame":
+            cols += [f"qx{i}", f"qy{i}", f"qz{i}", f"qw{i}"]
+            vals.append(se3.matrix_to_quat(Tk[:, :3, :3]))
+    v = np.concatenate(vals, axis=1) if vals else np.zeros((len(T_M_T), 0))
+    v[bad] = np.nan
+    return cols, v
+
+
 @dataclass
 class Prediction:
     """Result of :func:`predict_file`: poses ``T_M_T (N, 4, 4)`` (nan where unclosed) and the rows."""
@@ -84,8 +102,10 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     quat = se3.matrix_to_quat(fk.T_M_T[:, :3, :3])
     pos[bad] = np.nan
     quat[bad] = np.nan
-    values = np.concatenate([meas.q, meas.legs, pos, quat], axis=1)
-    path = write_table(out, READINGS + TOOL_POSE, values, dict(meas.extra), force=force, inputs=inputs)
+    tcols, tvals = target_columns(geom, fk.T_M_T, bad)
+    values = np.concatenate([meas.q, meas.legs, pos, quat, tvals], axis=1)
+    extra = {k: v for k, v in meas.extra.items() if k not in tcols}
+    path = write_table(out, READINGS + TOOL_POSE + tcols, values, extra, force=force, inputs=inputs)
     T = np.array(fk.T_M_T, dtype=float)
     T[bad] = np.nan
     return Prediction(T_M_T=T, converged=np.asarray(fk.converged), rows=np.asarray(meas.rows), path=Path(path))

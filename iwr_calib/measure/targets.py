@@ -97,6 +97,8 @@ def _target(d, where: str) -> Target:
     P = np.eye(4)
     if "xyz" in src:
         P[:3, 3] = _floats(src["xyz"], 3, f"{where}.{name}.xyz")
+    if "quat" in src and kind == "point" and src is not d:
+        src = {k: v for k, v in src.items() if k != "quat"}   # CAL.json writes identity quats for points
     if "quat" in src:
         if kind == "point":
             raise ConfigError(f"{where}.{name}: a point target has no orientation (quat); use kind: frame")

@@ -1,0 +1,114 @@
+"""Measured targets (issue 11): Jacobians, closed-form start far away, CLI round trip, errors."""
+
+import contextlib
+import csv
+import io
+
+import numpy as np
+import pytest
+
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate.objectives import Objective
+from iwr_calib.cli import main
+from iwr_calib.measure import targets as TG
+from iwr_calib.measure.dataset import Dataset
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.model.robot import load_robot
+from iwr_calib.model.workspace import sample_configurations
+
+ROBOT = load_robot("iwr")
+READ = ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
+
+
+def run(*argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue()
+
+
+def test_target_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(1)
+    tg = (TG.Target("target1", 1, "point", se3.exp6(np.array([0.1, -0.05, 0.08, 0, 0, 0]))),
+          TG.Target("target2", 2, "frame", se3.exp6(np.array([-0.15, 0.1, 0.05, 0.3, -0.5, 0.4]))))
+    g = TG.with_targets(ROBOT.geometry, tg)
+    cfg = sample_configurations(g, ROBOT.ranges, 12, 3)
+    d = Dataset(q=cfg.q, legs=cfg.legs, targets=TG.observe(cfg.T_M_T, tg, missing=0.25, rng=rng))
+    obj = Objective(d, "forward")
+    assert obj.observed.sum() < obj.m          # some readings are unseen
+    for name in ("full", "poe60"):
+        em = EM.make_error_model(name, g, ROBOT.config)
+        th = 1e-4 * rng.standard_normal(em.n)
+        J = obj.jacobian(em, th)
+        h = 1e-7
+        Jfd = np.array([(obj.residuals(em.geometry(th + h * e)) - obj.residuals(em.geometry(th - h * e))) / (2 * h)
+                        for e in np.eye(em.n)]).T
+        assert np.abs(J - Jfd).max() < 1e-6 * np.abs(Jfd).max()
+        assert np.all(J[~obj.observed] == 0)
+
+
+def _write(path, q, legs, pos):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        K_ = pos.shape[1]
+        w.writerow(READ + [f"{a}{k}" for k in range(1, K_ + 1) for a in "xyz"])
+        for i in range(len(q)):
+            cells = [repr(float(v)) for v in list(q[i]) + list(legs[i])]
+            for k in range(K_):
+                cells += ["" if np.isnan(v) else repr(float(v)) for v in pos[i, k]]
+            w.writerow(cells)
+
+
+@pytest.fixture(scope="module")
+def three_reflectors(tmp_path_factory):
+    """60 + 30 poses of a robot with random errors, tracker 3 m away and rotated ~120 deg,
+    three reflectors up to 0.3 m from T, 20 % of readings missing."""
+    rng = np.random.default_rng(5)
+    tmp = tmp_path_factory.mktemp("targets")
+    tg = tuple(TG.default_target(k, "point") for k in (1, 2, 3))
+    P = np.array([se3.exp6(np.concatenate([rng.uniform(-0.3, 0.3, 3), np.zeros(3)])) for _ in tg])
+    em = EM.make_error_model("full", ROBOT.geometry, ROBOT.config)
+    theta = rng.normal(0, 3e-4, em.n)
+    theta[:6] = [3.0, -1.0, 0.5, 0.3, -2.0, 1.0]
+    truth = em.geometry(theta)
+    cfg = sample_configurations(ROBOT.geometry, ROBOT.ranges, 90, 7)
+    T = K.tool_poses(truth, cfg.q, cfg.legs).T_M_T
+    sigma = 3e-6
+    td = TG.observe(T, tg, P, sigma_p=sigma, missing=0.2, rng=rng)
+    _write(tmp / "ident.csv", cfg.q[:60], cfg.legs[:60], td.position[:60])
+    _write(tmp / "valid.csv", cfg.q[60:], cfg.legs[60:], np.stack([(T[60:] @ P[k])[:, :3, 3] for k in range(3)], 1))
+    true_valid = np.stack([(T[60:] @ P[k])[:, :3, 3] for k in range(3)], 1)
+    return tmp, true_valid, sigma
+
+
+def test_three_reflectors_calibrate_and_predict_at_the_noise_limit(three_reflectors):
+    tmp, true_valid, sigma = three_reflectors
+    rc, out, err = run("calibrate", tmp / "ident.csv", "--out", tmp / "cal.json", "--quiet", "--force")
+    assert rc == 0, err
+    # three reflectors observe the platform pose: the robot's rank is that of full-pose data (54)
+    # plus the 3 shape parameters of the reflector triangle (9 unknowns less the 6-DOF gauge of T)
+    assert "57 of 91 parameters identifiable" in out
+    rc, _, err = run("predict", tmp / "valid.csv", "--calibration", tmp / "cal.json", "--out", tmp / "pred.csv")
+    assert rc == 0, err
+    rows = list(csv.DictReader(open(tmp / "pred.csv")))
+    for k in range(3):
+        p = np.array([[float(r[f"{a}{k + 1}"]) for a in "xyz"] for r in rows])
+        rms = np.sqrt(np.mean(np.sum((p - true_valid[:, k]) ** 2, 1)))
+        # noise limit of a 57-parameter fit on ~145 position readings: about sigma * sqrt(3 * 57/435) ~ 2 um
+        assert rms < 2 * sigma, rms
+
+
+def test_target_errors_are_one_line(three_reflectors, tmp_path):
+    tmp, _, _ = three_reflectors
+    yml = tmp_path / "t.yaml"
+    yml.write_text("targets:\n  - {name: target1, kind: point}\n  - {name: target7, kind: point}\n")
+    rc, _, err = run("calibrate", tmp / "ident.csv", "--out", tmp_path / "c.json", "--targets", yml)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "target7" in err
+    rows = list(csv.reader(open(tmp / "ident.csv")))
+    for r in rows[1:]:
+        r[16:19] = ["", "", ""]
+    with open(tmp_path / "never.csv", "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    rc, _, err = run("calibrate", tmp_path / "never.csv", "--out", tmp_path / "c2.json")
+    assert rc == 2 and "target3 is never seen" in err
