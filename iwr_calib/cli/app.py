@@ -1,7 +1,7 @@
 """The ``iwr-calib`` command line: the parser and the dispatch with its error contract.
 
 Commands (names and options are a contract): ``show``, ``simulate``, ``calibrate``,
-``predict``, ``validate``, ``identifiability``, ``export``, ``report``, ``solidworks``, ``demo``;
+``predict``, ``compensate``, ``validate``, ``identifiability``, ``export``, ``report``, ``solidworks``, ``demo``;
 each lives in its own module of :mod:`iwr_calib.cli`, parses its options, calls one library
 function and prints.
 
@@ -12,7 +12,9 @@ Exit status
   stderr that names the file and, for data files, the row and column (``--debug`` shows the
   traceback);
 * 3: ``predict`` wrote its output, but the loops of some rows could not be closed (each such row
-  is reported on stderr and its pose cells are left empty);
+  is reported on stderr and its pose cells are left empty); ``compensate`` wrote its output,
+  but some desired poses cannot be reached within the joint and leg ranges (each such row is
+  reported on stderr and left out);
 * 1: an internal error (a bug): one line, ``--debug`` shows the traceback;
 * 130: interrupted.
 
@@ -41,13 +43,13 @@ import os
 import sys
 import warnings
 
-from iwr_calib.cli import calibrate, demo, export, identifiability, predict, report, show, simulate, solidworks
+from iwr_calib.cli import calibrate, compensate, demo, export, identifiability, predict, report, show, simulate, solidworks
 from iwr_calib.cli import validate
 from iwr_calib.cli.common import Parser
 from iwr_calib.errors import UserError
 
 #: The command modules, in the order of ``--help``; each has ``add(subparsers)`` and ``run(args)``.
-COMMANDS = [show, simulate, calibrate, predict, validate, identifiability, export, report, solidworks, demo]
+COMMANDS = [show, simulate, calibrate, predict, compensate, validate, identifiability, export, report, solidworks, demo]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,7 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     from iwr_calib import __version__
 
     p = Parser(prog="iwr-calib", description="Kinematic model and calibration of the IWR hybrid robot",
-               epilog="exit status: 0 ok, 2 bad input (one line on stderr), 3 predict with unclosable rows, "
+               epilog="exit status: 0 ok, 2 bad input (one line on stderr), 3 predict with unclosable rows or "
+                      "compensate with unreachable poses, "
                       "1 internal error")
     p.add_argument("--version", action="version", version=f"iwr-calib {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks")

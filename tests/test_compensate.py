@@ -1,0 +1,294 @@
+"""Compensation (``iwr-calib compensate``, :mod:`iwr_calib.deploy.compensate`).
+
+What is checked, and against what:
+
+* commands of the calibrated model, sent to the TRUE robot (forward kinematics of the true
+  geometry, an independent Newton solve), reach the desired poses to the calibration's held-out
+  accuracy, carriage given, chosen and partly kept; nominal commands miss by about the "before"
+  error of the nominal model; every command is inside its range;
+* the chosen carriage is no worse, by its own stated criterion, than the carriage the simulation
+  used nor than random feasible carriages; the criterion's condition number against
+  ``np.linalg.cond`` of a finite-difference Jacobian;
+* nominal commands for nominal-robot poses give back the readings that produced them;
+* the command line: round trip through ``predict`` to 1e-9 m / 1e-9 rad, exit 3 with the other
+  rows written for unreachable rows, exit 2 with one line for bad input; the target hook.
+"""
+
+from __future__ import annotations
+
+import csv
+import types
+
+import numpy as np
+import pytest
+
+from iwr_calib.calibrate import identify as I
+from iwr_calib.calibrate.calfile import save_calibration
+from iwr_calib.calibrate.validate import pose_errors
+from iwr_calib.cli.app import main
+from iwr_calib.deploy.carriage import CARRIAGE, Criterion, joint_bounds, leg_bounds
+from iwr_calib.deploy.compensate import compensate
+from iwr_calib.deploy.poses import read_poses, tool_pose_of_target
+from iwr_calib.measure import simulate as S
+from iwr_calib.measure.dataset import LASER_TRACKER
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.model.robot import load_robot
+from iwr_calib.model.workspace import WorkspaceLimits, sample_configurations
+
+LIMITS = WorkspaceLimits(xy=0.04, z=(0.01, 0.30), rotation=0.15)
+
+
+@pytest.fixture(scope="module")
+def sim():
+    robot = load_robot("iwr")
+    # the identification poses cover the strokes (legs up to their far end), as the commands will
+    ex = S.simulate(robot, model="full", errors="random", n_identification=50, n_validation=12,
+                    noise=LASER_TRACKER, seed=3, limits=LIMITS)
+    cal = I.calibrate(robot, ex.identification, model="full")
+    # held-out accuracy of the calibration: 300 more random configurations of the true robot
+    cfg = sample_configurations(ex.true_geometry, robot.ranges, 300, 99, limits=LIMITS)
+    fk = K.tool_poses(cal.geometry, cfg.q, cfg.legs, cfg.T_M_T)
+    e_pos = np.linalg.norm(fk.T_M_T[:, :3, 3] - cfg.T_M_T[:, :3, 3], axis=1)
+    e_rot = se3.rotation_error(fk.T_M_T[:, :3, :3], cfg.T_M_T[:, :3, :3])
+    before = pose_errors(robot.geometry, ex.validation, ex.validation_truth)
+    return types.SimpleNamespace(robot=robot, ex=ex, cal=cal, T=ex.validation_truth,
+                                 held_out_pos=float(e_pos.max()), held_out_rot=float(e_rot.max()),
+                                 held_out_pos_rms=float(np.sqrt(np.mean(e_pos ** 2))),
+                                 held_out_rot_rms=float(np.sqrt(np.mean(e_rot ** 2))),
+                                 before_pos=float(np.sqrt(np.mean(before["position"] ** 2))))
+
+
+def reached(sim, cmd):
+    """Poses the TRUE robot reaches with the commands (its own forward kinematics)."""
+    fk = K.tool_poses(sim.ex.true_geometry, cmd.q, cmd.legs, sim.T)
+    dp = np.linalg.norm(fk.T_M_T[:, :3, 3] - sim.T[:, :3, 3], axis=1)
+    return dp, se3.rotation_error(fk.T_M_T[:, :3, :3], sim.T[:, :3, :3])
+
+
+def within_ranges(robot, cmd) -> bool:
+    qlo, qhi = joint_bounds(robot.ranges)
+    llo, lhi = leg_bounds(robot.ranges)
+    return bool(np.all((cmd.q >= qlo) & (cmd.q <= qhi)) and np.all((cmd.legs >= llo) & (cmd.legs <= lhi)))
+
+
+@pytest.mark.parametrize("mode", ["given", "chosen", "keep"])
+def test_calibrated_commands_put_the_true_robot_on_the_desired_poses(sim, mode):
+    q = {"given": sim.ex.validation.q, "chosen": None, "keep": sim.ex.validation.q}[mode]
+    free = np.array([False, True, False, True]) if mode == "keep" else None
+    cal_cmd = compensate(sim.cal.geometry, sim.robot.ranges, sim.T, q, free=free)
+    nom_cmd = compensate(sim.robot.geometry, sim.robot.ranges, sim.T, q, free=free)
+    assert cal_cmd.reachable.all() and nom_cmd.reachable.all()
+    assert within_ranges(sim.robot, cal_cmd) and within_ranges(sim.robot, nom_cmd)
+    dp, dr = reached(sim, cal_cmd)
+    print(mode, "reached: pos rms %.3g max %.3g rot rms %.3g max %.3g; held out: pos rms %.3g max %.3g rot rms %.3g "
+          "max %.3g" % (np.sqrt(np.mean(dp**2)), dp.max(), np.sqrt(np.mean(dr**2)), dr.max(), sim.held_out_pos_rms,
+                        sim.held_out_pos, sim.held_out_rot_rms, sim.held_out_rot))
+    assert sim.held_out_pos < 2e-5                       # the calibration itself is good
+    assert np.sqrt(np.mean(dp ** 2)) <= 2 * sim.held_out_pos_rms and dp.max() <= 1.5 * sim.held_out_pos
+    assert np.sqrt(np.mean(dr ** 2)) <= 2 * sim.held_out_rot_rms and dr.max() <= 1.5 * sim.held_out_rot
+    dp_nom, _ = reached(sim, nom_cmd)
+    rms_nom = np.sqrt(np.mean(dp_nom ** 2))
+    assert 0.5 * sim.before_pos < rms_nom < 2.0 * sim.before_pos      # about the "before" error (mm)
+    if mode == "keep":
+        np.testing.assert_array_equal(cal_cmd.q[:, [0, 2]], sim.ex.validation.q[:, [0, 2]])
+        assert np.all(np.abs(cal_cmd.q[:, [1, 3]] - sim.ex.validation.q[:, [1, 3]]) > 1e-6)
+    if mode == "given":
+        np.testing.assert_array_equal(cal_cmd.q, sim.ex.validation.q)
+
+
+def test_chosen_carriage_is_best_by_its_own_criterion(sim):
+    """The optimiser beats the simulation's carriage and 200 random carriages whose legs fit."""
+    geom, ranges = sim.cal.geometry, sim.robot.ranges
+    crit = Criterion(geom, ranges)
+    cmd = compensate(geom, ranges, sim.T)
+    qlo, qhi = joint_bounds(ranges)
+    llo, lhi = leg_bounds(ranges)
+    rng = np.random.default_rng(0)
+    mid_dev = []
+    for i, T in enumerate(sim.T):
+        best = crit.cost(cmd.q[i][None], T[None])[0]
+        assert best <= crit.cost(sim.ex.validation.q[i][None], T[None])[0] + 1e-9
+        cand = rng.uniform(qlo, qhi, (200, 4))
+        legs = K.leg_lengths(geom, cand, np.broadcast_to(T, (200, 4, 4)))
+        fits = np.all((legs >= llo) & (legs <= lhi), axis=1)
+        if fits.any():
+            assert best <= crit.cost(cand[fits], T[None]).min() + 1e-9
+        mid_dev.append(np.abs(cmd.legs[i] - (llo + lhi) / 2).max())
+    # legs near mid-stroke: within a third of the half stroke (random data use the whole stroke)
+    assert max(mid_dev) < (lhi[0] - llo[0]) / 6
+    assert np.abs(sim.ex.validation.legs - (llo + lhi) / 2).max() > (lhi[0] - llo[0]) / 4
+
+
+def test_condition_number_matches_a_finite_difference_jacobian(sim):
+    geom = sim.robot.geometry
+    crit = Criterion(geom, sim.robot.ranges)
+    X = geom.home @ se3.exp6(np.array([0.01, -0.02, 0.12, 0.05, -0.08, 0.1]))
+    h = 1e-6
+    J = np.empty((6, 6))
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = h
+        lp = np.linalg.norm(se3.transform_points(X @ se3.exp6(e), geom.B) - geom.A, axis=1)
+        lm = np.linalg.norm(se3.transform_points(X @ se3.exp6(-e), geom.B) - geom.A, axis=1)
+        J[:, k] = (lp - lm) / (2 * h)
+    J[:, 3:] /= np.mean(np.linalg.norm(geom.B, axis=1))
+    kappa = crit.condition(K.platform_jacobian(geom, X[None]))[0]
+    assert kappa == pytest.approx(np.linalg.cond(J), rel=1e-6)
+
+
+def test_nominal_commands_give_back_the_readings_of_nominal_poses():
+    robot = load_robot("iwr")
+    cfg = sample_configurations(robot.geometry, robot.ranges, 30, 4)
+    cmd = compensate(robot.geometry, robot.ranges, cfg.T_M_T, cfg.q)
+    assert cmd.reachable.all()
+    np.testing.assert_allclose(cmd.legs, cfg.legs, atol=1e-12, rtol=0)
+    assert np.nanmax(cmd.position_check) < 1e-9
+
+
+def test_out_of_range_rows_are_reported_not_clipped():
+    robot = load_robot("iwr")
+    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 5)
+    q = cfg.q.copy()
+    q[1, 0] = 0.5                                   # q1 outside [0, 0.3] m
+    T = cfg.T_M_T.copy()
+    T[2, 2, 3] += 1.0                               # 1 m above: legs far beyond the stroke
+    cmd = compensate(robot.geometry, robot.ranges, T, q)
+    assert cmd.reachable.tolist() == [True, False, False]
+    assert "q1 = 0.5 m, outside the joint range" in cmd.reasons[1]
+    assert "outside the stroke" in cmd.reasons[2]
+    assert cmd.q[1, 0] == 0.5                       # not clipped
+    chosen = compensate(robot.geometry, robot.ranges, T)
+    assert chosen.reachable.tolist() == [True, True, False]
+    assert chosen.reasons[0] is None and chosen.reasons[2]   # no carriage gets there
+
+
+# ----------------------------------------------------------------------------- files and CLI
+def write_poses(path, T, q=None, extra=None, columns=("x", "y", "z", "qx", "qy", "qz", "qw")):
+    quat = se3.matrix_to_quat(T[:, :3, :3])
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        head = list(columns) + (list(CARRIAGE) if q is not None else []) + (["name"] if extra is not None else [])
+        w.writerow(head)
+        for i in range(len(T)):
+            row = [repr(float(v)) for v in np.concatenate([T[i, :3, 3], quat[i]])]
+            row += [repr(float(v)) for v in q[i]] if q is not None else []
+            row += [extra[i]] if extra is not None else []
+            w.writerow(row)
+    return path
+
+
+def read_csv(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def run(capsys, *argv):
+    capsys.readouterr()
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+@pytest.fixture(scope="module")
+def cal_file(sim, tmp_path_factory):
+    path = tmp_path_factory.mktemp("comp") / "cal.json"
+    save_calibration(sim.cal, path)
+    return path
+
+
+@pytest.mark.parametrize("given", [False, True])
+def test_cli_round_trip_through_predict(sim, cal_file, tmp_path, capsys, given):
+    T = sim.T[:6]
+    names = [f"p{i}" for i in range(len(T))]
+    poses = write_poses(tmp_path / "poses.csv", T, sim.ex.validation.q[:6] if given else None, names)
+    cmds, pred = tmp_path / "commands.csv", tmp_path / "pred.csv"
+    rc, out, err = run(capsys, "compensate", poses, "--calibration", cal_file, "--out", cmds)
+    assert rc == 0, err
+    assert ("carriage as given" if given else "carriage q1,q2,q3,q4 chosen") in out
+    rows = read_csv(cmds)
+    assert list(rows[0])[:10] == ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
+    assert [r["name"] for r in rows] == names and [r["poses_row"] for r in rows] == ["1", "2", "3", "4", "5", "6"]
+    rc, _, err = run(capsys, "predict", cmds, "--calibration", cal_file, "--out", pred)
+    assert rc == 0, err
+    back = read_csv(pred)
+    p = np.array([[float(r[c]) for c in ("x", "y", "z")] for r in back])
+    quat = np.array([[float(r[c]) for c in ("qx", "qy", "qz", "qw")] for r in back])
+    assert np.abs(p - T[:, :3, 3]).max() < 1e-9
+    assert se3.rotation_error(se3.quat_to_matrix(quat), T[:, :3, :3]).max() < 1e-9
+
+
+def test_cli_unreachable_row_exit_3_others_written(sim, cal_file, tmp_path, capsys):
+    T = sim.T[:4].copy()
+    T[2, 2, 3] += 1.0
+    poses = write_poses(tmp_path / "poses.csv", T)
+    cmds = tmp_path / "commands.csv"
+    rc, out, err = run(capsys, "compensate", poses, "--calibration", cal_file, "--out", cmds)
+    assert rc == 3
+    assert "row 3: cannot be reached" in err and "row 1" not in err
+    assert "compensated 3 of 4" in out
+    assert [r["poses_row"] for r in read_csv(cmds)] == ["1", "2", "4"]
+
+
+def test_cli_keep_holds_the_named_joints(sim, cal_file, tmp_path, capsys):
+    T, q = sim.T[:3], sim.ex.validation.q[:3]
+    poses = write_poses(tmp_path / "poses.csv", T, q)
+    cmds = tmp_path / "commands.csv"
+    rc, out, err = run(capsys, "compensate", poses, "--calibration", cal_file, "--out", cmds, "--keep", "q1,q3")
+    assert rc == 0, err and "carriage q2,q4 chosen" in out
+    rows = read_csv(cmds)
+    assert [float(r["q1"]) for r in rows] == q[:, 0].tolist() and [float(r["q3"]) for r in rows] == q[:, 2].tolist()
+
+
+def test_cli_without_calibration_uses_the_nominal_robot(tmp_path, capsys):
+    robot = load_robot("iwr")
+    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 6)
+    poses = write_poses(tmp_path / "poses.csv", cfg.T_M_T, cfg.q)
+    cmds = tmp_path / "commands.csv"
+    rc, _, err = run(capsys, "compensate", poses, "--out", cmds)
+    assert rc == 0, err
+    legs = np.array([[float(r[f"l{i}"]) for i in range(1, 7)] for r in read_csv(cmds)])
+    np.testing.assert_allclose(legs, cfg.legs, atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("case, message", [
+    ("position_only", "orientation columns qx,qy,qz,qw are missing"),
+    ("partial_q", "carriage columns q3,q4 are missing"),
+    ("bad_keep", "--keep: 'q5' is not a list of carriage joints"),
+    ("keep_missing", "column q2 is missing"),
+    ("bad_cell", "row 2, column y: 'abc' is not a number"),
+])
+def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, case, message):
+    p = tmp_path / "poses.csv"
+    keep = []
+    if case == "position_only":
+        p.write_text("x,y,z\n0,0,-0.3\n")
+    elif case == "partial_q":
+        p.write_text("x,y,z,qx,qy,qz,qw,q1,q2\n0,0,-0.3,0,0,0,1,0,0\n")
+    elif case in ("bad_keep", "keep_missing"):
+        p.write_text("x,y,z,qx,qy,qz,qw,q1\n0,0,-0.3,0,0,0,1,0\n")
+        keep = ["--keep", "q5" if case == "bad_keep" else "q1,q2"]
+    else:
+        p.write_text("x,y,z,qx,qy,qz,qw\n0,0,-0.3,0,0,0,1\n0,abc,-0.3,0,0,0,1\n")
+    rc, _, err = run(capsys, "compensate", p, "--out", tmp_path / "c.csv", *keep)
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "c.csv").exists()
+
+
+def test_target_poses_become_tool_poses(tmp_path):
+    """A frame target k: T_M_T = X_target @ inv(placement) (the targets API hook)."""
+    P = se3.exp6(np.array([0.03, -0.02, 0.05, 0.1, 0.2, -0.3]))
+    T = se3.exp6(np.array([[0.1, 0.2, -0.3, 0.01, 0.02, 0.03], [0.0, 0.1, -0.4, -0.1, 0.0, 0.2]]))
+    np.testing.assert_allclose(tool_pose_of_target(T @ P, P), T, atol=1e-14)
+    target = types.SimpleNamespace(name="target2", index=2, kind="frame", placement=P)
+    path = write_poses(tmp_path / "t.csv", T @ P, columns=("x2", "y2", "z2", "qx2", "qy2", "qz2", "qw2"))
+    poses = read_poses(path, targets=(target,))
+    assert poses.target == "target2"
+    np.testing.assert_allclose(poses.T_M_T, T, atol=1e-12)
+    from iwr_calib.errors import InputError
+
+    with pytest.raises(InputError, match="declares no targets"):
+        read_poses(path)
+    point = types.SimpleNamespace(name="target2", index=2, kind="point", placement=np.eye(4))
+    with pytest.raises(InputError, match="is a point"):
+        read_poses(path, targets=(point,))
