@@ -28,7 +28,7 @@ from iwr_calib.calibrate.validate import pose_errors
 from iwr_calib.cli.app import main
 from iwr_calib.deploy.carriage import CARRIAGE, Criterion, joint_bounds, leg_bounds
 from iwr_calib.deploy.compensate import compensate
-from iwr_calib.deploy.poses import read_poses, tool_pose_of_target
+from iwr_calib.deploy.poses import declared_targets, read_poses, tool_pose_of_target
 from iwr_calib.measure import simulate as S
 from iwr_calib.measure.dataset import LASER_TRACKER
 from iwr_calib.model import kinematics as K
@@ -275,6 +275,17 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, case, message):
     assert not (tmp_path / "c.csv").exists()
 
 
+def test_declared_targets_of_a_geometry():
+    robot = load_robot("iwr")
+    assert declared_targets(robot.geometry) == ()
+    P = se3.exp6(np.array([0.03, -0.02, 0.05, 0.1, 0.2, -0.3]))
+    g = robot.geometry.copy(targets=np.stack([np.eye(4), P]), target_kinds=("point", "frame"),
+                            target_names=("target1", "target3"))
+    t = declared_targets(g)
+    assert [(x.name, x.index, x.kind) for x in t] == [("target1", 1, "point"), ("target3", 3, "frame")]
+    np.testing.assert_array_equal(t[1].placement, P)
+
+
 def test_target_poses_become_tool_poses(tmp_path):
     """A frame target k: T_M_T = X_target @ inv(placement) (the targets API hook)."""
     P = se3.exp6(np.array([0.03, -0.02, 0.05, 0.1, 0.2, -0.3]))
@@ -287,7 +298,7 @@ def test_target_poses_become_tool_poses(tmp_path):
     np.testing.assert_allclose(poses.T_M_T, T, atol=1e-12)
     from iwr_calib.errors import InputError
 
-    with pytest.raises(InputError, match="declares no targets"):
+    with pytest.raises(InputError, match="declares no target 2"):
         read_poses(path)
     point = types.SimpleNamespace(name="target2", index=2, kind="point", placement=np.eye(4))
     with pytest.raises(InputError, match="is a point"):

@@ -214,7 +214,7 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     that cannot be reached are logged (one warning per row) and left out of the output.
     """
     from iwr_calib.calibrate.pipeline import input_files, load_calibration_file, robot_for
-    from iwr_calib.deploy.poses import read_poses
+    from iwr_calib.deploy.poses import declared_targets, read_poses
     from iwr_calib.deploy.predict import READINGS, write_table
     from iwr_calib.files import check_output_path
     from iwr_calib.messages import MAX_ROW_WARNINGS, logger, warn, warn_rows
@@ -225,7 +225,7 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     inputs = input_files(rob, poses_path, calibration)
     check_output_path(out, inputs=inputs, force=force)
     geom = cal.geometry if cal is not None else rob.geometry
-    poses = read_poses(poses_path, units=units, keep=keep, targets=getattr(geom, "targets", ()))
+    poses = read_poses(poses_path, units=units, keep=keep, targets=declared_targets(geom))
     if poses.ignored:
         logger.info(f"{poses_path}: columns {','.join(poses.ignored)} are ignored (the legs are computed)")
     free = np.array([c not in keep for c in CARRIAGE]) if keep else \

@@ -4,9 +4,8 @@ Format (a contract): a CSV file with a header line and one row per desired pose,
 measurement file (:mod:`iwr_calib.measure.csvio`: separators, BOM, row numbering, messages).
 
 =====================  =======================================================================
-``x,y,z,qx,qy,qz,qw``  the desired pose in the measurement frame M (m; unit quaternion, scalar
-                       last) of the tool frame T, or of target 1 when the geometry declares
-                       targets (the targets API, issue 11)
+``x,y,z,qx,qy,qz,qw``  the desired pose of the tool frame T in the measurement frame M (m;
+                       unit quaternion, scalar last), whatever targets the calibration has
 ``xk,yk,zk,qxk..qwk``  instead: the desired pose of target k (a declared *frame* target)
 ``q1,q2,q3,q4``        optional carriage readings (m, m, rad, rad): all four fix the carriage;
                        with ``keep`` only the named ones are fixed (the others, when present,
@@ -18,13 +17,13 @@ other column is kept and written next to the commands.  With ``units="mm-deg"`` 
 ``q1,q2`` are millimetres and ``q3,q4`` degrees.
 
 A target's desired pose ``X`` gives the tool pose ``T_M_T = X @ inv(placement)``
-(:func:`tool_pose_of_target`, ``placement`` = pose of the target in T).  Until targets are
-declared (``Geometry.targets`` is empty or absent) only the tool pose (plain or index-1
-columns) can be given.
+(:func:`tool_pose_of_target`, ``placement`` = pose of the target in T, as calibrated).  A
+point target is refused: its position alone does not fix the tool's orientation.
 """
 
 from __future__ import annotations
 
+import io
 import os
 import re
 from dataclasses import dataclass, field
@@ -38,6 +37,8 @@ from iwr_calib.model import se3
 CARRIAGE = ("q1", "q2", "q3", "q4")
 _POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")
 _IGNORED = tuple(f"l{i}" for i in range(1, 7)) + tuple(f"r{i}" for i in range(1, 7))
+#: Largest pose file read (bytes).
+MAX_BYTES = 64 * 2**20
 _TARGET_COL = re.compile(r"(x|y|z|qx|qy|qz|qw)([1-9][0-9]*)")
 
 
@@ -72,6 +73,28 @@ def tool_pose_of_target(X_M_target: np.ndarray, placement: np.ndarray) -> np.nda
     return np.asarray(X_M_target, dtype=float) @ se3.inv(np.asarray(placement, dtype=float))
 
 
+def _read_text(src: str) -> str:
+    """The file's text (UTF-8, optional BOM; UTF-16 with a BOM); :class:`InputError` otherwise."""
+    try:
+        with open(src, "rb") as fh:
+            data = fh.read(MAX_BYTES + 1)
+    except FileNotFoundError:
+        raise InputError(f"{src}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{src}: is a directory, not a CSV file") from None
+    except OSError as exc:
+        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
+    if len(data) > MAX_BYTES:
+        raise InputError(f"{src}: larger than {MAX_BYTES >> 20} MiB, the limit for a pose file; split the file")
+    try:
+        if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+            return data.decode("utf-16")
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{src}: not UTF-8 text (undecodable byte at offset {exc.start}); save the file as "
+                         "UTF-8 CSV") from None
+
+
 def _pose_columns(src: str, names: list[str], targets) -> tuple[int, dict[str, str], np.ndarray, str]:
     """Which pose group the header gives: (target index, {file column: role}, placement, name)."""
     groups: dict[int, dict[str, str]] = {}
@@ -88,44 +111,58 @@ def _pose_columns(src: str, names: list[str], targets) -> tuple[int, dict[str, s
         raise InputError(f"{src}: header: give the desired pose of one frame per file (found the columns of "
                          f"targets {', '.join(map(str, sorted(groups)))}); one pose fixes the tool")
     k, cols = next(iter(groups.items()))
-    suffix = "" if set(cols) <= set(_POSE) else str(k)
+    plain = set(cols) <= set(_POSE)
+    suffix = "" if plain else str(k)
     missing = [r + suffix for r in _POSE if r not in cols.values()]
     if missing and not any(r in cols.values() for r in _POSE[3:]):
         raise InputError(f"{src}: header: orientation columns {','.join(missing)} are missing; a desired position "
                          "alone does not fix the tool's orientation (give the full pose, quaternion scalar last)")
     if missing:
         raise InputError(f"{src}: header: pose columns {','.join(missing)} are missing")
-    declared = tuple(targets or ())
-    if not declared:
-        if k != 1:
-            raise InputError(f"{src}: header: columns of target {k}, but the robot declares no targets "
-                             "(without targets, x,y,z,qx,qy,qz,qw is the tool pose)")
-        return k, cols, np.eye(4), "tool"
+    if plain:                       # x,y,z,qx,qy,qz,qw: the tool frame itself (issue 20)
+        return 0, cols, np.eye(4), "tool"
+    declared = tuple(targets)
     match = [t for t in declared if int(t.index) == k]
     if not match:
-        raise InputError(f"{src}: header: target {k} is not declared (targets: "
-                         f"{', '.join(str(t.index) for t in declared)})")
+        have = ", ".join(t.name for t in declared) or "none"
+        raise InputError(f"{src}: header: columns of target {k}, but the robot declares no target {k} (targets: "
+                         f"{have}); x,y,z,qx,qy,qz,qw is the tool pose")
     t = match[0]
     if t.kind != "frame":
         raise InputError(f"{src}: header: target {k} ({t.name}) is a point; a desired position alone does not fix "
-                         "the tool's orientation (give a frame target)")
+                         "the tool's orientation (give a frame target or the tool pose x,y,z,qx,qy,qz,qw)")
     return k, cols, np.asarray(t.placement, dtype=float), t.name
+
+
+def declared_targets(geometry) -> tuple:
+    """The targets of a geometry (``Geometry.targets``, ``target_kinds``, ``target_names``) as
+    :class:`~iwr_calib.measure.targets.Target` objects (index from the name ``target<k>``)."""
+    from iwr_calib.measure.targets import Target
+
+    P = np.asarray(getattr(geometry, "targets", np.zeros((0, 4, 4))), dtype=float).reshape(-1, 4, 4)
+    kinds = tuple(getattr(geometry, "target_kinds", ()))
+    names = tuple(getattr(geometry, "target_names", ())) or tuple(f"target{j + 1}" for j in range(len(kinds)))
+    out = []
+    for j, (kind, name) in enumerate(zip(kinds, names)):
+        m = re.fullmatch(r"target([1-9][0-9]*)", name)
+        out.append(Target(name=name, index=int(m.group(1)) if m else j + 1, kind=kind, placement=P[j]))
+    return tuple(out)
 
 
 def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=()) -> DesiredPoses:
     """Read a desired-pose file (format in the module docstring) into SI units.
 
     ``keep``: carriage columns that must be present (they are held fixed by the caller).
-    ``targets``: the declared targets (``Geometry.targets``), if any.  Raises
+    ``targets``: the declared targets (:func:`declared_targets` of the geometry), if any.  Raises
     :class:`~iwr_calib.errors.InputError` naming the file, row and column for any problem.
     """
     if units not in C.UNITS:
         raise ValueError(f"units must be one of {C.UNITS}, got {units!r}")
     src = os.fsdecode(os.fspath(path))
-    text = C._decode(src, C._read_bytes(src))
+    text = _read_text(src)
     if not text.strip():
         raise InputError(f"{src}: the file is empty; expected a header line (x,y,z,qx,qy,qz,qw[,q1..q4]) and rows")
-    records = iter(C._records(src, text, C._sniff_delimiter(src, text)))
+    records = iter(C._records(src, io.StringIO(text, newline=""), C._sniff_delimiter(src, text)))
     first = next(records, None)
     header_line, header = first
     body = list(records)
