@@ -1,0 +1,67 @@
+"""``iwr-calib plan``: choose the configurations to measure and predict the accuracy they give."""
+
+from __future__ import annotations
+
+from iwr_calib.cli.common import add_common, count, out_path
+
+
+def _positive(text: str) -> float:
+    import argparse
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not v > 1:
+        raise argparse.ArgumentTypeError(f"{v:g} must be above 1")
+    return v
+
+
+def add(sub) -> None:
+    from iwr_calib.plan.problem import REGION_HELP
+
+    s = sub.add_parser("plan", help="choose the configurations to measure (optimal experimental design)",
+                       description="Choose N configurations (q1..q4, l1..l6) to measure for a calibration, "
+                                   "and predict the held-out accuracy of the plan and of random sets; writes "
+                                   "OUT, OUT's .json, <stem>_curve.csv and <stem>_curve.png.")
+    add_common(s)
+    s.add_argument("--poses", type=count(1, "number of poses"), required=True, help="number of new poses N")
+    s.add_argument("--out", type=out_path, required=True, help="the plan CSV (q1..q4, l1..l6; SI)")
+    s.add_argument("--criterion", choices=("d", "a", "e", "o1", "i"), default="d",
+                   help="d: D-optimal (default), a: A-optimal, e: E-optimal, o1: observability index O1, "
+                        "i: the predicted held-out error itself")
+    s.add_argument("--candidates", type=count(10, "number of candidates"), default=2000,
+                   help="candidate configurations sampled (default 2000)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--fixed", default=None, help="measurement CSV whose configurations stay in the plan")
+    s.add_argument("--exclude", default=None, help=f"limit the planned readings: {REGION_HELP}")
+    s.add_argument("--model", choices=("full", "dh54", "dh36", "poe60"), default="full")
+    s.add_argument("--position-only", action="store_true", help="plan for measured positions (no orientation)")
+    s.add_argument("--noise", default="laser-tracker",
+                   help="measurement noise: laser-tracker, or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] (m, rad, m); "
+                        "legs are noise-free unless SIGMA_LEG is given")
+    s.add_argument("--targets", default=None, help="targets file of measured points on the platform (issue 11)")
+    s.add_argument("--max-condition", type=_positive, default=20.0,
+                   help="largest condition number of the hexapod leg Jacobian (default 20)")
+    s.add_argument("--curve-points", type=count(0, "number of points"), default=8,
+                   help="plan sizes on the accuracy curve (default 8; 0: the plan's size only)")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from iwr_calib.measure.dataset import parse_noise
+    from iwr_calib.plan.job import plan_file
+
+    noise = parse_noise(args.noise, allow_none=False)
+    parts = [p for p in args.noise.split(",")] if args.noise != "laser-tracker" else []
+    leg_noise = float(parts[2]) if len(parts) == 3 else 0.0
+    res, paths = plan_file(args.out, args.poses, robot=args.robot, criterion=args.criterion,
+                           candidates=args.candidates, seed=args.seed, fixed=args.fixed, exclude=args.exclude,
+                           model=args.model, position_only=args.position_only, noise=noise, leg_noise=leg_noise,
+                           targets=args.targets, units=args.units, curve_points=args.curve_points,
+                           max_condition=args.max_condition, force=args.force)
+    for line in res.lines():
+        print(line)
+    for p in paths.values():
+        print(f"wrote {p}")
+    return 0

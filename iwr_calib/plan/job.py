@@ -1,0 +1,113 @@
+"""The ``iwr-calib plan`` job: options in, plan CSV, JSON, curve CSV and PNG out.
+
+Files written (every one checked before anything is computed, atomically, never over an input):
+
+* ``OUT`` (e.g. ``plan.csv``): columns ``q1..q4, l1..l6`` (SI: m, rad), the kept poses of
+  ``--fixed`` first, then the planned ones in the order they were chosen;
+* ``OUT.json`` beside it (``plan.json``): predicted accuracies, the curve, identifiable
+  parameters, settings (:meth:`iwr_calib.plan.campaign.PlanResult.to_dict`);
+* ``<stem>_curve.csv`` and ``<stem>_curve.png``: predicted accuracy against the number of poses.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from iwr_calib.errors import DataError, UserError
+from iwr_calib.measure.dataset import LASER_TRACKER, Noise
+from iwr_calib.model.workspace import Configurations
+
+
+def output_paths(out: str) -> dict:
+    """``{"plan", "json", "curve_csv", "curve_png"}`` paths for ``--out``."""
+    p = Path(out)
+    stem = p.with_suffix("") if p.suffix else p
+    return {"plan": p, "json": stem.with_suffix(".json"), "curve_csv": Path(f"{stem}_curve.csv"),
+            "curve_png": Path(f"{stem}_curve.png")}
+
+
+def load_fixed(path: str, robot, units: str = "si") -> Configurations:
+    """Configurations of a measurement CSV (its ``q1..q4, l1..l6``) with their nominal tool poses.
+
+    Rows whose loops cannot be closed are an error naming the rows.
+    """
+    from iwr_calib.measure.load import load_dataset
+    from iwr_calib.model import kinematics as K
+
+    data = load_dataset(path, robot, units)
+    if data.legs is None:
+        raise DataError(f"{path}: header: no leg readings l1..l6")
+    fk = K.tool_poses(robot.geometry, data.q, data.legs, data.T_M_T if data.has_pose else None,
+                      raise_on_failure=False)
+    if not np.all(fk.converged):
+        rows = [int(r) for r in data.rows[~fk.converged]]
+        raise DataError(f"{path}: row(s) {', '.join(map(str, rows[:10]))}: the loops cannot be closed with the "
+                        "nominal robot (outside the workspace or at a singularity?)")
+    return Configurations(q=data.q, legs=data.legs, T_M_T=fk.T_M_T)
+
+
+def _csv_text(header: list[str], rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow(["" if v is None else repr(float(v)) if isinstance(v, float) else v for v in r])
+    return buf.getvalue()
+
+
+def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d", candidates: int = 2000,
+              seed: int = 0, fixed: str | None = None, exclude: str | None = None, model: str = "full",
+              position_only: bool = False, noise: Noise = LASER_TRACKER, leg_noise: float = 0.0,
+              targets: str | None = None, units: str = "si", heldout: int = 300, n_random: int = 20,
+              curve_points: int = 8, max_condition: float = 20.0, force: bool = False):
+    """Plan ``n`` new poses and write the files listed in the module docstring.
+
+    Returns ``(PlanResult, paths dict)``.  ``exclude``: see
+    :func:`iwr_calib.plan.problem.parse_region`; ``targets``: a targets file (needs the targets
+    API, :mod:`iwr_calib.measure.targets`).
+    """
+    from iwr_calib.calibrate.pipeline import input_files, robot_for
+    from iwr_calib.files import atomic_write_text, check_output_path
+    from iwr_calib.measure.csvio import write_measurements, Measurements
+    from iwr_calib.plan.campaign import plan_poses
+    from iwr_calib.plan.problem import parse_region
+    from iwr_calib.present.plan_plots import plot_accuracy_curve
+
+    rob = robot_for(robot)
+    inputs = input_files(rob, fixed, targets)
+    paths = output_paths(out)
+    if str(paths["plan"]) in (str(paths["json"]), str(paths["curve_csv"])):
+        raise UserError(f"--out {out}: give the plan a .csv name")
+    for p in paths.values():
+        check_output_path(p, inputs=inputs, force=force)
+    home = dict(zip(("q1", "q2", "q3", "q4"), rob.home_readings()[:4]))
+    region = parse_region(exclude, rob.ranges, home)
+    if units == "mm-deg" and region:
+        raise UserError("--exclude takes SI values (m, rad); --units applies to --fixed only, use --units si")
+    fx = load_fixed(fixed, rob, units) if fixed else None
+    placements = None
+    if targets:
+        try:
+            from iwr_calib.measure.targets import load_targets
+        except ImportError:
+            raise UserError("--targets needs the targets API (issue 11), not in this installation yet") from None
+        placements = [t.placement for t in load_targets(targets)]
+    res = plan_poses(rob, n, criterion=criterion, model=model, position_only=position_only, noise=noise,
+                     leg_noise=leg_noise, candidates=candidates, heldout=heldout, seed=seed, fixed=fx, region=region,
+                     max_condition=max_condition, targets=placements, n_random=n_random, curve_points=curve_points)
+    c = res.configurations
+    write_measurements(paths["plan"], Measurements(q=c.q, legs=c.legs), force=force, inputs=inputs)
+    d = res.to_dict()
+    d["settings"].update(fixed=fixed, exclude=exclude, files={k: str(v) for k, v in paths.items()})
+    atomic_write_text(paths["json"], json.dumps(d, indent=1) + "\n", force=force, inputs=inputs)
+    rows = [(e["n_poses"], e["n_new"], e["plan_rms_m"], e["random_median_rms_m"]) for e in res.curve]
+    atomic_write_text(paths["curve_csv"], _csv_text(["n_poses", "n_new", "plan_rms_m", "random_median_rms_m"], rows),
+                      force=force, inputs=inputs)
+    plot_accuracy_curve(res.curve, planned=c.n, path=paths["curve_png"], force=force, inputs=inputs,
+                        title=f"{rob.name}: predicted accuracy (criterion {criterion}, model {model})")
+    return res, paths

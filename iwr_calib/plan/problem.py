@@ -1,0 +1,251 @@
+"""The planning problem of a robot: candidate configurations, per-pose information, predictions.
+
+* :func:`parse_region` reads ``--exclude`` (``q1=0.1,q3=-0.2:0.2,q4``): readings held fixed or
+  limited to a sub-range;
+* :func:`candidate_configurations` samples commandable configurations (readings within the
+  joint ranges and the leg stroke, the loops close from the home pose, the hexapod away from
+  singular poses) with :func:`iwr_calib.model.workspace.sample_configurations`;
+* :class:`Problem` holds, for candidates, kept (``fixed``) and held-out configurations, the
+  whitened, column-scaled identification Jacobian blocks of the identifiable parameters
+  (:mod:`iwr_calib.calibrate.objectives`, :mod:`iwr_calib.calibrate.identifiability`), and
+  predicts the held-out position error of any set of poses from the linearised covariance.
+
+Noise model: the measured tool poses carry the stated noise (position ``sigma_p`` in M, rotation
+``sigma_r`` about the tool axes), the leg readings ``leg_noise`` (0 unless stated), as in
+:func:`iwr_calib.measure.simulate.simulate`.  The fit is the weighted least squares of
+:func:`iwr_calib.calibrate.identify.calibrate` (weights 1/stated noise); when its residuals are
+not white (inverse objective: pose noise seen through the leg Jacobian) the covariance is the
+sandwich ``A^-1 (sum F_i^T C_i F_i) A^-1`` and the design uses the whitened blocks
+``C_i^-1/2 F_i``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate.identifiability import Identifiability, analyse
+from iwr_calib.calibrate.objectives import Objective
+from iwr_calib.errors import DataError, UserError
+from iwr_calib.measure.dataset import Dataset, Noise
+from iwr_calib.model import kinematics as K
+from iwr_calib.model import se3
+from iwr_calib.model.workspace import Configurations, WorkspaceLimits, sample_configurations
+
+CARRIAGE = ("q1", "q2", "q3", "q4")
+LEGS = ("l1", "l2", "l3", "l4", "l5", "l6")
+REGION_HELP = ("comma-separated NAME=VALUE (hold a carriage reading q1..q4 at VALUE), NAME=LO:HI (limit a "
+               "reading q1..q4 or l1..l6 to [LO, HI]) or NAME (hold q1..q4 at its home reading); SI units "
+               "(m, rad), e.g. q1=0.1,q3=0 or q2=-0.2:0.2")
+
+
+def parse_region(text: str | None, ranges: dict, home: dict | None = None) -> dict:
+    """``--exclude`` as ``{name: (lo, hi)}`` (SI) inside ``ranges``; :class:`UserError` names a bad item."""
+    out: dict = {}
+    if text is None or not text.strip():
+        return out
+    for item in text.split(","):
+        item = item.strip()
+        name, _, value = item.partition("=")
+        name = name.strip()
+        if name not in ranges:
+            raise UserError(f"--exclude {item!r}: unknown reading {name!r} ({REGION_HELP})")
+        try:
+            if not value:
+                if name not in CARRIAGE:
+                    raise ValueError
+                v = float((home or {}).get(name, 0.5 * sum(ranges[name])))
+                lo = hi = v
+            elif ":" in value:
+                lo, hi = (float(x) for x in value.split(":"))
+            else:
+                if name not in CARRIAGE:
+                    raise ValueError
+                lo = hi = float(value)
+        except ValueError:
+            raise UserError(f"--exclude {item!r}: {REGION_HELP}") from None
+        r_lo, r_hi = ranges[name]
+        if not (np.isfinite(lo) and np.isfinite(hi) and r_lo <= lo <= hi <= r_hi):
+            raise UserError(f"--exclude {item!r}: [{lo:g}, {hi:g}] is not inside the range of {name} "
+                            f"[{r_lo:g}, {r_hi:g}] (SI: m, rad)")
+        if name in out:
+            raise UserError(f"--exclude: {name} given twice")
+        out[name] = (lo, hi)
+    return out
+
+
+def hexapod_condition(geometry, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
+    """Condition numbers ``(N,)`` of the leg Jacobian d(legs)/d(twist of T), rotations scaled by the
+    mean platform radius |B_i| (dimensionless; large near a singular hexapod pose)."""
+    X = se3.inv(K.carriage_poses(geometry, q)) @ T_M_T
+    J = K.platform_jacobian(geometry, X).copy()
+    J[..., 3:] /= np.mean(np.linalg.norm(geometry.B, axis=1))
+    return np.linalg.cond(J)
+
+
+def candidate_configurations(robot, n: int, seed, *, region: dict | None = None,
+                             limits: WorkspaceLimits = WorkspaceLimits(), max_condition: float = 20.0,
+                             margin: float = 0.002) -> Configurations:
+    """``n`` commandable configurations of the nominal robot (see the module docstring)."""
+    ranges = dict(robot.ranges)
+    for name, lim in (region or {}).items():
+        ranges[name] = lim
+    rng = np.random.default_rng(seed)
+    g = robot.geometry
+    parts, have = [], 0
+    for _ in range(50):
+        c = sample_configurations(g, ranges, max(n - have, 8) + 8, rng, limits=limits, margin=margin)
+        ok = hexapod_condition(g, c.q, c.T_M_T) <= max_condition
+        ok &= K.tool_poses(g, c.q, c.legs, raise_on_failure=False).converged   # closes from home
+        parts.append(Configurations(q=c.q[ok], legs=c.legs[ok], T_M_T=c.T_M_T[ok]))
+        have += int(ok.sum())
+        if have >= n:
+            break
+    if have < n:
+        raise DataError(f"only {have} of {n} sampled configurations are away from singular hexapod poses "
+                        f"(condition number <= {max_condition:g}); widen the region or raise the bound")
+    return Configurations(q=np.concatenate([p.q for p in parts])[:n], legs=np.concatenate([p.legs for p in parts])[:n],
+                          T_M_T=np.concatenate([p.T_M_T for p in parts])[:n])
+
+
+def _dataset(c: Configurations) -> Dataset:
+    return Dataset(q=c.q, legs=c.legs, T_M_T=c.T_M_T)
+
+
+@dataclass
+class Problem:
+    """Per-pose blocks of candidates, kept and held-out poses (see :func:`build_problem`)."""
+
+    objective: str                 # "inverse" or "forward"
+    position_only: bool
+    noise: Noise
+    leg_noise: float
+    model: EM.ErrorModel
+    identifiability: Identifiability
+    idx: np.ndarray                # identifiable parameters (indices into model.parameters)
+    scale: np.ndarray              # column scales of the identifiable parameters
+    candidates: Configurations
+    fixed: Configurations
+    heldout: Configurations
+    F: np.ndarray                  # (m, k, p) weighted identification blocks of the candidates
+    C: np.ndarray | None           # (m, k, k) residual covariances (None: identity)
+    Ff: np.ndarray                 # fixed poses' blocks
+    Cf: np.ndarray | None
+    G: np.ndarray                  # (h, 3, p) held-out tool positions (m) per scaled parameter
+
+    @property
+    def white(self) -> np.ndarray:
+        """Whitened candidate blocks ``C_i^-1/2 F_i`` (the design's blocks)."""
+        return _whiten(self.F, self.C)
+
+    @property
+    def white_fixed(self) -> np.ndarray:
+        return _whiten(self.Ff, self.Cf)
+
+    @property
+    def per_pose(self) -> int:
+        return self.F.shape[1]
+
+    def covariance(self, chosen: np.ndarray) -> np.ndarray | None:
+        """Covariance of the scaled identifiable parameters fitted on the fixed poses and the
+        candidates ``chosen``; None when they do not identify them all."""
+        F = np.concatenate([self.Ff, self.F[np.asarray(chosen, dtype=int)]])
+        A = F.reshape(-1, F.shape[-1])
+        A = A.T @ A
+        if np.linalg.matrix_rank(A, tol=1e-10 * max(np.abs(A).max(), 1e-300)) < len(A):
+            return None
+        Ai = np.linalg.inv(A)
+        C = None if self.C is None else np.concatenate([self.Cf, self.C[np.asarray(chosen, dtype=int)]])
+        if C is None:
+            return Ai
+        B = np.einsum("nki,nkl,nlj->ij", F, C, F)
+        return Ai @ B @ Ai
+
+    def predicted_rms(self, chosen: np.ndarray) -> float:
+        """Predicted RMS position error (m) of the held-out tool positions (inf if not identified)."""
+        cov = self.covariance(chosen)
+        if cov is None:
+            return float("inf")
+        return float(np.sqrt(np.einsum("hki,ij,hkj->", self.G, cov, self.G) / len(self.G)))
+
+    def prediction_weight(self) -> np.ndarray:
+        """``sum_h G_h^T G_h / h``: the A-criterion weight that makes it the predicted mean squared error."""
+        Gf = self.G.reshape(-1, self.G.shape[-1])
+        return Gf.T @ Gf / len(self.G)
+
+
+def _whiten(F: np.ndarray, C: np.ndarray | None) -> np.ndarray:
+    if C is None:
+        return F
+    w, U = np.linalg.eigh(C)
+    Cm = np.einsum("nij,nj,nkj->nik", U, 1.0 / np.sqrt(np.clip(w, 1e-300, None)), U)
+    return Cm @ F
+
+
+def _residual_covariance(problem_kind: str, position_only: bool, geometry, c: Configurations, noise: Noise,
+                         leg_noise: float) -> np.ndarray | None:
+    """Covariance ``(N, k, k)`` of the weighted residuals of poses ``c`` (None when it is the identity)."""
+    X = se3.inv(K.carriage_poses(geometry, c.q)) @ c.T_M_T
+    JX = K.platform_jacobian(geometry, X)                       # d legs / d twist of T (local)
+    if problem_kind == "inverse":
+        pose_var = np.r_[np.full(3, noise.position ** 2), np.full(3, noise.rotation ** 2)]
+        C = np.einsum("nij,j,nkj->nik", JX, pose_var, JX) + leg_noise ** 2 * np.eye(6)
+        return C / noise.leg ** 2
+    if leg_noise == 0:
+        return None
+    D = np.linalg.inv(JX)                                        # twist of T per leg reading
+    R = c.T_M_T[:, :3, :3]
+    P = np.concatenate([R @ D[:, :3] / noise.position, D[:, 3:] / noise.rotation], axis=1)
+    if position_only:
+        P = P[:, :3]
+    return np.eye(P.shape[1]) + leg_noise ** 2 * P @ np.swapaxes(P, 1, 2)
+
+
+def _blocks(objective: str, position_only: bool, noise: Noise, em, c: Configurations, targets) -> np.ndarray:
+    """Weighted identification Jacobian blocks ``(N, k, n_model)`` at the nominal robot."""
+    obj = Objective(_dataset(c), objective, noise, position_only=position_only and objective == "forward")
+    J = obj.jacobian(em, em.zero())
+    if targets is None or objective == "inverse":
+        return J.reshape(c.n, obj.per_pose, -1)
+    # hook for declared targets fixed to the platform (placements in T): their positions in M
+    # move by R (v + w x p) for a twist [v, w] of T; rows computed from the full-pose rows
+    full = Objective(_dataset(c), "forward", noise).jacobian(em, em.zero()).reshape(c.n, 6, -1)
+    v = full[:, :3] * noise.position                            # R v (m per parameter)
+    w = full[:, 3:] * noise.rotation                            # w in T
+    R = c.T_M_T[:, :3, :3]
+    rows = [(v - R @ se3.skew(np.asarray(p)[:3, 3]) @ w) / noise.position for p in targets]
+    return np.concatenate(rows, axis=1)
+
+
+def build_problem(robot, candidates: Configurations, heldout: Configurations, *, fixed: Configurations | None = None,
+                  model: str = "full", objective: str = "inverse", position_only: bool = False,
+                  noise: Noise = Noise(), leg_noise: float = 0.0, targets=None, rtol: float = 1e-8) -> Problem:
+    """Blocks and identifiable set of ``model`` on candidate, kept and held-out configurations.
+
+    ``objective``: ``inverse`` (legs from measured full poses) or ``forward`` (measured poses, or
+    positions with ``position_only``), as :func:`iwr_calib.calibrate.identify.calibrate` fits.
+    ``targets``: placements (4x4, in T) of measured points fixed to the platform (forward
+    objective; None: the tool frame T itself).  The identifiable set is that of all candidates
+    and kept poses together.
+    """
+    if objective == "inverse" and position_only:
+        raise UserError("position-only measurements need the forward objective")
+    em = EM.make_error_model(model, robot.geometry, robot.config)
+    fixed = fixed if fixed is not None else Configurations(np.zeros((0, 4)), np.zeros((0, 6)), np.zeros((0, 4, 4)))
+    Fc = _blocks(objective, position_only, noise, em, candidates, targets)
+    Ff = _blocks(objective, position_only, noise, em, fixed, targets) if fixed.n else np.zeros((0,) + Fc.shape[1:])
+    ident = analyse(np.concatenate([Fc, Ff]).reshape(-1, em.n), em.parameters, rtol=rtol)
+    idx = np.array(ident.identifiable, dtype=int)
+    scale = np.linalg.norm(Fc[:, :, idx].reshape(-1, len(idx)), axis=0) / np.sqrt(candidates.n)
+    scale = np.where(scale > 0, scale, 1.0)
+    Gobj = Objective(_dataset(heldout), "forward", noise, position_only=True)
+    G = Gobj.jacobian(em, em.zero()).reshape(heldout.n, 3, -1)[:, :, idx] * noise.position / scale
+    Cc = _residual_covariance(objective, position_only, robot.geometry, candidates, noise, leg_noise)
+    Cf = _residual_covariance(objective, position_only, robot.geometry, fixed, noise, leg_noise) if fixed.n else None
+    if Cc is not None and Cf is None:
+        Cf = np.zeros((0,) + Cc.shape[1:])
+    return Problem(objective=objective, position_only=position_only, noise=noise, leg_noise=leg_noise, model=em,
+                   identifiability=ident, idx=idx, scale=scale, candidates=candidates, fixed=fixed, heldout=heldout,
+                   F=Fc[:, :, idx] / scale, C=Cc, Ff=Ff[:, :, idx] / scale, Cf=Cf, G=G)

@@ -1,0 +1,181 @@
+"""Measurement planning (issue 17): design updates, plans vs random sets, predictions, files."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from iwr_calib.calibrate.identify import calibrate
+from iwr_calib.cli.app import main
+from iwr_calib.errors import DataError, UserError
+from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
+from iwr_calib.measure.simulate import add_noise, true_errors
+from iwr_calib.model import kinematics as K
+from iwr_calib.model.robot import load_robot
+from iwr_calib.plan import design as D
+from iwr_calib.plan.campaign import plan_poses
+from iwr_calib.plan.problem import hexapod_condition, parse_region
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("iwr")
+
+
+# ----------------------------------------------------------------------------- design (linear algebra)
+@pytest.mark.parametrize("criterion", ["d", "a", "e"])
+@pytest.mark.parametrize("sign", [+1, -1])
+def test_rank_k_changes_equal_recomputed_criteria(criterion, sign):
+    rng = np.random.default_rng(3)
+    F = rng.normal(size=(9, 3, 5))
+    M = D.information(F) + 0.1 * np.eye(5)
+    W = np.diag(rng.uniform(0.5, 2, 5)) if criterion == "a" else None
+    got = D.changes(M, F, sign, criterion, W)
+    base = D.criterion_value(M, criterion, W)
+    want = [D.criterion_value(M + sign * F[i].T @ F[i], criterion, W) - base for i in range(len(F))]
+    assert np.allclose(got, want, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("criterion", ["d", "a", "e"])
+def test_exchange_matches_exhaustive_search(criterion):
+    """14 candidates, choose 5 (2002 sets): the plan is the best set or within 1 % of it, and
+    never worse than the greedy start."""
+    rng = np.random.default_rng(11)
+    F = rng.normal(size=(14, 2, 4)) * rng.uniform(0.2, 2.0, size=(14, 1, 1))
+    design = D.plan_design(F, 5, criterion=criterion, ridge=0.0)
+    values = sorted(D.criterion_value(D.information(F[list(c)]), criterion) for c in itertools.combinations(range(14), 5))
+    best = values[-1]
+    assert design.value >= design.greedy_value - 1e-12
+    assert design.value >= best - 0.01 * abs(best)
+    assert design.value > np.percentile(values, 99)
+    assert len(set(design.chosen.tolist())) == 5
+
+
+def test_design_keeps_fixed_information():
+    rng = np.random.default_rng(5)
+    F = rng.normal(size=(30, 2, 4))
+    fixed = 50.0 * np.outer([1, 0, 0, 0], [1, 0, 0, 0])      # parameter 1 already well measured
+    a = D.plan_design(F, 4, criterion="d", fixed_information=fixed)
+    M = fixed + D.information(F[a.chosen])
+    assert np.isclose(a.value, D.criterion_value(M, "d"), rtol=1e-6)
+
+
+# ----------------------------------------------------------------------------- the IWR
+def _achieved(pb, em, rng, idx, robot) -> float:
+    """Held-out RMS position error after calibrating a random true robot on candidates ``idx``."""
+    gt = em.geometry(true_errors(em, "random", rng))
+    c, h = pb.candidates, pb.heldout
+    T = K.tool_poses(gt, c.q[idx], c.legs[idx], c.T_M_T[idx]).T_M_T
+    data = Dataset(q=c.q[idx], legs=c.legs[idx], T_M_T=add_noise(T, LASER_TRACKER, rng))
+    cal = calibrate(robot, data, reject_outliers=False)
+    t_true = K.tool_poses(gt, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
+    t_cal = K.tool_poses(cal.geometry, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
+    return float(np.sqrt(np.mean(np.sum((t_true - t_cal) ** 2, axis=1))))
+
+
+def test_planned_poses_beat_random_sets_and_predictions_hold(robot):
+    """Calibrating simulated robots (random errors, laser-tracker noise) on the planned poses vs
+    on random sets of the same size from the same candidates; 2 seeds x (plan + 3 random sets).
+
+    Seen when written: median achieved ratio plan/random 0.62 (N = 15) and 0.77 (N = 30) with 3
+    seeds; predicted/achieved rms within 5 % pooled."""
+    achieved, predicted, ratios = [], [], {}
+    for n in (15, 30):
+        plan_err, rand_err = [], []
+        for seed in (0, 1):
+            res = plan_poses(robot, n, candidates=1000, heldout=200, seed=seed, curve_points=0, n_random=10)
+            pb = res.problem
+            assert res.predicted_rms_m < 0.8 * res.random_median_m
+            rng = np.random.default_rng(1000 + seed)
+            a = _achieved(pb, pb.model, rng, res.chosen, robot)
+            plan_err.append(a)
+            achieved.append(a)
+            predicted.append(res.predicted_rms_m)
+            for _ in range(3):
+                idx = rng.choice(pb.candidates.n, n, replace=False)
+                a = _achieved(pb, pb.model, rng, idx, robot)
+                rand_err.append(a)
+                achieved.append(a)
+                predicted.append(pb.predicted_rms(idx))
+        ratios[n] = np.median(plan_err) / np.median(rand_err)
+    assert ratios[15] < 0.8, ratios
+    assert ratios[30] < 0.9, ratios
+    achieved, predicted = np.array(achieved), np.array(predicted)
+    pooled = np.sqrt(np.mean(achieved ** 2) / np.mean(predicted ** 2))
+    assert 0.7 < pooled < 1.3, pooled
+    assert 0.7 < np.median(achieved / predicted) < 1.3
+
+
+def test_planned_configurations_are_commandable_and_reproducible(robot):
+    res = plan_poses(robot, 12, candidates=400, heldout=50, seed=7, curve_points=3, n_random=4, max_condition=10.0)
+    r = res.readings()
+    names = [f"q{k}" for k in range(1, 5)] + [f"l{i}" for i in range(1, 7)]
+    lo = np.array([robot.ranges[k][0] for k in names])
+    hi = np.array([robot.ranges[k][1] for k in names])
+    assert r.shape == (12, 10) and np.all((r >= lo) & (r <= hi))
+    fk = K.tool_poses(robot.geometry, r[:, :4], r[:, 4:], raise_on_failure=False)   # from the home pose
+    assert np.all(fk.converged)
+    assert np.allclose(fk.T_M_T, res.configurations.T_M_T, atol=1e-9)
+    assert np.all(hexapod_condition(robot.geometry, r[:, :4], fk.T_M_T) <= 10.0)
+    again = plan_poses(robot, 12, candidates=400, heldout=50, seed=7, curve_points=3, n_random=4, max_condition=10.0)
+    assert np.array_equal(again.readings(), r) and again.curve == res.curve
+    other = plan_poses(robot, 12, candidates=400, heldout=50, seed=8, curve_points=0, n_random=4)
+    assert not np.allclose(other.readings(), r)
+    sizes = [c["n_poses"] for c in res.curve]
+    assert sizes == sorted(sizes) and 12 in sizes and sizes[0] == 9   # 54 parameters / 6 per pose
+    plan_curve = [c["plan_rms_m"] for c in res.curve]
+    assert all(a > b for a, b in zip(plan_curve, plan_curve[1:]))   # more poses, better
+
+
+def test_fixed_region_and_position_only(robot):
+    region = parse_region("q1=0.1,q3=0,q2=-0.5:-0.1", robot.ranges)
+    assert region == {"q1": (0.1, 0.1), "q3": (0.0, 0.0), "q2": (-0.5, -0.1)}
+    base = plan_poses(robot, 20, candidates=300, heldout=50, seed=1, curve_points=0, n_random=4)
+    keep = base.configurations
+    res = plan_poses(robot, 25, candidates=300, heldout=50, seed=2, region=region, fixed=keep, curve_points=0,
+                     n_random=4, objective="forward", position_only=True)
+    r = res.readings()
+    assert res.n_fixed == 20 and np.array_equal(r[:20], keep.readings())
+    new = r[20:]
+    assert np.all(new[:, 0] == 0.1) and np.all(new[:, 2] == 0.0) and np.all((new[:, 1] >= -0.5) & (new[:, 1] <= -0.1))
+    # a plan that reuses the 20 kept poses predicts better than those 20 alone with 25 random others
+    assert res.predicted_rms_m < res.random_median_m
+    assert res.problem.per_pose == 3 and res.problem.objective == "forward"
+    with pytest.raises(UserError, match="q9"):
+        parse_region("q9=1", robot.ranges)
+    with pytest.raises(UserError, match="range of q1"):
+        parse_region("q1=5", robot.ranges)
+    with pytest.raises(UserError, match="l1"):
+        parse_region("l1=0.4", robot.ranges)
+    with pytest.raises(DataError, match="too few"):
+        plan_poses(robot, 5, candidates=100, heldout=20, curve_points=0)
+
+
+def test_plan_command_writes_files_and_refuses_mistakes(tmp_path, capsys):
+    out = tmp_path / "plan.csv"
+    args = ["plan", "--poses", "12", "--out", str(out), "--candidates", "300", "--curve-points", "3", "--seed", "4"]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "predicted held-out position error" in text and "ratio" in text
+    header = out.read_text().splitlines()[0]
+    assert header == "q1,q2,q3,q4,l1,l2,l3,l4,l5,l6" and len(out.read_text().splitlines()) == 13
+    d = json.loads((tmp_path / "plan.json").read_text())
+    assert d["n_poses"] == 12 and d["criterion"] == "d" and d["predicted_rms_m"] < d["random_rms_m"]["median"]
+    assert (tmp_path / "plan_curve.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "plan_curve.csv").read_text().startswith("n_poses,n_new,plan_rms_m,random_median_rms_m")
+    # the plan read back as --fixed: kept in front of 10 new poses
+    out2 = tmp_path / "more.csv"
+    assert main(["plan", "--poses", "10", "--out", str(out2), "--candidates", "300", "--curve-points", "0",
+                 "--fixed", str(out), "--exclude", "q4"]) == 0
+    capsys.readouterr()
+    lines = out2.read_text().splitlines()
+    assert lines[1:13] == out.read_text().splitlines()[1:] and len(lines) == 23
+    assert all(float(row.split(",")[3]) == 0.0 for row in lines[13:])
+    for bad, words in ((args, "already exists"), (args[:-4] + ["--exclude", "q1=x", "--force"], "--exclude"),
+                       (["plan", "--poses", "3", "--out", str(tmp_path / "p.csv")], "too few")):
+        assert main(bad) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("iwr-calib: error:") and words in err[0], err
