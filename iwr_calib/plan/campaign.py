@@ -71,7 +71,8 @@ class PlanResult:
         """The console summary (micrometres for accuracies)."""
         pb = self.problem
         um = 1e6
-        out = [f"planned {self.configurations.n} poses ({self.n_fixed} kept) for '{self.robot.name}', model "
+        kept = f" + {self.n_fixed} kept = {self.configurations.n}" if self.n_fixed else ""
+        out = [f"planned {len(self.chosen)} new poses{kept} for '{self.robot.name}', model "
                f"{pb.model.name} ({len(pb.idx)} identifiable parameters, {pb.objective} objective, "
                f"{'positions' if pb.position_only else 'full poses'}), criterion {self.criterion}",
                f"  predicted held-out position error (rms): plan {self.predicted_rms_m * um:.3g} um, random sets of "
