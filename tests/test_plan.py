@@ -156,7 +156,7 @@ def test_fixed_region_and_position_only(robot):
 
 def test_plan_command_writes_files_and_refuses_mistakes(tmp_path, capsys):
     out = tmp_path / "plan.csv"
-    args = ["plan", "--poses", "12", "--out", str(out), "--candidates", "300", "--curve-points", "3", "--seed", "4"]
+    args = ["plan", "--poses", "12", "--out", str(out), "--candidates", "300", "--curve-points", "2", "--seed", "4"]
     assert main(args) == 0
     text = capsys.readouterr().out
     assert "predicted held-out position error" in text and "ratio" in text
@@ -174,8 +174,58 @@ def test_plan_command_writes_files_and_refuses_mistakes(tmp_path, capsys):
     lines = out2.read_text().splitlines()
     assert lines[1:13] == out.read_text().splitlines()[1:] and len(lines) == 23
     assert all(float(row.split(",")[3]) == 0.0 for row in lines[13:])
+    yml = tmp_path / "targets.yaml"
+    yml.write_text("targets:\n  - {name: target1, kind: point, xyz: [0.1, 0, 0.05]}\n"
+                   "  - {name: target2, kind: frame, xyz: [-0.05, 0.09, 0.05]}\n")
+    assert main(["plan", "--poses", "8", "--out", str(tmp_path / "t.csv"), "--candidates", "150", "--curve-points", "0",
+                 "--targets", str(yml)]) == 0
+    capsys.readouterr()
+    d = json.loads((tmp_path / "t.json").read_text())
+    assert d["objective"] == "forward" and [t["kind"] for t in d["settings"]["targets"]] == ["point", "frame"]
     for bad, words in ((args, "already exists"), (args[:-4] + ["--exclude", "q1=x", "--force"], "--exclude"),
                        (["plan", "--poses", "3", "--out", str(tmp_path / "p.csv")], "too few")):
         assert main(bad) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("iwr-calib: error:") and words in err[0], err
+
+
+def test_plan_for_declared_targets(robot):
+    """Three reflectors with unknown placements (targets API): the plan uses their Jacobians; a
+    calibration with the targets (forward objective) on the plan and on a random set is as
+    accurate, at the held-out reflector positions, as predicted (pooled, within 30 %)."""
+    from iwr_calib.calibrate import errormodels as EM
+    from iwr_calib.measure import targets as TG
+
+    def point(i, xyz):
+        T = np.eye(4)
+        T[:3, 3] = xyz
+        return TG.Target(f"target{i}", i, "point", T)
+
+    tg = (point(1, [0.1, 0.0, 0.05]), point(2, [-0.05, 0.09, 0.05]), point(3, [-0.05, -0.09, 0.05]))
+    res = plan_poses(robot, 15, candidates=500, heldout=100, seed=0, curve_points=0, n_random=10, targets=tg)
+    pb = res.problem
+    assert pb.objective == "forward" and pb.per_pose == 9
+    assert sum(p.element.startswith("target") for p in pb.model.parameters) == 9
+    assert res.predicted_rms_m < 0.8 * res.random_median_m
+    with pytest.raises(UserError, match="position-only"):
+        plan_poses(robot, 15, candidates=50, heldout=10, targets=tg, position_only=True)
+    em = EM.make_error_model("full", robot.geometry, robot.config)
+    rng = np.random.default_rng(50)
+    c, h = pb.candidates, pb.heldout
+    achieved, predicted = [], []
+    for idx in (res.chosen, rng.choice(c.n, 15, replace=False)):
+        gt = em.geometry(true_errors(em, "random", rng))
+        P = np.array([t.placement for t in tg])
+        P[:, :3, 3] += rng.normal(0, 1e-3, (3, 3))                 # the true reflector positions
+        T = K.tool_poses(gt, c.q[idx], c.legs[idx], c.T_M_T[idx]).T_M_T
+        data = Dataset(q=c.q[idx], legs=c.legs[idx], targets=TG.observe(T, tg, P, sigma_p=LASER_TRACKER.position,
+                                                                           rng=rng))
+        cal = calibrate(robot, data, reject_outliers=False)
+        t_true = K.tool_poses(gt, h.q, h.legs, h.T_M_T).T_M_T
+        t_cal = K.tool_poses(cal.geometry, h.q, h.legs, h.T_M_T).T_M_T
+        p_true = np.einsum("nij,kj->nki", t_true[:, :3], np.c_[P[:, :3, 3], np.ones(3)])
+        p_cal = np.einsum("nij,kj->nki", t_cal[:, :3], np.c_[cal.geometry.targets[:, :3, 3], np.ones(3)])
+        achieved.append(np.mean(np.sum((p_true - p_cal) ** 2, axis=-1)))
+        predicted.append(pb.predicted_rms(idx) ** 2)
+    ratio = np.sqrt(np.sum(achieved) / np.sum(predicted))
+    assert 0.7 < ratio < 1.3, ratio

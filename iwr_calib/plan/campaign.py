@@ -100,10 +100,7 @@ def minimum_poses(problem: Problem) -> int:
 
 
 def _choose(problem: Problem, n: int, criterion: str) -> tuple[np.ndarray, float]:
-    fixed_info = None
-    if problem.fixed.n:
-        Ff = problem.white_fixed.reshape(-1, len(problem.idx))
-        fixed_info = Ff.T @ Ff
+    fixed_info = problem.fixed_information()
     crit, weight = ("a", problem.prediction_weight()) if criterion == "i" else (criterion, None)
     d = plan_design(problem.white, n, criterion=crit, fixed_information=fixed_info, weight=weight)
     return d.chosen, d.value
@@ -135,18 +132,22 @@ def plan_poses(robot, n: int, *, criterion: str = "d", model: str = "full", obje
     ``fixed``: configurations kept in the plan.  ``region``: reading ranges ``{name: (lo, hi)}``
     (see :func:`iwr_calib.plan.problem.parse_region`); ``limits``: platform excursions sampled;
     ``max_condition``: bound on the hexapod Jacobian's condition number.  The held-out poses are
-    ``heldout`` further samples of the same region.  ``targets``: placements (4x4 in T) of measured
-    points (None: the tool frame).  ``curve_points`` (0: none) sizes from the fewest poses that
-    identify the parameters to twice ``n``; ``n_random`` random sets per size.
+    ``heldout`` further samples of the same region.  ``targets``: the declared targets
+    (:class:`iwr_calib.measure.targets.Target`; None: the tool frame T is measured).
+    ``curve_points`` (0: the plan's size only) sizes from the fewest poses that identify the
+    parameters to twice ``n``; ``n_random`` random sets per size.
     """
     if criterion not in PLAN_CRITERIA:
         raise UserError(f"unknown criterion {criterion!r}; choose one of {', '.join(PLAN_CRITERIA)}")
     if objective == "auto":
-        objective = "forward" if position_only or targets is not None else "inverse"
+        objective = "forward" if position_only or targets else "inverse"
     if objective not in ("inverse", "forward"):
         raise UserError(f"unknown objective {objective!r} (auto, inverse or forward)")
-    if targets is not None and leg_noise > 0:
-        raise UserError("leg-reading noise with declared targets is not supported yet")
+    if targets:
+        if position_only:
+            raise UserError("--position-only with --targets: the targets' kinds (point, frame) say what is measured")
+        if leg_noise > 0:
+            raise UserError("leg-reading noise with declared targets is not supported yet")
     s_cand, s_held, s_rand = np.random.SeedSequence(seed).spawn(3)
     tick = progress or (lambda *_: None)
     cand = candidate_configurations(robot, candidates, np.random.default_rng(s_cand), region=region, limits=limits,
@@ -183,7 +184,7 @@ def plan_poses(robot, n: int, *, criterion: str = "d", model: str = "full", obje
     settings = {"seed": seed, "candidates": candidates, "heldout": heldout, "max_condition": max_condition,
                 "region": {k: list(v) for k, v in (region or {}).items()}, "n_random": n_random,
                 "limits": {"xy_m": limits.xy, "z_m": list(limits.z), "rotation_rad": limits.rotation},
-                "targets": None if targets is None else len(targets)}
+                "targets": [t.to_dict() for t in targets] if targets else None}
     return PlanResult(robot=robot, problem=pb, configurations=configs, n_fixed=fx.n, chosen=chosen,
                       criterion=criterion, criterion_value=value, predicted_rms_m=pb.predicted_rms(chosen),
                       random_rms_m=random_rms, curve=curve, settings=settings)

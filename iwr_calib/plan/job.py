@@ -68,8 +68,8 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
     """Plan ``n`` new poses and write the files listed in the module docstring.
 
     Returns ``(PlanResult, paths dict)``.  ``exclude``: see
-    :func:`iwr_calib.plan.problem.parse_region`; ``targets``: a targets file (needs the targets
-    API, :mod:`iwr_calib.measure.targets`).
+    :func:`iwr_calib.plan.problem.parse_region`; ``targets``: a targets YAML
+    (:func:`iwr_calib.measure.targets.load_targets`): plan for measuring those targets.
     """
     from iwr_calib.calibrate.pipeline import input_files, robot_for
     from iwr_calib.files import atomic_write_text, check_output_path
@@ -90,16 +90,14 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
     if units == "mm-deg" and region:
         raise UserError("--exclude takes SI values (m, rad); --units applies to --fixed only, use --units si")
     fx = load_fixed(fixed, rob, units) if fixed else None
-    placements = None
+    declared = None
     if targets:
-        try:
-            from iwr_calib.measure.targets import load_targets
-        except ImportError:
-            raise UserError("--targets needs the targets API (issue 11), not in this installation yet") from None
-        placements = [t.placement for t in load_targets(targets)]
+        from iwr_calib.measure.targets import load_targets
+
+        declared = load_targets(targets)
     res = plan_poses(rob, n, criterion=criterion, model=model, position_only=position_only, noise=noise,
                      leg_noise=leg_noise, candidates=candidates, heldout=heldout, seed=seed, fixed=fx, region=region,
-                     max_condition=max_condition, targets=placements, n_random=n_random, curve_points=curve_points)
+                     max_condition=max_condition, targets=declared, n_random=n_random, curve_points=curve_points)
     c = res.configurations
     write_measurements(paths["plan"], Measurements(q=c.q, legs=c.legs), force=force, inputs=inputs)
     d = res.to_dict()

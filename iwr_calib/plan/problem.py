@@ -110,7 +110,12 @@ def candidate_configurations(robot, n: int, seed, *, region: dict | None = None,
                           T_M_T=np.concatenate([p.T_M_T for p in parts])[:n])
 
 
-def _dataset(c: Configurations) -> Dataset:
+def _dataset(c: Configurations, targets=None) -> Dataset:
+    """Noise-free measurements of configurations ``c``: their tool poses, or the declared targets."""
+    if targets:
+        from iwr_calib.measure.targets import observe
+
+        return Dataset(q=c.q, legs=c.legs, targets=observe(c.T_M_T, tuple(targets)))
     return Dataset(q=c.q, legs=c.legs, T_M_T=c.T_M_T)
 
 
@@ -133,7 +138,9 @@ class Problem:
     C: np.ndarray | None           # (m, k, k) residual covariances (None: identity)
     Ff: np.ndarray                 # fixed poses' blocks
     Cf: np.ndarray | None
-    G: np.ndarray                  # (h, 3, p) held-out tool positions (m) per scaled parameter
+    G: np.ndarray                  # (h, r, p) held-out tool (or target) positions (m) per scaled parameter
+    prior: np.ndarray              # (p, p) prior information of the scaled parameters (targets' std)
+    targets: tuple | None = None
 
     @property
     def white(self) -> np.ndarray:
@@ -148,32 +155,38 @@ class Problem:
     def per_pose(self) -> int:
         return self.F.shape[1]
 
+    def fixed_information(self) -> np.ndarray:
+        """Information of the kept poses and the prior (what every plan has anyway)."""
+        Ff = self.white_fixed.reshape(-1, len(self.idx))
+        return Ff.T @ Ff + self.prior
+
     def covariance(self, chosen: np.ndarray) -> np.ndarray | None:
         """Covariance of the scaled identifiable parameters fitted on the fixed poses and the
         candidates ``chosen``; None when they do not identify them all."""
         F = np.concatenate([self.Ff, self.F[np.asarray(chosen, dtype=int)]])
         A = F.reshape(-1, F.shape[-1])
-        A = A.T @ A
+        A = A.T @ A + self.prior
         if np.linalg.matrix_rank(A, tol=1e-10 * max(np.abs(A).max(), 1e-300)) < len(A):
             return None
         Ai = np.linalg.inv(A)
         C = None if self.C is None else np.concatenate([self.Cf, self.C[np.asarray(chosen, dtype=int)]])
         if C is None:
             return Ai
-        B = np.einsum("nki,nkl,nlj->ij", F, C, F)
+        B = np.einsum("nki,nkl,nlj->ij", F, C, F) + self.prior
         return Ai @ B @ Ai
 
     def predicted_rms(self, chosen: np.ndarray) -> float:
-        """Predicted RMS position error (m) of the held-out tool positions (inf if not identified)."""
+        """Predicted RMS position error (m) of the held-out tool (or target) positions (inf if not identified)."""
         cov = self.covariance(chosen)
         if cov is None:
             return float("inf")
-        return float(np.sqrt(np.einsum("hki,ij,hkj->", self.G, cov, self.G) / len(self.G)))
+        n_points = self.G.shape[0] * self.G.shape[1] // 3
+        return float(np.sqrt(np.einsum("hki,ij,hkj->", self.G, cov, self.G) / n_points))
 
     def prediction_weight(self) -> np.ndarray:
         """``sum_h G_h^T G_h / h``: the A-criterion weight that makes it the predicted mean squared error."""
         Gf = self.G.reshape(-1, self.G.shape[-1])
-        return Gf.T @ Gf / len(self.G)
+        return Gf.T @ Gf / (len(Gf) // 3)
 
 
 def _whiten(F: np.ndarray, C: np.ndarray | None) -> np.ndarray:
@@ -204,19 +217,22 @@ def _residual_covariance(problem_kind: str, position_only: bool, geometry, c: Co
 
 
 def _blocks(objective: str, position_only: bool, noise: Noise, em, c: Configurations, targets) -> np.ndarray:
-    """Weighted identification Jacobian blocks ``(N, k, n_model)`` at the nominal robot."""
-    obj = Objective(_dataset(c), objective, noise, position_only=position_only and objective == "forward")
-    J = obj.jacobian(em, em.zero())
-    if targets is None or objective == "inverse":
-        return J.reshape(c.n, obj.per_pose, -1)
-    # hook for declared targets fixed to the platform (placements in T): their positions in M
-    # move by R (v + w x p) for a twist [v, w] of T; rows computed from the full-pose rows
-    full = Objective(_dataset(c), "forward", noise).jacobian(em, em.zero()).reshape(c.n, 6, -1)
-    v = full[:, :3] * noise.position                            # R v (m per parameter)
-    w = full[:, 3:] * noise.rotation                            # w in T
-    R = c.T_M_T[:, :3, :3]
-    rows = [(v - R @ se3.skew(np.asarray(p)[:3, 3]) @ w) / noise.position for p in targets]
-    return np.concatenate(rows, axis=1)
+    """Weighted identification Jacobian blocks ``(N, k, n_model)`` at the nominal robot (``targets``:
+    the declared targets' rows, forward objective)."""
+    obj = Objective(_dataset(c, targets), objective, noise,
+                    position_only=position_only and objective == "forward" and not targets)
+    return obj.jacobian(em, em.zero()).reshape(c.n, obj.per_pose, -1)
+
+
+def _position_rows(targets) -> np.ndarray:
+    """Rows of the position residuals in a pose's block: the tool's ``[0, 1, 2]`` or each target's."""
+    if not targets:
+        return np.arange(3)
+    rows, j = [], 0
+    for t in targets:
+        rows += [j, j + 1, j + 2]
+        j += t.dim
+    return np.array(rows)
 
 
 def build_problem(robot, candidates: Configurations, heldout: Configurations, *, fixed: Configurations | None = None,
@@ -226,26 +242,44 @@ def build_problem(robot, candidates: Configurations, heldout: Configurations, *,
 
     ``objective``: ``inverse`` (legs from measured full poses) or ``forward`` (measured poses, or
     positions with ``position_only``), as :func:`iwr_calib.calibrate.identify.calibrate` fits.
-    ``targets``: placements (4x4, in T) of measured points fixed to the platform (forward
-    objective; None: the tool frame T itself).  The identifiable set is that of all candidates
-    and kept poses together.
+    ``targets``: the declared targets (:class:`iwr_calib.measure.targets.Target`; forward
+    objective; None: the tool frame T itself is measured): their unknown placements are
+    identified with the robot, known ones held, ``std`` ones enter as a prior; the held-out
+    error is then that of the targets' positions.  The identifiable set is that of all
+    candidates and kept poses together.
     """
-    if objective == "inverse" and position_only:
-        raise UserError("position-only measurements need the forward objective")
-    em = EM.make_error_model(model, robot.geometry, robot.config)
+    if objective == "inverse" and (position_only or targets):
+        raise UserError("position-only measurements and declared targets need the forward objective")
+    geometry = robot.geometry
+    targets = tuple(targets) if targets else None
+    if targets:
+        from iwr_calib.measure.targets import with_targets
+
+        geometry = with_targets(geometry, targets)
+    em = EM.make_error_model(model, geometry, robot.config)
     fixed = fixed if fixed is not None else Configurations(np.zeros((0, 4)), np.zeros((0, 6)), np.zeros((0, 4, 4)))
     Fc = _blocks(objective, position_only, noise, em, candidates, targets)
     Ff = _blocks(objective, position_only, noise, em, fixed, targets) if fixed.n else np.zeros((0,) + Fc.shape[1:])
-    ident = analyse(np.concatenate([Fc, Ff]).reshape(-1, em.n), em.parameters, rtol=rtol)
+    known, std = [], np.full(em.n, np.inf)
+    for t in targets or ():
+        for j, p in enumerate(em.parameters):
+            if p.element == t.name:
+                if t.known:
+                    known.append(j)
+                elif t.std is not None:
+                    std[j] = t.std[1] if p.unit == "rad" else t.std[0]
+    ident = analyse(np.concatenate([Fc, Ff]).reshape(-1, em.n), em.parameters, rtol=rtol, fixed=known)
     idx = np.array(ident.identifiable, dtype=int)
     scale = np.linalg.norm(Fc[:, :, idx].reshape(-1, len(idx)), axis=0) / np.sqrt(candidates.n)
     scale = np.where(scale > 0, scale, 1.0)
-    Gobj = Objective(_dataset(heldout), "forward", noise, position_only=True)
-    G = Gobj.jacobian(em, em.zero()).reshape(heldout.n, 3, -1)[:, :, idx] * noise.position / scale
+    prior = np.diag(1.0 / (std[idx] * scale) ** 2)            # scaled parameters; 0 where no prior
+    Gh = _blocks("forward", True, noise, em, heldout, targets)[:, _position_rows(targets)]
+    G = Gh[:, :, idx] * noise.position / scale
     Cc = _residual_covariance(objective, position_only, robot.geometry, candidates, noise, leg_noise)
     Cf = _residual_covariance(objective, position_only, robot.geometry, fixed, noise, leg_noise) if fixed.n else None
     if Cc is not None and Cf is None:
         Cf = np.zeros((0,) + Cc.shape[1:])
-    return Problem(objective=objective, position_only=position_only, noise=noise, leg_noise=leg_noise, model=em,
-                   identifiability=ident, idx=idx, scale=scale, candidates=candidates, fixed=fixed, heldout=heldout,
-                   F=Fc[:, :, idx] / scale, C=Cc, Ff=Ff[:, :, idx] / scale, Cf=Cf, G=G)
+    return Problem(objective=objective, position_only=position_only or bool(targets), noise=noise, leg_noise=leg_noise,
+                   model=em, identifiability=ident, idx=idx, scale=scale, candidates=candidates, fixed=fixed,
+                   heldout=heldout, F=Fc[:, :, idx] / scale, C=Cc, Ff=Ff[:, :, idx] / scale, Cf=Cf, G=G,
+                   prior=prior, targets=targets)
