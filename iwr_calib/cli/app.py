@@ -49,7 +49,8 @@ from iwr_calib.cli.common import Parser
 from iwr_calib.errors import UserError
 
 #: The command modules, in the order of ``--help``; each has ``add(subparsers)`` and ``run(args)``.
-COMMANDS = [show, simulate, calibrate, predict, compensate, validate, identifiability, plan, export, report, solidworks, demo]
+COMMANDS = [show, simulate, calibrate, predict, compensate, validate, identifiability, plan, export, report, solidworks,
+            demo]
 
 
 def build_parser() -> argparse.ArgumentParser:

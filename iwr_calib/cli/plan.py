@@ -40,7 +40,8 @@ def add(sub) -> None:
     s.add_argument("--noise", default="laser-tracker",
                    help="measurement noise: laser-tracker, or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] (m, rad, m); "
                         "legs are noise-free unless SIGMA_LEG is given")
-    s.add_argument("--targets", default=None, help="targets YAML: plan for measuring these reflectors/probes on the platform (as calibrate --targets)")
+    s.add_argument("--targets", default=None,
+                   help="targets YAML: plan for measuring these reflectors/probes on the platform (as calibrate --targets)")
     s.add_argument("--max-condition", type=_positive, default=20.0,
                    help="largest condition number of the hexapod leg Jacobian (default 20)")
     s.add_argument("--curve-points", type=count(0, "number of points"), default=8,
