@@ -18,13 +18,18 @@ on the engine.  ``workers`` may be
 Chunk sizes come from the population and the worker count: one chunk per worker slot (processes,
 executor threads, Dask threads over all workers), never more chunks than rows, so each worker
 makes one call per population and the per-task overhead is paid once per worker, not per row.
+
+The results are bit-identical to one process when ``fn`` computes each row independently of the
+others (as the objectives do); a BLAS matrix product over the rows may round differently for
+different batch sizes in the last bit.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable
 from concurrent.futures import Executor
-from typing import Any, Callable, Iterable, Union
+from typing import Any, Union
 
 import numpy as np
 

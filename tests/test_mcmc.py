@@ -339,16 +339,15 @@ def test_rhat_detects_non_mixing_chains() -> None:
 
 
 def test_diagnostics_agree_with_arviz() -> None:
+    # arviz is a dependency: an import or API failure here is a failure, not a skip (issue 18)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        az = pytest.importorskip("arviz")
+        import arviz as az
+
         x = _ar1(0.9, 4, 3000, seed=3)
-        try:
-            ref_ess = float(np.asarray(az.ess(x, method="bulk")))
-            ref_rhat = float(np.asarray(az.rhat(x)))
-            ref_tail = float(np.asarray(az.ess(x, method="tail")))
-        except Exception as exc:  # noqa: BLE001 - the arviz API differs between generations
-            pytest.skip(f"arviz API not usable here: {exc}")
+        ref_ess = float(np.asarray(az.ess(x, method="bulk")))
+        ref_rhat = float(np.asarray(az.rhat(x)))
+        ref_tail = float(np.asarray(az.ess(x, method="tail")))
     assert ess_bulk(x)[0] == pytest.approx(ref_ess, rel=1e-6)
     assert rhat(x)[0] == pytest.approx(ref_rhat, rel=1e-6)
     assert ess_tail(x)[0] == pytest.approx(ref_tail, rel=1e-6)

@@ -54,10 +54,10 @@ from iwr_calib.bayes.target import ProgressFn, ResidualFn, laplace_covariance
 
 __all__ = [
     "ESS_MIN",
+    "RHAT_MAX",
     "OptionError",
     "Posterior",
     "ProgressFn",
-    "RHAT_MAX",
     "ResidualFn",
     "adaptive_metropolis",
     "check_chains_and_samples",

@@ -3,18 +3,23 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from iwr_calib.errors import UserError
 
-__all__ = ["OptionError", "check_chains_and_samples"]
+__all__ = ["CorrelationOptionError", "OptionError", "check_chains_and_samples"]
 
 
 class OptionError(UserError):
     """A sampler or analysis option is invalid (wrong shape, out of range, inconsistent)."""
+
+
+class CorrelationOptionError(UserError):
+    """An option of the correlation analysis is invalid (threshold, unknown parameter name)."""
 
 
 def _check_int(name: str, v: Any, lo: int) -> int:

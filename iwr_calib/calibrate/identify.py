@@ -22,9 +22,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import differential_evolution, least_squares
+from scipy.optimize import least_squares
 
 from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate.de import DEOptions, PopulationCost, _de, thesis_bounds  # noqa: F401 (re-exported)
 from iwr_calib.model import kinematics as K
 from iwr_calib.errors import DataError, UserError
 from iwr_calib.model.geometry import Geometry
@@ -33,41 +34,6 @@ from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise, Object
 from iwr_calib.calibrate.registration import register_base
 
 METHODS = ("lm", "de", "de+lm", "mcmc")
-
-
-@dataclass
-class DEOptions:
-    """Differential-evolution settings (scipy ``differential_evolution``).
-
-    ``bound`` is the half-width of the search box per parameter in units of the model's
-    scale (1 mm, 1 mrad): a scalar, or an array with one entry per model parameter (or per
-    identifiable parameter); the thesis used +/-0.5 for everything, which leaves some of its
-    own preset errors outside the box (angles up to 1.4 mrad, twist tilts of 0.02).  ``population`` is the number of individuals
-    (the thesis' NP).  ``workers`` may be an int (processes) or a map-like callable; the
-    population is split into chunks evaluated through it.  ``whiten`` runs DE in coordinates
-    whitened by the identification Jacobian at the start (the default; measured in
-    ``benchmarks/``: poe60 with 100 noisy poses reaches the LM optimum in about 7 s, where
-    plain DE does not within 60 s).
-    """
-
-    strategy: str = "randtobest1bin"
-    mutation: float | tuple = 0.75
-    recombination: float = 0.95
-    population: int | None = 100       # None: 10 x number of parameters
-    maxiter: int = 3000
-    tol: float = 1e-10
-    atol: float = 0.0
-    bound: float | np.ndarray | str = 40.0
-    seed: int = 0
-    workers: int | object = 1
-    whiten: bool = True
-
-    @staticmethod
-    def thesis() -> "DEOptions":
-        """The thesis' preset (Ch. 4.1): DE/rand-to-best/1, F = 0.75, CR = 0.95, NP = 600, +/-0.5 bounds
-        in the thesis' units (mm for lengths, degrees for angles, unitless twist components)."""
-        return DEOptions(strategy="randtobest1bin", mutation=0.75, recombination=0.95, population=600, maxiter=40000,
-                         tol=0.0, atol=0.0, bound="thesis", whiten=False)
 
 
 @dataclass
@@ -263,114 +229,6 @@ class _Fitter:
         res = least_squares(fun, theta0[self.idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
                             ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
         return self.full(res.x, theta0), res
-
-
-def thesis_bounds(em: EM.ErrorModel, half_width: float = 0.5) -> np.ndarray:
-    """The thesis' DE box (+/-0.5 in mm, degrees or unitless twist components) in SI, per parameter."""
-    out = []
-    for p in em.parameters:
-        if p.kind == "twist":
-            revolute_moment = p.axis.startswith("v") and em.nominal.kinds[int(p.element[1]) - 1] == "revolute"
-            out.append(half_width * 1e-3 if revolute_moment else half_width)
-        elif p.unit == "rad":
-            out.append(np.radians(half_width))
-        else:
-            out.append(half_width * 1e-3)
-    return np.array(out)
-
-
-class PopulationCost:
-    """Sum of squared weighted residuals for a population of kept-parameter vectors ``(S, k)``.
-
-    A plain picklable object, so a map-like ``workers`` (a process pool, Dask's or Ray's map)
-    can ship it to other processes or machines.
-    """
-
-    def __init__(self, fitter: "_Fitter", theta0: np.ndarray):
-        self.obj, self.em, self.idx, self.theta0 = fitter.obj, fitter.em, fitter.idx, np.asarray(theta0)
-
-    def __call__(self, X: np.ndarray) -> np.ndarray:
-        X = np.atleast_2d(X)
-        th = np.array(np.broadcast_to(self.theta0, (len(X),) + self.theta0.shape), dtype=float)
-        th[:, self.idx] = X
-        r = self.obj.residuals(self.em.geometry(th))
-        return np.sum(r * r, axis=-1)
-
-
-def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None):
-    """Differential evolution on the kept parameters, optionally in whitened coordinates.
-
-    Whitening: with ``J0 = U diag(s) V^T`` the weighted-residual Jacobian at the start, DE
-    searches ``z`` with ``x = x0 + V diag(1/s) z``; a unit step of ``z`` in any direction changes
-    the linearised residuals by one sigma, so the long thin valleys of correlated parameters
-    become round.  The z-box is the bounding box of the image of the x-box.
-    """
-    em, idx = fitter.em, fitter.idx
-    scale = em.scales()[idx]
-    bound = thesis_bounds(em) / em.scales() if isinstance(opts.bound, str) else np.asarray(opts.bound, dtype=float)
-    if bound.ndim and bound.shape[0] == em.n and em.n != len(idx):
-        bound = bound[idx]          # one entry per model parameter
-    bound = np.broadcast_to(bound, (len(idx),))   # a scalar, or one entry per identifiable parameter
-    x0 = theta0[idx]
-    half_x = bound * scale
-    D = len(idx)
-    if opts.whiten:
-        J0 = fitter.obj.jacobian(em, theta0)[:, idx]
-        _, sv, Vt = np.linalg.svd(J0, full_matrices=False)
-        sv = np.maximum(sv, sv[0] * 1e-12)
-        M = Vt.T / sv                                   # x = x0 + M z
-        half_z = np.abs(sv[:, None] * Vt) @ half_x
-        lo, hi = -half_z, half_z
-    else:
-        M = None
-        lo, hi = x0 - half_x, x0 + half_x
-    npop = opts.population or 10 * D
-    rng = np.random.default_rng(opts.seed)
-    init = rng.uniform(lo, hi, size=(npop, D))
-    mapper = opts.workers
-    pool = None
-    n_chunks = 1
-    if isinstance(mapper, int) and mapper > 1:
-        import multiprocessing as mp
-
-        pool = mp.get_context("fork").Pool(mapper)
-        n_chunks = mapper
-        mapper = pool.map
-    elif callable(mapper):
-        n_chunks = 8
-
-    cost_chunk = PopulationCost(fitter, theta0)
-
-    def to_x(Z):
-        return Z if M is None else x0 + Z @ M.T
-
-    def cost(Zt):  # Zt: (D, S)
-        X = to_x(np.atleast_2d(Zt.T))
-        if callable(mapper):
-            chunks = np.array_split(X, max(1, min(len(X), n_chunks)))
-            return np.concatenate(list(mapper(cost_chunk, chunks)))
-        return cost_chunk(X)
-
-    gen = [0]
-    t0 = time.perf_counter()
-
-    def callback(intermediate_result):
-        gen[0] += 1
-        f = float(intermediate_result.fun)
-        if history is not None:
-            history.append({"generation": gen[0], "cost": f, "seconds": time.perf_counter() - t0})
-        if progress:
-            progress(gen[0], opts.maxiter, f)
-
-    try:
-        res = differential_evolution(cost, list(zip(lo, hi)), strategy=opts.strategy, mutation=opts.mutation,
-                                     recombination=opts.recombination, maxiter=opts.maxiter, tol=opts.tol,
-                                     atol=opts.atol, seed=opts.seed, init=init, polish=False, vectorized=True,
-                                     updating="deferred", callback=callback)
-    finally:
-        if pool is not None:
-            pool.close()
-    return fitter.full(to_x(res.x[None, :])[0], theta0), res
 
 
 def closable_subset(geometry: Geometry, data: Dataset, kind: str) -> tuple[Dataset, list[int]]:

@@ -157,6 +157,10 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     from iwr_calib.files import check_output_path
     from iwr_calib.measure.load import load_dataset
 
+    if method == "mcmc":
+        from iwr_calib.bayes.options import check_chains_and_samples
+
+        check_chains_and_samples(samples, chains)
     rob = robot_for(robot)
     inputs = input_files(rob, data_path)
     path = check_output_path(out, inputs=inputs, force=force)
