@@ -169,8 +169,10 @@ def test_plan_command_writes_files_and_refuses_mistakes(tmp_path, capsys):
     # the plan read back as --fixed: kept in front of 10 new poses
     out2 = tmp_path / "more.csv"
     assert main(["plan", "--poses", "10", "--out", str(out2), "--candidates", "300", "--curve-points", "0",
-                 "--fixed", str(out), "--exclude", "q4"]) == 0
+                 "--fixed", str(out), "--exclude", "q4", "--view"]) == 0
     capsys.readouterr()
+    page = (tmp_path / "more_view.html").read_text()
+    assert page.startswith("<") and "planned: 22 tool poses to measure (12 kept)" in page
     lines = out2.read_text().splitlines()
     assert lines[1:13] == out.read_text().splitlines()[1:] and len(lines) == 23
     assert all(float(row.split(",")[3]) == 0.0 for row in lines[13:])

@@ -23,7 +23,7 @@ def add(sub) -> None:
     s = sub.add_parser("plan", help="choose the configurations to measure (optimal experimental design)",
                        description="Choose N configurations (q1..q4, l1..l6) to measure for a calibration, "
                                    "and predict the held-out accuracy of the plan and of random sets; writes "
-                                   "OUT, OUT's .json, <stem>_curve.csv and <stem>_curve.png.")
+                                   "OUT, OUT's .json, <stem>_curve.csv and <stem>_curve.png (and <stem>_view.html with --view).")
     add_common(s)
     s.add_argument("--poses", type=count(1, "number of poses"), required=True, help="number of new poses N")
     s.add_argument("--out", type=out_path, required=True, help="the plan CSV (q1..q4, l1..l6; SI)")
@@ -46,6 +46,8 @@ def add(sub) -> None:
                    help="largest condition number of the hexapod leg Jacobian (default 20)")
     s.add_argument("--curve-points", type=count(0, "number of points"), default=8,
                    help="plan sizes on the accuracy curve (default 8; 0: the plan's size only)")
+    s.add_argument("--view", action="store_true",
+                   help="also write <stem>_view.html: planned and random tool poses in 3-D (meshcat, offline)")
     s.set_defaults(func=run)
 
 
@@ -60,7 +62,7 @@ def run(args) -> int:
                            candidates=args.candidates, seed=args.seed, fixed=args.fixed, exclude=args.exclude,
                            model=args.model, position_only=args.position_only, noise=noise, leg_noise=leg_noise,
                            targets=args.targets, units=args.units, curve_points=args.curve_points,
-                           max_condition=args.max_condition, force=args.force)
+                           max_condition=args.max_condition, view=args.view, force=args.force)
     for line in res.lines():
         print(line)
     for p in paths.values():

@@ -6,7 +6,8 @@ Files written (every one checked before anything is computed, atomically, never 
   ``--fixed`` first, then the planned ones in the order they were chosen;
 * ``OUT.json`` beside it (``plan.json``): predicted accuracies, the curve, identifiable
   parameters, settings (:meth:`iwr_calib.plan.campaign.PlanResult.to_dict`);
-* ``<stem>_curve.csv`` and ``<stem>_curve.png``: predicted accuracy against the number of poses.
+* ``<stem>_curve.csv`` and ``<stem>_curve.png``: predicted accuracy against the number of poses;
+* with ``view``: ``<stem>_view.html``, the planned and random tool poses in 3-D (meshcat, offline).
 """
 
 from __future__ import annotations
@@ -23,12 +24,15 @@ from iwr_calib.measure.dataset import LASER_TRACKER, Noise
 from iwr_calib.model.workspace import Configurations
 
 
-def output_paths(out: str) -> dict:
-    """``{"plan", "json", "curve_csv", "curve_png"}`` paths for ``--out``."""
+def output_paths(out: str, view: bool = False) -> dict:
+    """``{"plan", "json", "curve_csv", "curve_png"[, "view"]}`` paths for ``--out``."""
     p = Path(out)
     stem = p.with_suffix("") if p.suffix else p
-    return {"plan": p, "json": stem.with_suffix(".json"), "curve_csv": Path(f"{stem}_curve.csv"),
-            "curve_png": Path(f"{stem}_curve.png")}
+    paths = {"plan": p, "json": stem.with_suffix(".json"), "curve_csv": Path(f"{stem}_curve.csv"),
+             "curve_png": Path(f"{stem}_curve.png")}
+    if view:
+        paths["view"] = Path(f"{stem}_view.html")
+    return paths
 
 
 def load_fixed(path: str, robot, units: str = "si") -> Configurations:
@@ -64,7 +68,7 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
               seed: int = 0, fixed: str | None = None, exclude: str | None = None, model: str = "full",
               position_only: bool = False, noise: Noise = LASER_TRACKER, leg_noise: float = 0.0,
               targets: str | None = None, units: str = "si", heldout: int = 300, n_random: int = 20,
-              curve_points: int = 8, max_condition: float = 20.0, force: bool = False):
+              curve_points: int = 8, max_condition: float = 20.0, view: bool = False, force: bool = False):
     """Plan ``n`` new poses and write the files listed in the module docstring.
 
     Returns ``(PlanResult, paths dict)``.  ``exclude``: see
@@ -80,7 +84,7 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
 
     rob = robot_for(robot)
     inputs = input_files(rob, fixed, targets)
-    paths = output_paths(out)
+    paths = output_paths(out, view)
     if str(paths["plan"]) in (str(paths["json"]), str(paths["curve_csv"])):
         raise UserError(f"--out {out}: give the plan a .csv name")
     for p in paths.values():
@@ -108,4 +112,9 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
                       force=force, inputs=inputs)
     plot_accuracy_curve(res.curve, planned=c.n, path=paths["curve_png"], force=force, inputs=inputs,
                         title=f"{rob.name}: predicted accuracy (criterion {criterion}, model {model})")
+    if view:
+        from iwr_calib.present.plan_view import plan_scene
+
+        html = plan_scene(res, seed=seed).static_html()
+        atomic_write_text(paths["view"], html, force=force, inputs=inputs)
     return res, paths
