@@ -80,8 +80,8 @@ def test_planned_poses_beat_random_sets_and_predictions_hold(robot):
     """Calibrating simulated robots (random errors, laser-tracker noise) on the planned poses vs
     on random sets of the same size from the same candidates; 2 seeds x (plan + 3 random sets).
 
-    Seen when written: median achieved ratio plan/random 0.62 (N = 15) and 0.77 (N = 30) with 3
-    seeds; predicted/achieved rms within 5 % pooled."""
+    Seen when written: median achieved ratio plan/random 0.71 (N = 15) and 0.79 (N = 30);
+    achieved/predicted rms 0.94 pooled over the 16 calibrations (median of the ratios 0.95)."""
     achieved, predicted, ratios = [], [], {}
     for n in (15, 30):
         plan_err, rand_err = [], []
@@ -228,6 +228,31 @@ def test_plan_for_declared_targets(robot):
         p_true = np.einsum("nij,kj->nki", t_true[:, :3], np.c_[P[:, :3, 3], np.ones(3)])
         p_cal = np.einsum("nij,kj->nki", t_cal[:, :3], np.c_[cal.geometry.targets[:, :3, 3], np.ones(3)])
         achieved.append(np.mean(np.sum((p_true - p_cal) ** 2, axis=-1)))
+        predicted.append(pb.predicted_rms(idx) ** 2)
+    ratio = np.sqrt(np.sum(achieved) / np.sum(predicted))
+    assert 0.7 < ratio < 1.3, ratio
+
+
+def test_prediction_with_leg_reading_noise(robot):
+    """Leg readings with noise (1e-5 m, three times the pose noise): the sandwich covariance of the
+    inverse fit predicts the achieved held-out error (plan + 3 random sets, pooled, within 30 %),
+    and more than without leg noise."""
+    res = plan_poses(robot, 30, candidates=600, heldout=150, seed=3, curve_points=0, n_random=5, leg_noise=1e-5)
+    quiet = plan_poses(robot, 30, candidates=600, heldout=150, seed=3, curve_points=0, n_random=5)
+    pb = res.problem
+    assert res.predicted_rms_m > 1.5 * quiet.predicted_rms_m
+    em, rng = pb.model, np.random.default_rng(9)
+    c, h = pb.candidates, pb.heldout
+    achieved, predicted = [], []
+    for idx in [res.chosen] + [rng.choice(c.n, 30, replace=False) for _ in range(3)]:
+        gt = em.geometry(true_errors(em, "random", rng))
+        T = K.tool_poses(gt, c.q[idx], c.legs[idx], c.T_M_T[idx]).T_M_T
+        legs = K.leg_lengths(gt, c.q[idx], T) + rng.normal(0, 1e-5, (30, 6))
+        cal = calibrate(robot, Dataset(q=c.q[idx], legs=legs, T_M_T=add_noise(T, LASER_TRACKER, rng)),
+                        reject_outliers=False)
+        p_true = K.tool_poses(gt, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
+        p_cal = K.tool_poses(cal.geometry, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
+        achieved.append(np.mean(np.sum((p_true - p_cal) ** 2, axis=1)))
         predicted.append(pb.predicted_rms(idx) ** 2)
     ratio = np.sqrt(np.sum(achieved) / np.sum(predicted))
     assert 0.7 < ratio < 1.3, ratio
