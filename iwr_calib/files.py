@@ -33,25 +33,73 @@ def _same_file(a: str, b: str) -> bool:
         return False
 
 
+_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
+          (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a directory"))
+
+
+def _kind(mode: int) -> str:
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
 def check_output_path(
     path: PathLike, *, inputs: Iterable[PathLike] = (), force: bool = False
 ) -> Path:
     """Return ``Path(path)`` if it may be written, else raise :class:`OutputError`.
 
-    Refused: the path of any of ``inputs`` (after resolving symbolic links, and the same file
-    under another name or hard link) -- even with ``force``; a directory; an existing file
-    unless ``force``.
+    Refused, even with ``force``: the path of any of ``inputs`` (after resolving symbolic links,
+    and the same file under another name or hard link); anything that exists and is not a regular
+    file (a directory, device, FIFO or socket, also behind a symbolic link); a name ending with a
+    path separator (a directory name).  Refused without ``force``: an existing file.
+
+    Missing parent directories are created when the file is written (the same rule for every
+    output); refused here is a parent path that runs into an existing non-directory, or whose
+    nearest existing directory is not writable.
     """
     out = os.fspath(path)
+    if isinstance(out, bytes):
+        out = os.fsdecode(out)
+    if out == "":
+        raise OutputError("an output file name is empty")
+    if out.endswith((os.sep, "/")) or (os.altsep and out.endswith(os.altsep)):
+        raise OutputError(f"{out}: names a directory (ends with {out[-1]!r}); give a file name")
     for inp in inputs:
         inp_s = os.fspath(inp)
         if _same_file(out, inp_s):
             raise OutputError(f"{out}: refusing to overwrite the input file {inp_s}")
-    if os.path.isdir(out):
+    try:
+        st = os.stat(out)  # follows symbolic links: what a write would reach
+    except FileNotFoundError:
+        st = None
+    except NotADirectoryError:
+        raise OutputError(f"{out}: a parent of this path is not a directory") from None
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot inspect ({exc.strerror or exc})") from None
+    if st is not None and stat.S_ISDIR(st.st_mode):
         raise OutputError(f"{out}: is a directory")
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise OutputError(f"{out}: is {_kind(st.st_mode)}, not a regular file; refusing to replace it "
+                          "(not even with --force)")
     if os.path.lexists(out) and not force:
         raise OutputError(f"{out}: already exists; use --force to overwrite it")
+    _check_parent(out)
     return Path(out)
+
+
+def _check_parent(out: str) -> None:
+    """The nearest existing ancestor of ``out`` must be a writable directory."""
+    parent = os.path.dirname(os.path.abspath(out))
+    while not os.path.lexists(parent):
+        up = os.path.dirname(parent)
+        if up == parent:
+            break
+        parent = up
+    if not os.path.isdir(parent):
+        raise OutputError(f"{out}: cannot create the file: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{out}: cannot write in {parent} (permission denied)")
 
 
 def atomic_write_bytes(
@@ -59,7 +107,7 @@ def atomic_write_bytes(
 ) -> Path:
     """Write ``data`` to ``path`` atomically; return the path.
 
-    After :func:`check_output_path`, parent directories are created, the data go to a
+    After :func:`check_output_path`, missing parent directories are created, the data go to a
     temporary file in the same directory, which is flushed, fsynced and renamed over ``path``
     with ``os.replace``.  On any failure the temporary file is removed and ``path`` is left as
     it was.  A new file gets the usual permissions (umask applies); an overwritten one keeps

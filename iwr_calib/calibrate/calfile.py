@@ -110,7 +110,11 @@ class LoadedCalibration:
 
 
 def load_calibration(path: str | Path, expect_robot: str | None = None) -> LoadedCalibration:
-    """Read CAL.json; :class:`ConfigError` if malformed, of another version or another robot."""
+    """Read CAL.json; :class:`ConfigError` if malformed, of another version or another robot.
+
+    Every field is checked against :data:`iwr_calib.calibrate.calschema.CALIBRATION_SCHEMA` (types,
+    shapes, finiteness, units): a violation names the file and the field.
+    """
     path = Path(path)
     try:
         d = json.loads(path.read_text())
@@ -127,6 +131,10 @@ def load_calibration(path: str | Path, expect_robot: str | None = None) -> Loade
     for key in ("geometry", "robot_config", "parameters", "base"):
         if key not in d:
             raise ConfigError(f"{path}: calibration file lacks '{key}'")
+    from iwr_calib.calibrate.calschema import CALIBRATION_SCHEMA
+    from iwr_calib.schema import check
+
+    check(CALIBRATION_SCHEMA, d, str(path))
     geom_cfg = validate_config(d["geometry"], f"{path}: geometry")
     nominal_cfg = validate_config(d["robot_config"], f"{path}: robot_config")
     if expect_robot and nominal_cfg.get("name") != expect_robot:

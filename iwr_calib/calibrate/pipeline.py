@@ -19,7 +19,7 @@ import numpy as np
 
 from iwr_calib.errors import ClosureError, ConfigError, DataError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise
-from iwr_calib.messages import warn_rows
+from iwr_calib.messages import warn, warn_rows
 
 UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
 
@@ -90,6 +90,36 @@ def check_converged(cal) -> None:
         if limit is not None and not abs(v) <= limit:
             raise DataError(f"the fit diverged: {p.name} ({p.describe()}) moved {v:.4g} {p.unit} from nominal; "
                             f"check the data for gross errors, the units (--units) and the robot (--robot){hint}")
+
+
+#: The stated noise is called off when the residuals are more than this factor above or below it.
+NOISE_FACTOR = 3.0
+
+
+def noise_mismatch(fit: dict, noise: Noise | None = None) -> str | None:
+    """A warning when the reduced chi-square says the stated noise is off by more than 3x, else None.
+
+    ``reduced_chi2 = chi2 / dof`` of the weighted residuals (residual / stated sigma) of the poses
+    used; with the right noise it is about 1, so ``sqrt(reduced_chi2)`` is the factor by which the
+    residuals exceed the stated noise (a factor 3 is a reduced chi-square of 9, or of 1/9).
+    """
+    chi2, dof = fit.get("chi2"), fit.get("dof")
+    if chi2 is None or not dof or dof <= 0 or not np.isfinite(chi2):
+        return None
+    red = float(chi2) / float(dof)
+    factor = float(np.sqrt(red))
+    stated = ""
+    if noise is not None:
+        stated = (f" ({noise.position:g} m, {noise.rotation:g} rad, {noise.leg:g} m for positions, rotations, "
+                  "legs)")
+    if factor > NOISE_FACTOR:
+        return (f"reduced chi-square {red:.4g} ({int(dof)} degrees of freedom): the residuals are {factor:.3g}x the "
+                f"stated noise{stated}; the noise is stated too small (give --noise) or the model does not fit "
+                "the data; standard deviations are scaled by the fit")
+    if factor < 1.0 / NOISE_FACTOR:
+        return (f"reduced chi-square {red:.4g} ({int(dof)} degrees of freedom): the residuals are {factor:.3g}x the "
+                f"stated noise{stated}; the noise is stated about {1.0 / factor:.3g}x too large (give --noise)")
+    return None
 
 
 def _targets(path: str | None):
@@ -176,6 +206,9 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     with about(data_path):
         cal = calibrate(rob, data, model=model, objective=objective, method="lm" if method == "mcmc" else method,
                         noise=noise, loss=loss, reject_outliers=not keep_outliers, de=de, progress=progress)
+    mismatch = noise_mismatch(cal.fit, noise)
+    if mismatch:
+        warn(f"{data_path}: {mismatch}")
     if method == "mcmc":
         from iwr_calib.bayes.pipeline import run_mcmc
 

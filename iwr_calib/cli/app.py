@@ -18,6 +18,8 @@ Exit status
 * 1: an internal error (a bug): one line, ``--debug`` shows the traceback;
 * 130: interrupted.
 
+Running out of memory is exit 2 with one line (``out of memory``).
+
 Messages: warnings of the library (``logging``, logger ``iwr_calib``) are printed as
 ``iwr-calib: warning: ...`` on stderr; ``-q`` hides them and progress bars, ``-v`` adds
 informational messages.
@@ -89,6 +91,14 @@ def _first_line(err: BaseException) -> str:
     return text.splitlines()[0] if text else type(err).__name__
 
 
+def _one_line(err: BaseException) -> str:
+    """A user error's whole message on one line: newlines (in a file name, say) are shown escaped."""
+    text = str(err).strip()
+    if not text:
+        return type(err).__name__
+    return text.replace("\r", "\\r").replace("\n", "\\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns the exit status (see the module docstring)."""
     from iwr_calib.messages import console_handler
@@ -109,20 +119,28 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     except UserError as err:
         if debug:
-            print(f"iwr-calib: error: {_first_line(err)}", file=sys.stderr)
+            print(f"iwr-calib: error: {_one_line(err)}", file=sys.stderr)
             import traceback
 
             traceback.print_exc()
             return err.exit_code
-        print(f"iwr-calib: error: {_first_line(err)}", file=sys.stderr)
+        print(f"iwr-calib: error: {_one_line(err)}", file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt:
         print("iwr-calib: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        print("iwr-calib: error: out of memory: the data (or the requested computation) do not fit in the "
+              "memory available; use a smaller file or fewer samples", file=sys.stderr)
+        return 2
     except OSError as err:  # the file system (disk full, permissions) rather than the data
         if debug:
             raise
-        where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+        where = f"{err.filename}: ".replace("\n", "\\n") if getattr(err, "filename", None) else ""
         print(f"iwr-calib: error: {where}{err.strerror or _first_line(err)}", file=sys.stderr)
         return 2
     except Exception as err:  # a bug: still one line, the traceback with --debug

@@ -15,8 +15,8 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"iwr-calib: error: {message} (see '{self.prog} --help')\n")
 
 
-def count(low: int, what: str = "number"):
-    """argparse type: an integer >= ``low``."""
+def count(low: int, what: str = "number", high: int | None = None):
+    """argparse type: an integer >= ``low`` (and <= ``high`` when given)."""
 
     def parse(text: str) -> int:
         try:
@@ -25,6 +25,8 @@ def count(low: int, what: str = "number"):
             raise argparse.ArgumentTypeError(f"{text!r} is not a whole {what}") from None
         if value < low:
             raise argparse.ArgumentTypeError(f"{value} is below the minimum {low}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"{value} is above the maximum {high}")
         return value
 
     parse.__name__ = what

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from iwr_calib.cli.common import add_common, count
+from iwr_calib.measure.csv_read import MAX_ROWS
 from iwr_calib.measure.dataset import NOISE_HELP
 
 
@@ -10,8 +11,8 @@ def add(sub) -> None:
     s = sub.add_parser("simulate", help="simulate identification and validation data")
     add_common(s, units=False)
     s.add_argument("--out", required=True, help="output directory")
-    s.add_argument("--poses", type=count(1, "pose count"), default=50)
-    s.add_argument("--validation-poses", type=count(1, "pose count"), default=25)
+    s.add_argument("--poses", type=count(1, "pose count", MAX_ROWS), default=50)
+    s.add_argument("--validation-poses", type=count(1, "pose count", MAX_ROWS), default=25)
     s.add_argument("--noise", default="laser-tracker", help=NOISE_HELP)
     s.add_argument("--errors", choices=("thesis", "random", "none"), default="random")
     s.add_argument("--model", choices=("full", "dh54", "dh36", "poe60"), help="error model of the true robot")

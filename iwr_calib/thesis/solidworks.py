@@ -47,7 +47,39 @@ def load_solidworks(path: str | Path | None = None, robot=None) -> Dataset:
     from iwr_calib.measure.csvio import read_measurements
 
     meas = read_measurements(path or DATA_PATH, ranges=None if robot is None else robot.ranges)
+    _check_columns(meas)
     return Dataset.from_measurements(meas)
+
+
+#: Columns beyond q1..q4, l1..l6 that the Solidworks reproduction needs.
+EXTRA_COLUMNS = ("pose", "set", "thesis_phi", "thesis_theta", "thesis_psi", "thesis_x", "thesis_y", "thesis_z")
+SETS = ("identification", "verification")
+
+
+def _check_columns(meas) -> None:
+    """The Solidworks data need the pose number, the set of each pose and the printed poses: else exit 2."""
+    from iwr_calib.errors import InputError
+
+    src = meas.source
+    missing = [c for c in EXTRA_COLUMNS if c not in meas.extra]
+    if missing:
+        raise InputError(f"{src}: header: column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+                         f"{'are' if len(missing) > 1 else 'is'} missing (the Solidworks data need "
+                         f"{','.join(EXTRA_COLUMNS)})")
+    if meas.position is None and meas.wires is None:
+        raise InputError(f"{src}: header: the Solidworks data need wire lengths r1..r6 or positions x,y,z")
+    if meas.extra["pose"].dtype.kind != "i":
+        raise InputError(f"{src}: column pose: pose numbers must be integers")
+    for k, value in enumerate(meas.extra["set"]):
+        if value not in SETS:
+            raise InputError(f"{src}: row {meas.rows[k]}, column set: {str(value)[:40]!r} is not one of "
+                             f"{', '.join(SETS)}")
+    for name in SETS:
+        if not np.any(meas.extra["set"] == name):
+            raise InputError(f"{src}: column set: no row is in the set {name!r}")
+    for c in EXTRA_COLUMNS[2:]:
+        if meas.extra[c].dtype.kind not in "if":
+            raise InputError(f"{src}: column {c}: expected numbers")
 
 
 def noise_floor(geom, data: Dataset, wires: np.ndarray, n: int = 200, seed: int = 0) -> dict:
@@ -108,6 +140,12 @@ def thesis_errors(data: Dataset, path: Path = THESIS_TABLES_PATH) -> dict:
     lines = [ln for ln in Path(path).read_text().splitlines() if ln and not ln.startswith("#")]
     raw = np.genfromtxt(lines, delimiter=",", names=True)
     poses = raw["pose"].astype(int)
+    absent = [int(p) for p in poses if not np.any(data.extra["pose"] == p)]
+    if absent:
+        from iwr_calib.errors import InputError
+
+        raise InputError(f"{data.source}: column pose: the thesis' verification pose {absent[0]} (Tables 14-15) "
+                         "is not in the data")
     idx = np.array([int(np.nonzero(data.extra["pose"] == p)[0][0]) for p in poses])
     legs_meas = data.legs[idx] * 1e3
     out = {}
