@@ -1,0 +1,292 @@
+"""Hardening (issue 16): special output files, directory names, one-line messages, the CAL.json schema,
+streamed CSV reading with limits, out-of-memory, the reduced chi-square noise warning.
+
+Each user mistake must be exit 2 with one line ``iwr-calib: error: ...`` naming the file (and the
+field / row / column), and must destroy nothing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import io
+import json
+import math
+import os
+import stat
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from iwr_calib import cli
+from iwr_calib.calibrate.calfile import load_calibration
+from iwr_calib.calibrate.pipeline import noise_mismatch
+from iwr_calib.errors import ConfigError, InputError, OutputError
+from iwr_calib.files import atomic_write_text, check_output_path
+from iwr_calib.measure import csvio
+from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
+from iwr_calib.measure.simulate import simulate
+from iwr_calib.model import se3
+from iwr_calib.model.robot import load_robot
+from iwr_calib.schema import POSE, ListOf, Number, Record, String, Vector, check
+
+
+def call(*argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = cli.main([str(a) for a in argv])
+        except SystemExit as exc:
+            rc = exc.code
+    return rc, out.getvalue(), err.getvalue()
+
+
+def one_error_line(rc, err) -> str:
+    assert rc == 2, err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("iwr-calib: error: "), err
+    return lines[0]
+
+
+def write_dataset(path, d, noise_extra=None) -> Path:
+    meas = Measurements(q=d.q, legs=d.legs, position=d.T_M_T[:, :3, 3], quat=se3.matrix_to_quat(d.T_M_T[:, :3, :3]))
+    return write_measurements(path, meas, force=True)
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """A small simulated experiment (noise 3e-6, the default stated noise) and its calibration."""
+    d = tmp_path_factory.mktemp("harden")
+    robot = load_robot("iwr")
+    ex = simulate(robot, n_identification=14, n_validation=6, seed=11)
+    ident = write_dataset(d / "ident.csv", ex.identification)
+    valid = write_dataset(d / "valid.csv", ex.validation)
+    rc, _, err = call("calibrate", ident, "--out", d / "cal.json")
+    assert rc == 0, err
+    return {"dir": d, "ident": ident, "valid": valid, "cal": d / "cal.json", "calibrate_stderr": err}
+
+
+# ----------------------------------------------------------------------------- outputs
+def test_fifo_output_refused_with_and_without_force(base, tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for force in ((), ("--force",)):
+        rc, _, err = call("predict", base["valid"], "--calibration", base["cal"], "--out", fifo, *force)
+        msg = one_error_line(rc, err)
+        assert f"{fifo}: is a FIFO, not a regular file" in msg
+        assert stat.S_ISFIFO(os.lstat(fifo).st_mode)  # still a FIFO
+
+
+def test_device_behind_a_link_refused(tmp_path):
+    """A symbolic link to /dev/null: a write would reach a character device (never replaced)."""
+    link = tmp_path / "null.csv"
+    link.symlink_to("/dev/null")
+    for force in (False, True):
+        with pytest.raises(OutputError, match="is a character device, not a regular file"):
+            check_output_path(link, force=force)
+        with pytest.raises(OutputError, match="character device"):
+            atomic_write_text(link, "x\n", force=force)
+    assert link.is_symlink() and stat.S_ISCHR(os.stat(link).st_mode)
+
+
+def test_directory_and_trailing_slash_outputs(base, tmp_path):
+    d = tmp_path / "adir"
+    d.mkdir()
+    rc, _, err = call("predict", base["valid"], "--calibration", base["cal"], "--out", d, "--force")
+    assert "is a directory" in one_error_line(rc, err)
+    assert d.is_dir()
+    rc, _, err = call("calibrate", base["ident"], "--out", f"{tmp_path / 'newdir'}/")
+    assert "names a directory" in one_error_line(rc, err)
+    assert not (tmp_path / "newdir").exists()  # no regular file named newdir
+
+
+def test_missing_parents_are_created_for_every_command(base, tmp_path):
+    """One rule: missing parent directories of an output file are created (LM, predict, show alike)."""
+    p = tmp_path / "a" / "b" / "pred.csv"
+    rc, _, err = call("predict", base["valid"], "--calibration", base["cal"], "--out", p)
+    assert rc == 0, err
+    assert read_measurements(p, require_legs=False).n == 6
+    c = tmp_path / "c" / "d" / "cal.json"
+    rc, _, err = call("calibrate", base["ident"], "--out", c)
+    assert rc == 0, err
+    assert json.loads(c.read_text())["format"] == "iwr-calib/calibration"
+
+
+def test_parent_that_is_a_file_refused_before_computing(base, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("keep\n")
+    rc, _, err = call("calibrate", base["ident"], "--out", blocker / "cal.json")
+    assert "is not a directory" in one_error_line(rc, err)
+    assert blocker.read_text() == "keep\n"
+
+
+def test_newline_in_file_name_keeps_row_and_column(tmp_path, base):
+    bad = tmp_path / "bad\nfile.csv"
+    lines = base["valid"].read_text().splitlines()
+    cells = lines[2].split(",")
+    cells[0] = "abc"
+    lines[2] = ",".join(cells)
+    bad.write_text("\n".join(lines) + "\n")
+    rc, _, err = call("predict", bad, "--calibration", base["cal"], "--out", tmp_path / "p.csv")
+    msg = one_error_line(rc, err)
+    assert msg.endswith("bad\\nfile.csv: row 2, column q1: 'abc' is not a number"), msg
+
+
+# ----------------------------------------------------------------------------- CAL.json schema
+@pytest.mark.parametrize("key, value, field", [
+    ("parameters", "oops", "parameters: expected a list"),
+    ("outliers", "oops", "outliers: expected a list"),
+    ("outliers", [{"row": "x"}], "outliers[0].row: expected an integer"),
+    ("history", {"a": 1}, "history: expected a list"),
+    ("history", [1, 2], "history[0]: expected a mapping"),
+    ("fit", "oops", "fit: expected a mapping"),
+    ("fit", {"reduced_chi2": "big"}, "fit.reduced_chi2: expected a finite number"),
+    ("noise", [1, 2], "noise: expected a mapping"),
+    ("noise", {"leg_m": -1.0}, "noise.leg_m: -1 m is below the minimum 0 m"),
+    ("base", "oops", "base: expected a mapping"),
+    ("base", {"xyz": [0, 0], "quat": [0, 0, 0, 1]}, "base.xyz: expected a list of 3 finite numbers (m)"),
+    ("base", {"xyz": [0, 0, 0], "quat": [0, 0, 0, 2]}, "base.quat: norm 2 is not 1"),
+    ("posterior", "oops", "posterior: expected a mapping"),
+])
+def test_report_refuses_wrong_types(base, tmp_path, key, value, field):
+    d = json.loads(base["cal"].read_text())
+    d[key] = value
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps(d))
+    rc, _, err = call("report", p, "--out", tmp_path / "rep")
+    msg = one_error_line(rc, err)
+    assert msg == f"iwr-calib: error: {p}: {field}" or msg.startswith(f"iwr-calib: error: {p}: {field}"), msg
+    assert not (tmp_path / "rep").exists()
+
+
+def test_parameter_value_not_finite(base, tmp_path):
+    text = base["cal"].read_text()
+    d = json.loads(text)
+    d["parameters"][3]["value"] = float("nan")
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps(d))  # NaN, as Python's json writes it
+    with pytest.raises(ConfigError, match=r"parameters\[3\]\.value: expected a finite number, got nan"):
+        load_calibration(p)
+    assert load_calibration(base["cal"]).data == json.loads(text)  # the valid file loads unchanged
+
+
+def test_schema_specs():
+    spec = Record(required={"p": POSE, "names": ListOf(String())}, optional={"v": Vector(2, Number(unit="rad"))})
+    good = {"p": {"xyz": [1.0, 2.0, 3.0], "quat": [0.0, 0.0, math.sin(0.1), math.cos(0.1)]}, "names": ["a"]}
+    assert check(spec, good, "f.json") is good
+    cases = [
+        ({**good, "names": ["a", 3]}, "f.json: names[1]: expected a string, got 3"),
+        ({**good, "v": [1.0, float("inf")]}, "f.json: v[1]: expected a finite number (rad), got inf"),
+        ({**good, "v": [1.0, True]}, "f.json: v[1]: expected a finite number (rad), got True"),
+        ({"names": []}, "f.json: (top level): the field 'p' is missing"),
+        ({**good, "p": {"xyz": [1.0, 2.0, 3000.0], "quat": [0, 0, 0, 1]}}, "f.json: p.xyz[2]: 3000 m is not plausible"),
+    ]
+    for doc, message in cases:
+        with pytest.raises(ConfigError) as info:
+            check(spec, doc, "f.json")
+        assert str(info.value).startswith(message), str(info.value)
+
+
+def test_solidworks_data_without_set_column(tmp_path):
+    from iwr_calib.thesis.solidworks import DATA_PATH
+
+    rows = Path(DATA_PATH).read_text().splitlines()
+    header = rows[0].split(",")
+    j = header.index("set")
+    p = tmp_path / "noset.csv"
+    p.write_text("\n".join(",".join(c for k, c in enumerate(r.split(",")) if k != j) for r in rows) + "\n")
+    rc, _, err = call("solidworks", "--data", p, "--out", tmp_path / "sw")
+    assert "column set is missing" in one_error_line(rc, err)
+    assert not (tmp_path / "sw").exists()
+
+
+# ----------------------------------------------------------------------------- CSV reading
+def _random_file(path: Path, n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(0.3, 0.5, (n, 13))
+    names = ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6", "x", "y", "z"]
+    with open(path, "w") as fh:
+        fh.write(" ; ".join(names) + " ; pose\n")
+        for i, r in enumerate(a):
+            fh.write(" ; ".join(repr(float(x)) if i % 3 else f" {x:.17g} " for x in r) + f";{i}\n")
+    return a
+
+
+def test_streamed_reader_matches_numpy_and_stays_within_2x(tmp_path):
+    p = tmp_path / "d.csv"
+    _random_file(p, 20000)
+    ref = np.loadtxt(p, delimiter=";", skiprows=1)  # an independent parser
+    tracemalloc.start()
+    try:
+        m = read_measurements(p)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert np.array_equal(np.column_stack([m.q, m.legs, m.position]), ref[:, :13])
+    assert np.array_equal(m.extra["pose"], np.arange(20000))
+    assert m.sha256 == __import__("hashlib").sha256(p.read_bytes()).hexdigest()
+    assert peak < 2.0 * p.stat().st_size, (peak, p.stat().st_size)
+
+
+def test_size_and_row_limits(tmp_path):
+    p = tmp_path / "d.csv"
+    _random_file(p, 50)
+    with pytest.raises(InputError, match=r"^.*d\.csv: more than 10 data rows, the limit for a measurement file"):
+        read_measurements(p, max_rows=10)
+    assert read_measurements(p, max_rows=50).n == 50
+    with pytest.raises(InputError, match=r"d\.csv: 0 MiB is larger than 0 MiB, the limit"):
+        read_measurements(p, max_bytes=100)
+    big = tmp_path / "big.csv"
+    with open(big, "wb") as fh:  # a sparse 600 MiB file: refused by its size, before reading
+        fh.write(b"q1,q2,q3,q4,l1,l2,l3,l4,l5,l6\n")
+        fh.truncate(600 * 2**20)
+    rc, _, err = call("calibrate", big, "--out", tmp_path / "cal.json")
+    assert "600 MiB is larger than 512 MiB, the limit for a measurement file" in one_error_line(rc, err)
+    assert csvio.MAX_BYTES == 512 * 2**20
+
+
+def test_unbounded_stream_stops_at_the_limit():
+    with pytest.raises(InputError, match="/dev/zero: more than 1 MiB of data"):
+        read_measurements("/dev/zero", max_bytes=2**20)
+
+
+def test_out_of_memory_is_one_line(base, tmp_path, monkeypatch):
+    from iwr_calib.measure import load as load_module
+
+    def boom(*args, **kwargs):
+        raise MemoryError()
+
+    monkeypatch.setattr(load_module, "read_measurements", boom)
+    rc, _, err = call("calibrate", base["ident"], "--out", tmp_path / "cal.json")
+    assert "out of memory" in one_error_line(rc, err)
+    assert not (tmp_path / "cal.json").exists()
+
+
+# ----------------------------------------------------------------------------- noise warning
+def test_noise_mismatch_thresholds():
+    assert noise_mismatch({"chi2": 8.9 * 100, "dof": 100}) is None  # 2.98x: inside the factor 3
+    hi = noise_mismatch({"chi2": 908.0 * 306, "dof": 306})
+    assert hi and "reduced chi-square 908" in hi and f"{math.sqrt(908):.3g}x" in hi and "too small" in hi
+    lo = noise_mismatch({"chi2": 0.01 * 50, "dof": 50})
+    assert lo and "0.1x the stated noise" in lo and "10x too large" in lo
+    assert noise_mismatch({"chi2": None, "dof": 5}) is None
+
+
+def test_calibrate_warns_when_stated_noise_is_30x_off(base, tmp_path):
+    assert "warning" not in base["calibrate_stderr"]  # the right noise: no warning
+    rc, _, err = call("calibrate", base["ident"], "--out", tmp_path / "c.json", "--noise", "1e-7")
+    assert rc == 0, err
+    warnings = [ln for ln in err.splitlines() if ln.startswith("iwr-calib: warning: ")]
+    assert len(warnings) == 1 and "reduced chi-square" in warnings[0] and "too small" in warnings[0], err
+    red = json.loads((tmp_path / "c.json").read_text())["fit"]["reduced_chi2"]
+    assert red > 9 and f"{red:.4g}" in warnings[0]
+
+
+def test_calibrated_file_passes_its_own_schema(base):
+    cal = load_calibration(base["cal"])
+    d = copy.deepcopy(cal.data)
+    assert d["fit"]["n_used"] == 14
