@@ -206,9 +206,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     with about(data_path):
         cal = calibrate(rob, data, model=model, objective=objective, method="lm" if method == "mcmc" else method,
                         noise=noise, loss=loss, reject_outliers=not keep_outliers, de=de, progress=progress)
-    mismatch = noise_mismatch(cal.fit, noise)
-    if mismatch:
-        warn(f"{data_path}: {mismatch}")
+    mismatch = noise_mismatch(cal.fit, noise)  # of the least-squares fit; said once the fit is known sound
     if method == "mcmc":
         from iwr_calib.bayes.pipeline import run_mcmc
 
@@ -217,6 +215,8 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
         cal.method = "mcmc"
     with about(data_path):
         check_converged(cal)
+    if mismatch:
+        warn(f"{data_path}: {mismatch}")
     if cal.fit.get("unclosed_rows"):
         warn_rows(data_path, cal.fit["unclosed_rows"], f"{UNCLOSED}; pose left out of the calibration")
     extra = dict(provenance or {}, seed=seed)
