@@ -10,6 +10,7 @@ What is checked, and against what:
   used nor than random feasible carriages; the criterion's condition number against
   ``np.linalg.cond`` of a finite-difference Jacobian;
 * nominal commands for nominal-robot poses give back the readings that produced them;
+* the report summary: its predicted error of nominal commands against the true robot's;
 * the command line: round trip through ``predict`` to 1e-9 m / 1e-9 rad, exit 3 with the other
   rows written for unreachable rows, exit 2 with one line for bad input; the target hook.
 """
@@ -24,6 +25,7 @@ import pytest
 
 from iwr_calib.calibrate import identify as I
 from iwr_calib.calibrate.calfile import save_calibration
+from iwr_calib.calibrate.registration import register_base
 from iwr_calib.calibrate.validate import pose_errors
 from iwr_calib.cli.app import main
 from iwr_calib.deploy.carriage import CARRIAGE, Criterion, joint_bounds, leg_bounds
@@ -303,3 +305,25 @@ def test_target_poses_become_tool_poses(tmp_path):
     point = types.SimpleNamespace(name="target2", index=2, kind="point", placement=np.eye(4))
     with pytest.raises(InputError, match="is a point"):
         read_poses(path, targets=(point,))
+
+
+def test_compensation_summary_for_the_report(sim):
+    """Predicted error of nominal commands (calibrated model) against the TRUE robot's error."""
+    import json
+
+    from iwr_calib.deploy.compensation_report import compensation_summary
+
+    data = sim.ex.validation
+    table, fig = compensation_summary(sim.robot.geometry, sim.cal.geometry, data.q, data.T_M_T, legs=data.legs)
+    json.dumps(table)
+    assert table["n_poses"] == table["n_closed"] == data.n and table["nominal_registered"]
+    assert len(fig.axes) == 2
+    g0 = sim.robot.geometry.copy(base=register_base(sim.robot.geometry, data.q, data.legs, data.T_M_T[:, :3, 3]))
+    legs_nom = K.leg_lengths(g0, data.q, data.T_M_T)
+    true = K.tool_poses(sim.ex.true_geometry, data.q, legs_nom, data.T_M_T).T_M_T
+    dp_true = np.linalg.norm(true[:, :3, 3] - data.T_M_T[:, :3, 3], axis=1)
+    dp = np.array([p["position_error_m"] for p in table["per_pose"]])
+    assert np.abs(dp - dp_true).max() < 3e-5                     # the calibrated model predicts it
+    assert table["nominal_commands_pos_rms_m"] > 100 * sim.held_out_pos_rms
+    corr = np.array([p["leg_correction_m"] for p in table["per_pose"]])
+    np.testing.assert_allclose(corr, K.leg_lengths(sim.cal.geometry, data.q, data.T_M_T) - legs_nom, atol=1e-15)
