@@ -1,6 +1,6 @@
 """Distributed engines (issue 16 item 7): Dask vs one process, for a DE population and for a fleet.
 
-    .venv/bin/python benchmarks/bench_distributed.py [--workers 2] [--generations 4] [--fleet 6]
+    .venv/bin/python benchmarks/bench_distributed.py [--workers 2] [--generations 4] [--fleet 6] [--rounds 3]
 
 Rows (written to ``benchmarks/results/distributed.json`` and ``distributed.md``):
 
@@ -12,9 +12,11 @@ Rows (written to ``benchmarks/results/distributed.json`` and ``distributed.md``)
   simulated with its own random errors and seed): in a loop in this process vs ``client.map`` over
   the cluster (the data sets are scattered first).  Same thetas checked.
 
-Speed-up = one-process time / engine time.  The cluster's start-up (~2-5 s) is not counted, the
-first generation (warm-up) is left out of the DE timing.  BLAS threads are 1 everywhere.  The
-machine is shared: the 1-minute load average is recorded next to the numbers.
+Speed-up = one-process time / engine time, each the best of ``--rounds`` interleaved repeats. The
+cluster's start-up (~2-5 s) is not counted, the first generation (warm-up) is left out of the DE
+timing. BLAS threads are 1 everywhere. The machine is shared: the 1-minute load average and the
+cores two busy processes actually get (``run.parallel_capacity``, before and after) are recorded
+next to the numbers.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXP
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
 
 import numpy as np  # noqa: E402
 
@@ -66,16 +69,19 @@ def main() -> int:
     ap.add_argument("--generations", type=int, default=4)
     ap.add_argument("--population", type=int, default=3000)
     ap.add_argument("--fleet", type=int, default=6)
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved repeats; the best is kept")
     ap.add_argument("--out", default=str(HERE / "results"))
     a = ap.parse_args()
 
     import distributed
+    from run import parallel_capacity  # benchmarks/run.py: cores two busy processes get right now
 
     from iwr_calib.calibrate.objectives import LASER_TRACKER
     from iwr_calib.measure.simulate import simulate
     from iwr_calib.model.robot import load_robot
 
-    res: dict = {"workers": a.workers, "cpus": os.cpu_count(), "load_before": os.getloadavg()[0]}
+    res: dict = {"workers": a.workers, "cpus": os.cpu_count(), "load_before": os.getloadavg()[0],
+                 "parallel_capacity_before": parallel_capacity()}
     dh = load_robot("thesis_dh")
     ex = simulate(dh, model="poe60", errors="thesis", n_identification=100, n_validation=1, noise=LASER_TRACKER,
                   seed=0)
@@ -87,37 +93,51 @@ def main() -> int:
     with distributed.LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         client.run(_warm_imports)                            # imports outside the timing
-        de = {}
-        for name, w in (("1 process", 1), (f"fork pool ({a.workers})", a.workers),
-                        (f"dask Client ({a.workers} workers)", client), ("dask client.map", client.map)):
-            s, cost, theta = de_seconds_per_generation(problem, w, a.generations + 1, a.population)
-            de[name] = {"sec_per_generation": s, "best_cost": cost, "theta": theta}
-            print(f"DE population {a.population}: {name:28s} {s:7.3f} s/generation  (best cost {cost:.6g})",
-                  flush=True)
+        de: dict = {}
+        variants = (("1 process", 1), (f"fork pool ({a.workers})", a.workers),
+                    (f"dask Client ({a.workers} workers)", client), ("dask client.map", client.map))
+        for rnd in range(a.rounds):                          # interleaved rounds, best kept (shared machine)
+            for name, w in variants:
+                s, cost, theta = de_seconds_per_generation(problem, w, a.generations + 1, a.population)
+                v = de.setdefault(name, {"rounds": [], "best_cost": cost, "theta": theta})
+                v["rounds"].append(s)
+                v["same"] = v.get("same", True) and np.array_equal(theta, v["theta"])
+                print(f"round {rnd + 1}: DE population {a.population}: {name:28s} {s:7.3f} s/generation  "
+                      f"(best cost {cost:.6g})", flush=True)
+        for v in de.values():
+            v["sec_per_generation"] = min(v["rounds"])
         base = de["1 process"]["sec_per_generation"]
-        same = all(np.array_equal(v["theta"], de["1 process"]["theta"]) for v in de.values())
+        same = all(v["same"] and np.array_equal(v["theta"], de["1 process"]["theta"]) for v in de.values())
         res["de_pop3000"] = {"population": a.population, "generations_timed": a.generations, "same_result": same,
-                             "variants": {k: {"sec_per_generation": v["sec_per_generation"],
+                             "rounds": a.rounds,
+                             "variants": {k: {"sec_per_generation": v["sec_per_generation"], "rounds": v["rounds"],
                                               "speedup": base / v["sec_per_generation"],
                                               "best_cost": v["best_cost"]} for k, v in de.items()}}
 
         calibrate_one(fleet[0])                              # warm-up (numba, caches) in this process
-        t0 = time.perf_counter()
-        serial = [calibrate_one(item) for item in fleet]
-        t_serial = time.perf_counter() - t0
         client.gather(client.map(calibrate_one, fleet[:a.workers], pure=False))   # warm-up on the workers
-        t0 = time.perf_counter()
-        futures = client.map(calibrate_one, client.scatter(fleet), pure=False)
-        dist = client.gather(futures)
-        t_dask = time.perf_counter() - t0
+        t_serial, t_dask = [], []
+        for _ in range(a.rounds):
+            t0 = time.perf_counter()
+            serial = [calibrate_one(item) for item in fleet]
+            t_serial.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            dist = client.gather(client.map(calibrate_one, client.scatter(fleet), pure=False))
+            t_dask.append(time.perf_counter() - t0)
+        rounds_serial, rounds_dask = t_serial, t_dask
+        t_serial, t_dask = min(t_serial), min(t_dask)
         res["fleet"] = {"robots": a.fleet, "poses_each": 100, "model": "full", "method": "lm",
                         "serial_s": t_serial, "dask_s": t_dask, "speedup": t_serial / t_dask,
+                        "rounds_serial_s": rounds_serial, "rounds_dask_s": rounds_dask,
                         "same_result": all(np.array_equal(x, y) for x, y in zip(serial, dist))}
         print(f"fleet of {a.fleet} calibrations (full, 100 poses, LM): one process {t_serial:.2f} s, "
               f"dask {t_dask:.2f} s, speed-up {t_serial / t_dask:.2f}", flush=True)
     res["load_after"] = os.getloadavg()[0]
+    res["parallel_capacity_after"] = parallel_capacity()
+    cap = f"{res['parallel_capacity_before']:.2f} / {res['parallel_capacity_after']:.2f}"
     print(f"same result: DE {res['de_pop3000']['same_result']}, fleet {res['fleet']['same_result']}; "
-          f"load average {res['load_before']:.1f} -> {res['load_after']:.1f} on {res['cpus']} CPUs")
+          f"load average {res['load_before']:.1f} -> {res['load_after']:.1f} on {res['cpus']} CPUs; "
+          f"2-process capacity before/after {cap} cores")
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -131,6 +151,7 @@ def main() -> int:
     lines.append(f"| fleet: {a.fleet} x calibrate (full, 100 poses) | dask ({a.workers} workers) | "
                  f"{f['dask_s']:.2f} s | {f['speedup']:.2f} |")
     lines.append(f"\nload average {res['load_before']:.1f} -> {res['load_after']:.1f} on {res['cpus']} CPUs; "
+                 f"2-process capacity before/after {cap} cores (2.0 = two free cores); "
                  f"same results: DE {res['de_pop3000']['same_result']}, fleet {f['same_result']}")
     (out / "distributed.md").write_text("\n".join(lines) + "\n")
     return 0

@@ -131,19 +131,8 @@ def emcee_sample(
         "steps_per_chain": steps,
         "burn_in": burn,
         "n_samples_total": steps * W,
-        "sigma_estimated": bool(estimate),
-        "s0": math.sqrt(setup.s0sq) if estimate else None,
-        "n0": setup.n0 if estimate else None,
-        "residual_calls": target.n_calls - calls0,
-        "elapsed_s": elapsed,
-        "n_residuals": m,
+        **setup.run_info(calls0, elapsed),
     }
-    return Posterior(
-        samples=samples,
-        names=setup.names,
-        log_post=lp,
-        acceptance_rate=np.asarray(sampler.acceptance_fraction, dtype=float),
-        sigma2=s2,
-        proposal_cov=None,
-        info=info,
-    )
+    return Posterior(samples=samples, names=setup.names, log_post=lp,
+                     acceptance_rate=np.asarray(sampler.acceptance_fraction, dtype=float), sigma2=s2,
+                     proposal_cov=None, info=info)

@@ -296,22 +296,10 @@ def adaptive_metropolis(
         "covariance_updates": n_updates,
         "freeze_after_burn_in": bool(freeze_after_burn_in),
         "dr_scale": float(dr_scale) if delayed_rejection else None,
-        "sigma_estimated": bool(estimate),
-        "s0": math.sqrt(setup.s0sq) if estimate else None,
-        "n0": setup.n0 if estimate else None,
         "stage1_acceptance": n_acc1 / total,
         "dr_acceptance": (n_dr_acc / n_dr_try) if n_dr_try else None,
-        "residual_calls": target.n_calls - calls0,
-        "elapsed_s": elapsed,
-        "n_residuals": m,
+        **setup.run_info(calls0, elapsed),
     }
-    return Posterior(
-        samples=samples,
-        names=setup.names,
-        log_post=lp_out,
-        acceptance_rate=n_acc / kept,
-        sigma2=s2_out,
-        proposal_cov=prop_cov,
-        info=info,
-    )
+    return Posterior(samples=samples, names=setup.names, log_post=lp_out, acceptance_rate=n_acc / kept,
+                     sigma2=s2_out, proposal_cov=prop_cov, info=info)
 

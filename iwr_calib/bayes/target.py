@@ -144,6 +144,13 @@ class _Setup:
     s0sq: float
     n0: float
 
+    def run_info(self, calls0: int, elapsed: float) -> dict[str, Any]:
+        """The run metadata both samplers report: noise estimation, residual calls, time."""
+        estimate = self.sigma is None
+        return {"sigma_estimated": bool(estimate), "s0": math.sqrt(self.s0sq) if estimate else None,
+                "n0": self.n0 if estimate else None, "residual_calls": self.target.n_calls - calls0,
+                "elapsed_s": elapsed, "n_residuals": self.m}
+
 
 def _setup(
     residuals: ResidualFn,
