@@ -1,6 +1,7 @@
 # iwr-calib: the two set-up commands of the README.
 #   make demo   simulate the thesis' POE experiment, calibrate, validate, write out/
 #   make test   run the test suite
+#   make mutants  a sampled mutation-testing run over the core modules (tools/mutants.py, ~30 min)
 # Both bootstrap a local virtual environment (.venv) from pyproject.toml when it is missing
 # or older than pyproject.toml.
 PYTHON ?= python3
@@ -8,7 +9,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,6 +25,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
+
+mutants: $(STAMP)
+	$(PY) tools/mutants.py -n $${MUTANTS:-90} --json out/mutants.json
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -211,3 +211,22 @@ def test_analyse_rank_deficient_names_the_dependency():
     J0 = np.column_stack([J[:, :3], np.zeros(12)])
     z = analyse(J0, params)
     assert z.dropped == [3] and z.rank == 3 and "has no effect" in z.descriptions()[0]
+
+
+def test_drop_preference_order():
+    """Of two parameters with the same effect, the one earlier in the documented preference is
+    held at nominal: tip < carriage offsets (q1, q2 before q3, q4) < carriage placements (later
+    joints first) < base < A_i < B_i < leg offsets."""
+    order = [Parameter("tip", "placement", "tx"), Parameter("q1", "offset"), Parameter("q3", "offset"),
+             Parameter("q4", "placement", "tx"), Parameter("q1", "placement", "tx"),
+             Parameter("base", "placement", "tx"), Parameter("A2", "point", "x"), Parameter("B2", "point", "x"),
+             Parameter("l2", "offset")]
+    col = np.random.default_rng(3).normal(size=(9, 1))
+    other = np.random.default_rng(4).normal(size=(9, 2))
+    for i in range(len(order) - 1):
+        for a, b in ((i, i + 1), (i + 1, i)):     # whatever the column order
+            params = (order[a], order[b], Parameter("B5", "point", "y"), Parameter("B5", "point", "z"))
+            J = np.column_stack([col, 3.0 * col, other])
+            ident = analyse(J, params)
+            held = params[ident.dropped[0]]
+            assert ident.rank == 3 and held == order[i], (order[i], order[i + 1], held)

@@ -121,3 +121,59 @@ def test_calibrate_rejects_exactly_the_planted_pose(setup):
     np.testing.assert_allclose(o["residuals"], pred, rtol=1e-4, atol=1e-9)
     assert int(np.argmax(np.abs(o["residuals"]))) == 2
     assert cal.fit["n_used"] == obj.data.n - 1
+
+
+def test_calibration_statistics_by_hand(setup):
+    """chi2, dof, reduced chi2, rms and standard deviations of the result, recomputed from the
+    residuals and Jacobian at the returned theta on the poses used."""
+    em, obj, idx = setup
+    cal = I.calibrate(load_robot("thesis_dh"), obj.data, model="dh36", noise=NOISE, register=False)
+    keep = np.ones(obj.data.n, dtype=bool)
+    keep[BAD] = False
+    used = Objective(obj.data.subset(np.nonzero(keep)[0]), "inverse", NOISE)
+    r = used.residuals(em.geometry(cal.theta))
+    J = used.jacobian(em, cal.theta)[:, cal.identifiability.identifiable]
+    dof = used.m - len(cal.identifiability.identifiable)
+    f = cal.fit
+    assert f["n_poses"] == 12 and f["n_used"] == 11 and f["n_residuals"] == 66 and f["dof"] == dof == 66 - 36
+    assert f["chi2"] == pytest.approx(float(r @ r), rel=1e-9)
+    assert f["reduced_chi2"] == pytest.approx(float(r @ r) / dof, rel=1e-9)
+    assert f["rms_weighted"] == pytest.approx(float(np.sqrt(np.mean(r**2))), rel=1e-9)
+    assert f["legs_rms_m"] == pytest.approx(float(np.sqrt(np.mean((r * NOISE.leg) ** 2))), rel=1e-9)
+    assert f["legs_max_m"] == pytest.approx(float(np.max(np.abs(r * NOISE.leg))), rel=1e-9)
+    std = np.sqrt(np.diag(np.linalg.inv(J.T @ J)) * (r @ r) / dof)
+    np.testing.assert_allclose(cal.std[cal.identifiability.identifiable], std, rtol=1e-6)
+    assert 0.3 < f["reduced_chi2"] < 3.0     # clean poses at the stated noise
+    assert f["outlier_test"]["threshold"] == 6.0 and f["outlier_test"]["rejecting"] is True
+    kept = I.calibrate(load_robot("thesis_dh"), obj.data, model="dh36", noise=NOISE, register=False,
+                       reject_outliers=False)
+    assert kept.fit["n_used"] == 12 and [o["row"] for o in kept.outliers] == [BAD + 1]
+    assert kept.outliers[0]["rejected"] is False
+
+
+def test_too_few_poses_says_how_many(setup):
+    """dh36 on the inverse objective: 36 identifiable parameters, 6 residuals per pose: 6 poses
+    cannot determine them, the message asks for 36 // 6 + 1 = 7."""
+    from iwr_calib.errors import DataError
+
+    em, obj, idx = setup
+    assert len(idx) == 36
+    with pytest.raises(DataError, match=r"6 pose\(s\) are too few .* 36 identifiable parameters and each measured full 6-DOF pose .* need at least 7 poses"):
+        I.calibrate(load_robot("thesis_dh"), obj.data.subset(np.arange(6)), model="dh36", noise=NOISE, register=False)
+
+
+def test_forward_objective_statistics_by_hand(setup):
+    """Forward objective on full poses: position rms over the per-pose position error norms (m),
+    rotation rms over the rotation error norms (rad), from the weighted residuals at the result."""
+    em, obj, idx = setup
+    clean = obj.data.subset(np.array([j for j in range(obj.data.n) if j != BAD]))
+    cal = I.calibrate(load_robot("thesis_dh"), clean, model="dh36", objective="forward", noise=NOISE,
+                      register=False, reject_outliers=False)
+    fwd = Objective(clean, "forward", NOISE)
+    r = fwd.residuals(em.geometry(cal.theta)).reshape(clean.n, 6)
+    pos = np.linalg.norm(r[:, :3] * NOISE.position, axis=1)
+    rot = np.linalg.norm(r[:, 3:] * NOISE.rotation, axis=1)
+    assert cal.objective == "forward"
+    assert cal.fit["pos_rms_m"] == pytest.approx(float(np.sqrt(np.mean(pos**2))), rel=1e-6)
+    assert cal.fit["rot_rms_rad"] == pytest.approx(float(np.sqrt(np.mean(rot**2))), rel=1e-6)
+    assert 1e-7 < cal.fit["pos_rms_m"] < 1e-4

@@ -136,3 +136,16 @@ def test_calibration_file_round_trip_with_offsets(robot, geom, tmp_path):
     np.testing.assert_allclose(K.carriage_poses(loaded.geometry, READINGS_Q), H, atol=1e-11)
     with pytest.raises(Exception, match="another|not"):
         calfile.load_calibration(path, expect_robot="thesis_dh")
+
+
+def test_export_calibration_with_offsets_and_default_name(robot, geom, tmp_path):
+    cal = _calibration(robot, geom)
+    cal.robot_name = "my iwr"          # the geometry is named "<robot_name>_calibrated"
+    path = calfile.save_calibration(cal, tmp_path / "CAL.json")
+    out = export.export_calibration(path, tmp_path / "out")
+    assert [p.name for p in out] == ["my_iwr_calibrated.yaml", "my_iwr_calibrated.urdf"]
+    _assert_same_geometry(load_robot(out[0]).geometry, geom, atol=1e-11)
+    named = export.export_calibration(path, tmp_path / "out", name="cell-7")
+    assert [p.name for p in named] == ["cell-7.yaml", "cell-7.urdf"]
+    with pytest.raises(Exception, match="plain file name"):
+        export.export_calibration(path, tmp_path / "out", name="../x")

@@ -136,3 +136,20 @@ def test_before_with_a_robot_error_is_the_registered_error(robot, poses):
     assert d.max() > 1e-4   # the error is visible after registration
     assert out["before"]["pos_rms_m"] == pytest.approx(math.sqrt(np.mean(d**2)), rel=1e-6)
     assert out["before"]["pos_max_m"] == pytest.approx(d.max(), rel=1e-6)
+
+
+def test_pose_errors_against_reference_poses(robot, poses):
+    """With ``reference`` (true poses) the errors are measured against those, not the measured ones."""
+    rng = np.random.default_rng(2)
+    measured = poses.T_M_T @ se3.exp6(rng.normal(0, 1e-3, (8, 6)))
+    data = Dataset(q=poses.q, legs=poses.legs, T_M_T=measured)
+    e = V.pose_errors(robot.geometry, data, reference=poses.T_M_T)
+    assert e["converged"].all()
+    np.testing.assert_allclose(e["position"], 0.0, atol=1e-11)
+    np.testing.assert_allclose(e["rotation"], 0.0, atol=1e-10)
+    np.testing.assert_allclose(e["legs"], 0.0, atol=1e-11)
+    e_meas = V.pose_errors(robot.geometry, data)
+    np.testing.assert_allclose(e_meas["position"], np.linalg.norm(measured[:, :3, 3] - poses.T_M_T[:, :3, 3], axis=1),
+                               atol=1e-11)
+    out = V.before_after(robot.geometry, robot.geometry, data, register=False, reference=poses.T_M_T)
+    assert out["before"]["pos_max_m"] < 1e-10 and out["after"]["rot_max_rad"] < 1e-9

@@ -127,3 +127,16 @@ def test_metres_read_as_millimetres_are_refused_at_the_edge(tmp_path):
     read_measurements(str(_write(tmp_path, rows)), units="mm-deg")
     rows[1]["l4"] = 4.999
     assert "metres" in _error(_write(tmp_path, rows), units="mm-deg")
+
+
+def test_extra_integer_columns_at_the_int64_edge(tmp_path):
+    """Extra columns of integers stay exact int64 up to +-(2^63 - 1); beyond they become floats."""
+    big = 2**63 - 1
+    path = tmp_path / "data.csv"
+    for values, dtype in (([-big, big], np.int64), ([-big - 1, 3], float), ([3, big + 1], float)):
+        rows = [",".join(repr(float(r[c])) for c in HEADER) + f",{v}" for r, v in zip(SI_ROWS, values)]
+        path.write_text(",".join(HEADER) + ",pose\n" + "\n".join(rows) + "\n")
+        pose = read_measurements(str(path)).extra["pose"]
+        assert pose.dtype == dtype, values
+        if dtype == np.int64:
+            assert pose.tolist() == values

@@ -28,15 +28,10 @@ def pose_errors(geom: Geometry, data: Dataset, reference: np.ndarray | None = No
     measured, in M), ``converged (N,)``.
     """
     T_ref = data.T_M_T if reference is None else reference
-    # from the home pose (the robot's assembly mode, as closable_subset and predict do); the
-    # reference poses only warm-start the poses that do not close from there: in a frame far from
-    # the geometry's (register=False) they can lead Newton to another assembly mode
+    # closed from the home pose, as predict and closable_subset do (the robot's assembly mode):
+    # warm-starting from the reference poses, in a frame far from the geometry's (register=False),
+    # led Newton to another assembly mode
     fk = K.tool_poses(geom, data.q, data.legs, raise_on_failure=False)
-    if T_ref is not None and not fk.converged.all():
-        warm = K.tool_poses(geom, data.q, data.legs, T_ref, raise_on_failure=False)
-        use = ~fk.converged & warm.converged
-        fk.T_M_T = np.where(use[:, None, None], warm.T_M_T, fk.T_M_T)
-        fk.converged = fk.converged | use
     p_ref = data.position if reference is None else reference[:, :3, 3]
     dp = fk.T_M_T[:, :3, 3] - p_ref
     out = {"position": np.linalg.norm(dp, axis=1), "position_vectors": dp, "converged": fk.converged,
