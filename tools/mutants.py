@@ -52,14 +52,19 @@ TARGETS: dict[str, list[str]] = {
     "iwr_calib/calibrate/registration.py": ["tests/test_registration_direct.py", "tests/test_statistics.py"],
     "iwr_calib/calibrate/identify.py": ["tests/test_outlier_scores.py", "tests/test_identify.py"],
     "iwr_calib/calibrate/validate.py": ["tests/test_statistics.py"],
-    "iwr_calib/measure/csvio.py": ["tests/test_units.py", "tests/test_io.py"],
+    # measure/csvio.py (since split: csv_cells, csv_columns, csv_read, csv_write, measurements)
+    "iwr_calib/measure/csv*.py": ["tests/test_units.py", "tests/test_io.py"],
+    "iwr_calib/measure/measurements.py": ["tests/test_units.py", "tests/test_io.py"],
     "iwr_calib/deploy/export.py": ["tests/test_roundtrips.py"],
+    # measure/wires.py (since split: trilateration, wire_pose, wire_system)
     "iwr_calib/measure/wires.py": ["tests/test_edges.py", "tests/test_wires.py"],
+    "iwr_calib/measure/trilateration.py": ["tests/test_edges.py", "tests/test_wires.py"],
+    "iwr_calib/measure/wire_*.py": ["tests/test_edges.py", "tests/test_wires.py"],
     # the MCMC code: mcmc.py, or after its split the sampler/diagnostics/posterior/target/options modules
-    "iwr_calib/bayes/mcmc*.py": ["tests/test_mcmc*.py"],
+    "iwr_calib/bayes/mcmc*.py": ["tests/test_mcmc*.py", "tests/test_bayes_diagnostics.py"],
     "iwr_calib/bayes/sampler.py": ["tests/test_mcmc*.py"],
     "iwr_calib/bayes/emcee_sampler.py": ["tests/test_mcmc*.py"],
-    "iwr_calib/bayes/diagnostics.py": ["tests/test_mcmc*.py"],
+    "iwr_calib/bayes/diagnostics.py": ["tests/test_mcmc*.py", "tests/test_bayes_diagnostics.py"],
     "iwr_calib/bayes/posterior.py": ["tests/test_mcmc*.py"],
     "iwr_calib/bayes/target.py": ["tests/test_mcmc*.py"],
 }
@@ -247,13 +252,16 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="iwr-mutants-") as tmp:
         work = Path(tmp)
         copy_repo(work)
-        baseline = {}
+        baseline, by_tests = {}, {}
         for m in sorted({c.module for c in chosen}):
-            status, sec = _pytest(work, targets[m], timeout=900)
-            if status != "survived":
-                print(f"baseline tests of {m} do not pass ({status}); fix them first", file=sys.stderr)
-                return 2
-            baseline[m] = sec
+            key = tuple(targets[m])
+            if key not in by_tests:   # one clean run per set of test files
+                status, sec = _pytest(work, targets[m], timeout=900)
+                if status != "survived":
+                    print(f"baseline tests of {m} do not pass ({status}); fix them first", file=sys.stderr)
+                    return 2
+                by_tests[key] = sec
+            baseline[m] = by_tests[key]
         print(f"baseline: {', '.join(f'{Path(m).name} {s:.0f}s' for m, s in baseline.items())}")
         for k, mu in enumerate(chosen, 1):
             path = work / mu.module
