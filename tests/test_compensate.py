@@ -327,3 +327,15 @@ def test_compensation_summary_for_the_report(sim):
     assert table["nominal_commands_pos_rms_m"] > 100 * sim.held_out_pos_rms
     corr = np.array([p["leg_correction_m"] for p in table["per_pose"]])
     np.testing.assert_allclose(corr, K.leg_lengths(sim.cal.geometry, data.q, data.T_M_T) - legs_nom, atol=1e-15)
+
+
+def test_poses_in_mm_deg_read_as_si(tmp_path):
+    T = se3.exp6(np.array([[0.1, 0.2, -0.3, 0.01, 0.02, 0.03]]))
+    q = np.array([[0.1, -0.2, 0.5, 0.25]])
+    si = read_poses(write_poses(tmp_path / "si.csv", T, q))
+    Tmm = T.copy()
+    Tmm[:, :3, 3] *= 1000
+    mm = read_poses(write_poses(tmp_path / "mm.csv", Tmm, q * [1000, 1000, 180 / np.pi, 180 / np.pi]), units="mm-deg")
+    np.testing.assert_allclose(mm.T_M_T, si.T_M_T, atol=1e-15)
+    np.testing.assert_allclose(mm.q, si.q, atol=1e-15)
+    np.testing.assert_allclose(si.T_M_T, T, atol=1e-15)
