@@ -112,3 +112,27 @@ def test_target_errors_are_one_line(three_reflectors, tmp_path):
         csv.writer(f).writerows(rows)
     rc, _, err = run("calibrate", tmp_path / "never.csv", "--out", tmp_path / "c2.json")
     assert rc == 2 and "target3 is never seen" in err
+
+
+@pytest.mark.parametrize("pose", [False, True], ids=["reflector-100mm-position-only", "probe-150mm-40deg-full-pose"])
+def test_plain_columns_of_a_far_reflector_or_probe_reach_the_noise_limit(pose):
+    """Issue 11's first two cases: without a targets file the measured point/frame is the tool;
+    its offset from the nominal T is found in closed form, whatever its size."""
+    from iwr_calib.calibrate.identify import calibrate
+
+    rng = np.random.default_rng(11)
+    em = EM.make_error_model("full", ROBOT.geometry, ROBOT.config)
+    truth = em.geometry(rng.normal(0, 3e-4, em.n))
+    cfg = sample_configurations(ROBOT.geometry, ROBOT.ranges, 80, 3)
+    P = se3.exp6(np.array([0.1, 0.08, -0.08, 0.4, -0.5, 0.3]) if pose else np.array([0.06, -0.05, 0.06, 0, 0, 0]))
+    X = K.tool_poses(truth, cfg.q, cfg.legs).T_M_T @ P
+    sigma = 3e-6
+    Xn = X.copy()
+    Xn[:, :3, 3] += sigma * rng.standard_normal((80, 3))
+    Xn[:, :3, :3] = Xn[:, :3, :3] @ se3.exp3(sigma * rng.standard_normal((80, 3)))
+    d = Dataset(q=cfg.q[:50], legs=cfg.legs[:50], T_M_T=Xn[:50]) if pose else \
+        Dataset(q=cfg.q[:50], legs=cfg.legs[:50], position=Xn[:50, :3, 3])
+    cal = calibrate(ROBOT, d, model="full")
+    pred = K.tool_poses(cal.geometry, cfg.q[50:], cfg.legs[50:]).T_M_T
+    rms = np.sqrt(np.mean(np.sum((pred[:, :3, 3] - X[50:, :3, 3]) ** 2, 1)))
+    assert rms < 3 * sigma, rms            # release 0.1: 1.5 mm residuals / "the fit diverged"

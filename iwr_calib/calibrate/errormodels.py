@@ -391,3 +391,45 @@ def make_error_model(name: str, nominal: Geometry, config: dict | None = None) -
         return POEModel(name="poe60", parameters=tuple(params) + tp, nominal=nominal, twists=twists, frames0=frames0,
                         G0=G0, config=config)
     raise UserError(f"unknown error model {name!r}; choose one of {', '.join(MODEL_NAMES)}")
+
+
+def platform_gauge(em: ErrorModel) -> np.ndarray | None:
+    """The 6 parameter directions ``(n, 6)`` that move the tool frame T with all B_i and targets.
+
+    When only targets are measured (not T itself), a rigid motion ``g`` of T re-expresses every
+    point fixed to the platform (``B_i -> g^-1 B_i``, targets likewise) and changes no
+    measurement: a 6-DOF gauge.  None when the model has no B_i or no targets.
+    """
+    g = em.nominal
+    if not g.n_targets:
+        return None
+    index = {p: j for j, p in enumerate(em.parameters)}
+    G = np.zeros((em.n, 6))
+    for c in range(6):
+        xi = np.zeros(6)
+        xi[c] = 1.0
+        v, w = xi[:3], xi[3:]
+        for i in range(6):
+            d = -(v + np.cross(w, g.B[i]))
+            for a, ax in enumerate(XYZ):
+                j = index.get(Parameter(f"B{i + 1}", "point", ax))
+                if j is None:
+                    return None
+                G[j, c] = d[a]
+        for k, (name, kind) in enumerate(zip(g.target_names, g.target_kinds)):
+            P = g.targets[k]
+            if kind == "point":
+                d = -(v + np.cross(w, P[:3, 3]))
+                comps = zip(XYZ, d)
+            else:
+                Pinv = se3.inv(P)
+                R, p = Pinv[:3, :3], Pinv[:3, 3]
+                Ad = np.zeros((6, 6))
+                Ad[:3, :3], Ad[3:, 3:], Ad[:3, 3:] = R, R, se3.skew(p) @ R
+                comps = zip(PLACEMENT_AXES, -(Ad @ xi))
+            kind_p = "point" if kind == "point" else "placement"
+            for ax, val in comps:
+                j = index.get(Parameter(name, kind_p, ax))
+                if j is not None:
+                    G[j, c] = val
+    return G

@@ -78,6 +78,13 @@ class Identifiability:
     observability: dict = field(default_factory=dict)
     rtol: float = 1e-8
     notes: dict = field(default_factory=dict)   # parameter name -> why it has no effect
+    gauge: np.ndarray | None = None             # (n, 6) directions moving T with all B_i and targets
+
+    def _in_gauge(self, vec: np.ndarray) -> bool:
+        if self.gauge is None:
+            return False
+        c, *_ = np.linalg.lstsq(self.gauge, vec, rcond=None)
+        return bool(np.linalg.norm(self.gauge @ c - vec) <= 1e-6 * max(np.linalg.norm(vec), 1e-300))
 
     @property
     def n_parameters(self) -> int:
@@ -96,6 +103,11 @@ class Identifiability:
             if self.column_norms[d] == 0:
                 why = self.notes.get(p.name, "a joint that never moves, or a direction the model normalises away")
                 out.append(f"{p.name} ({p.describe()}) has no effect on these measurements ({why})")
+                continue
+            if self._in_gauge(vec):
+                out.append(f"{p.name} held at nominal to fix the tool frame T, which no measurement sees: moving T "
+                           "together with all B_i and every target by a rigid motion changes no measured value "
+                           "(a 6-DOF gauge, not an error of the robot)")
                 continue
             terms = [(i, vec[i]) for i in np.argsort(-np.abs(vec)) if i != d and abs(vec[i]) > threshold]
             if not terms:

@@ -271,7 +271,9 @@ def registered_error_model(robot, data: Dataset, model: str, register: str | boo
     has_base = any(p.element == "base" for p in em.parameters)
     do_register = (has_base or model == "poe60") if register == "auto" else bool(register)
     if do_register:
-        nominal = nominal.copy(base=register_base(robot.geometry, data.q, data.legs, data.position))
+        from iwr_calib.calibrate.target_registration import registered_nominal
+
+        nominal = registered_nominal(robot.geometry, data, noise)
         em = em.with_nominal(nominal)
     return em, nominal, do_register
 
@@ -305,6 +307,7 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
     em, _, _ = registered_error_model(robot, data, model, register, noise)
     _, fixed = target_prior_and_fixed(em, data)
     ident = analyse(Objective(data, kind, noise).jacobian(em, em.zero()), em.parameters, rtol=rtol, fixed=fixed)
+    ident.gauge = EM.platform_gauge(em)
     ident.notes.update(idle_joint_notes(em, data))
     return ident, kind, unclosed
 
@@ -360,6 +363,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     J0 = obj.jacobian(em, theta)
     target_std, fixed = target_prior_and_fixed(em, data)
     ident = analyse(J0, em.parameters, rtol=rtol, fixed=fixed)
+    ident.gauge = EM.platform_gauge(em)
     ident.notes.update(idle_joint_notes(em, data))
     idx = ident.identifiable
     if int(obj.observed.sum()) <= len(idx):

@@ -17,6 +17,8 @@ Kinds and axes:
   theta, alpha (rad), d, a (m).
 * ``twist``: component of a POE joint twist in S (element ``q1..q4``); axes vx vy vz (m for
   revolute joints, unitless for prismatic ones), wx wy wz (unitless).
+* measured targets (element ``target1``, ...): ``point`` x y z (m, position in T) for a
+  reflector, ``placement`` tx..rz (right twist of the pose in T) for a 6-DoF probe.
 """
 
 from __future__ import annotations
@@ -66,6 +68,9 @@ class Parameter:
     def describe(self) -> str:
         """Words for reports: ``"x of A_3 (universal joint of leg 3, in H)"``."""
         e, k, a = self.element, self.kind, self.axis
+        if e.startswith("target"):
+            what = f"{a} of the position" if k == "point" else _DESCR.get(a, a)
+            return f"{what} of measured {e} in T"
         if k == "point":
             side = "universal joint" if e[0] == "A" else "spherical joint"
             frame = "H" if e[0] == "A" else "T"

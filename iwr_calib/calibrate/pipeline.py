@@ -227,32 +227,49 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
 
 # ----------------------------------------------------------------------------- validate
 def validate_file(data_path: str, calibration: str | None = None, *, robot: str | None = None,
-                  units: str = "si") -> dict:
+                  units: str = "si", targets: str | None = None) -> dict:
     """Before/after accuracy on measured data: ``{"before", "after", "unclosed_rows"}`` (SI statistics).
 
-    "before" is the nominal robot with the measurement frame registered in closed form; "after"
-    the calibrated robot (None without a calibration).
+    "before" is the nominal robot with the measurement frame (and the target placements)
+    registered in closed form; "after" the calibrated robot (None without a calibration).  With
+    measured targets the statistics pool every target and ``targets`` gives them per target.
     """
-    from iwr_calib.calibrate.registration import register_base
-    from iwr_calib.calibrate.validate import pose_errors, summarize
+    from iwr_calib.calibrate.validate import before_after
     from iwr_calib.measure.load import load_dataset
 
     cal = load_calibration_file(calibration)
     rob = robot_for(robot, cal)
-    data = load_dataset(data_path, rob, units, need_pose=True)
+    declared = _targets(targets)
+    if cal is not None and cal.geometry.n_targets:
+        declared = calibration_targets(cal)
+    data = load_dataset(data_path, rob, units, need_pose=True, targets=declared)
     with about(data_path):
-        g0 = rob.geometry.copy(base=register_base(rob.geometry, data.q, data.legs, data.position))
-    stages = [("before", g0)] + ([("after", cal.geometry)] if cal is not None else [])
-    ba: dict = {"before": None, "after": None}
+        ba = before_after(rob.geometry, None if cal is None else cal.geometry, data)
     unclosed: dict = {"before": [], "after": None}
-    for stage, geom in stages:
-        err = pose_errors(geom, data)
-        ba[stage] = summarize(err)
-        unclosed[stage] = [int(r) for r in data.rows[~err["converged"]]]
-        which = "the nominal robot" if stage == "before" else "the calibrated robot"
-        warn_rows(data_path, unclosed[stage], f"{UNCLOSED.replace('closed', 'closed with ' + which, 1)}; "
-                  "pose left out of the statistics")
+    for stage in ("before", "after"):
+        if ba[stage] is None:
+            continue
+        n_bad = ba[stage]["n_poses"] - ba[stage]["n_closed"]
+        unclosed[stage] = []
+        if n_bad:
+            from iwr_calib.model import kinematics as K
+
+            geom = rob.geometry if stage == "before" else cal.geometry
+            ok = K.tool_poses(geom.copy(base=np.eye(4)), data.q, data.legs, raise_on_failure=False).converged
+            unclosed[stage] = [int(r) for r in data.rows[~ok]]
+            which = "the nominal robot" if stage == "before" else "the calibrated robot"
+            warn_rows(data_path, unclosed[stage], f"{UNCLOSED.replace('closed', 'closed with ' + which, 1)}; "
+                      "pose left out of the statistics")
     return dict(ba, unclosed_rows=unclosed, n_poses=data.n, robot=rob.name)
+
+
+def calibration_targets(cal) -> tuple:
+    """The targets a loaded calibration knows (names, kinds, calibrated placements)."""
+    from iwr_calib.measure.targets import Target
+
+    g = cal.geometry
+    return tuple(Target(name=n, index=int(n[len("target"):]), kind=k, placement=g.targets[j], known=True)
+                 for j, (n, k) in enumerate(zip(g.target_names, g.target_kinds)))
 
 
 # ----------------------------------------------------------------------------- identifiability

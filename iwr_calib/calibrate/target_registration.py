@@ -163,3 +163,46 @@ def register_targets(geom, data, noise) -> tuple[np.ndarray, np.ndarray]:
         raise DataError("cannot register the measurement frame from these target readings (need 3 well-spread "
                         "poses)")
     return best[0], best[1]
+
+
+#: A measured tool frame this far from the nominal T (m, rad) is re-expressed in the nominal
+#: geometry before the fit; closer offsets are left to the fit (release 0.1's start).
+OFFSET_LIMITS = (5e-3, 0.02)
+
+
+def reexpress_tool(geom, P: np.ndarray):
+    """The same robot with its tool frame moved to ``T P``: ``B_i -> P^-1 B_i``, ``home -> home P``.
+
+    Every prediction of a point or frame fixed to the platform is unchanged; only what is
+    called "the tool" moves (e.g. to the reflector or probe the instrument sees).
+    """
+    Pinv = se3.inv(P)
+    B = geom.B @ Pinv[:3, :3].T + Pinv[:3, 3]
+    return geom.copy(B=B, home=geom.home @ P)
+
+
+def tool_offset(geom, data, noise) -> tuple[np.ndarray, np.ndarray]:
+    """``(T_M_S, P)`` for data of the tool itself: where the measured frame (full poses) or point
+    (positions) sits in the nominal T, with the measurement frame, in closed form."""
+    from iwr_calib.measure.dataset import Dataset
+    from iwr_calib.measure.targets import TargetData, default_target, with_targets
+
+    kind = "frame" if data.has_pose else "point"
+    tg = (default_target(1, kind),)
+    rot = data.T_M_T[:, None, :3, :3] if data.has_pose else np.full((data.n, 1, 3, 3), np.nan)
+    td = TargetData(tg, np.asarray(data.position)[:, None, :], np.array(rot))
+    base, P = register_targets(with_targets(geom, tg), Dataset(q=data.q, legs=data.legs, targets=td), noise)
+    return base, P[0]
+
+
+def registered_nominal(geom, data, noise):
+    """The nominal geometry with the measurement frame registered, and the tool re-expressed when
+    the measured frame or point is far from the nominal T (:data:`OFFSET_LIMITS`)."""
+    from iwr_calib.calibrate.registration import register_base
+
+    base, P = tool_offset(geom, data, noise)
+    far = (np.linalg.norm(P[:3, 3]) > OFFSET_LIMITS[0]
+           or np.linalg.norm(se3.log3(P[:3, :3])) > OFFSET_LIMITS[1])
+    if far:
+        return reexpress_tool(geom, P).copy(base=base)
+    return geom.copy(base=register_base(geom, data.q, data.legs, data.position))

@@ -20,6 +20,47 @@ from iwr_calib.calibrate.registration import register_base
 KEYS = ("legs_rms_m", "legs_max_m", "pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")
 
 
+def target_errors(geom: Geometry, data: Dataset) -> dict:
+    """Per-target errors of ``geom`` (carrying the targets of ``data``) on measured targets.
+
+    Returns ``converged (N,)`` and ``targets``: name -> ``position (N,)`` m (NaN where unseen or
+    unclosed), ``position_vectors (N, 3)`` (predicted minus measured, in M), ``rotation (N,)``
+    rad (frame targets; NaN otherwise).
+    """
+    td = data.targets
+    names = list(geom.target_names)
+    fk = K.tool_poses(geom, data.q, data.legs, raise_on_failure=False)
+    out: dict = {"converged": fk.converged, "targets": {}, "predicted": fk.T_M_T}
+    for k, tg in enumerate(td.targets):
+        j = names.index(tg.name)
+        Tk = fk.T_M_T @ geom.targets[j]
+        dp = Tk[:, :3, 3] - td.position[:, k]
+        ok = fk.converged & td.seen[:, k]
+        dp[~ok] = np.nan
+        rot = np.full(data.n, np.nan)
+        if tg.kind == "frame":
+            Rm = np.where(ok[:, None, None], td.rotation[:, k], np.eye(3))
+            rot = np.where(ok, se3.rotation_error(Tk[:, :3, :3], Rm), np.nan)
+        out["targets"][tg.name] = {"position": np.linalg.norm(dp, axis=1), "position_vectors": dp, "rotation": rot}
+    return out
+
+
+def summarize_targets(err: dict) -> dict:
+    """Pooled statistics (the keys of :func:`summarize`) and ``targets``: name -> the same per target."""
+    ok = err["converged"]
+    rms, mx = finite_rms, finite_max
+    per = {}
+    for name, e in err["targets"].items():
+        per[name] = {"pos_rms_m": rms(e["position"]), "pos_max_m": mx(e["position"]),
+                     "rot_rms_rad": rms(e["rotation"]), "rot_max_rad": mx(e["rotation"]),
+                     "n_seen": int(np.isfinite(e["position"]).sum())}
+    pos = np.concatenate([e["position"] for e in err["targets"].values()])
+    rot = np.concatenate([e["rotation"] for e in err["targets"].values()])
+    return {"legs_rms_m": None, "legs_max_m": None, "pos_rms_m": rms(pos), "pos_max_m": mx(pos),
+            "rot_rms_rad": rms(rot), "rot_max_rad": mx(rot), "n_poses": int(len(ok)), "n_closed": int(ok.sum()),
+            "targets": per}
+
+
 def pose_errors(geom: Geometry, data: Dataset, reference: np.ndarray | None = None) -> dict:
     """Per-pose errors of ``geom`` on ``data`` (reference poses default to the measured ones).
 
@@ -71,10 +112,31 @@ def summarize(err: dict) -> dict:
 
 def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, *, register: bool = True,
                  reference: np.ndarray | None = None) -> dict:
-    """``{"before": stats, "after": stats}`` (after is None without a calibrated geometry)."""
+    """``{"before": stats, "after": stats}`` (after is None without a calibrated geometry).
+
+    With measured targets (``data.targets``) "before" is the nominal robot with the measurement
+    frame and the target placements registered in closed form, and the statistics are those
+    of :func:`summarize_targets`.
+    """
+    if data.has_targets:
+        from iwr_calib.calibrate.target_registration import register_targets
+        from iwr_calib.measure.dataset import LASER_TRACKER
+        from iwr_calib.measure.targets import with_targets
+
+        g0 = with_targets(nominal, data.targets.targets)
+        if register:
+            base, P = register_targets(g0, data, LASER_TRACKER)
+            g0 = g0.copy(base=base, targets=P)
+        out = {"before": summarize_targets(target_errors(g0, data)), "after": None}
+        if calibrated is not None:
+            out["after"] = summarize_targets(target_errors(calibrated, data))
+        return out
     g0 = nominal
     if register and (data.has_position or data.has_pose):
-        g0 = nominal.copy(base=register_base(nominal, data.q, data.legs, data.position))
+        from iwr_calib.calibrate.target_registration import registered_nominal
+        from iwr_calib.measure.dataset import LASER_TRACKER
+
+        g0 = registered_nominal(nominal, data, LASER_TRACKER)
     out = {"before": summarize(pose_errors(g0, data, reference)), "after": None}
     if calibrated is not None:
         out["after"] = summarize(pose_errors(calibrated, data, reference))

@@ -38,7 +38,10 @@ def load_dataset(path: str, robot, units: str = "si", need_pose: bool = False, t
     into poses (a row that gives none is an error naming that row).  ``need_pose``: the file must
     hold measured poses, positions or wire lengths.  ``targets`` (declared targets, e.g. from
     :func:`iwr_calib.measure.targets.load_targets`) or indexed target columns make a dataset of
-    measured targets (:func:`target_data`).
+    measured targets (:func:`target_data`).  Without them, plain ``x,y,z[,qx..qw]`` columns (or
+    wire lengths) measure the tool frame T: the instrument's frame or point *is* the tool, and the
+    calibration estimates its offset from the nominal T in closed form
+    (:func:`iwr_calib.calibrate.target_registration.tool_offset`).
     """
     meas = read_measurements(path, units=units, ranges=robot.ranges)
     td = target_data(path, meas, targets, units)
@@ -86,7 +89,7 @@ def target_data(path, meas, targets=None, units: str = "si"):
     file), or None: then indexed columns declare unknown targets (frames when they have
     quaternion columns).  Returns a :class:`~iwr_calib.measure.targets.TargetData`, or None when
     the file holds no indexed target columns and no targets are declared (the tool frame T itself
-    is measured, release 0.1's contract).
+    is measured).
     """
     from iwr_calib.measure.targets import TargetData, default_target
     from iwr_calib.model import se3
