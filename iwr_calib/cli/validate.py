@@ -18,7 +18,7 @@ def run(args) -> int:
     import json
 
     from iwr_calib.calibrate.pipeline import validate_file
-    from iwr_calib.present.tables import format_before_after
+    from iwr_calib.present.tables import format_before_after, format_targets
 
     res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units)
     if args.json:
@@ -27,4 +27,7 @@ def run(args) -> int:
         print(f"validation on {res['n_poses']} poses of {args.data} (before: nominal '{res['robot']}' with the "
               "base registered)")
         print(format_before_after(res))
+        per = (res["after"] or res["before"]).get("targets")
+        if per:
+            print(format_targets(res))
     return 0

@@ -35,3 +35,15 @@ def format_before_after(ba: dict, thesis: dict | None = None) -> str:
             line += f" {tb if tb is not None else '-':>14} {ta if ta is not None else '-':>13}"
         lines.append(line)
     return "\n".join(lines)
+
+
+def format_targets(ba: dict) -> str:
+    """Per-target position errors (mm) before/after, from :func:`iwr_calib.calibrate.validate.summarize_targets`."""
+    names = list((ba["after"] or ba["before"])["targets"])
+    lines = [f"{'per target':24s} {'before rms':>12s} {'after rms':>12s} {'after max':>12s} {'seen':>6s}"]
+    for name in names:
+        b = (ba["before"] or {}).get("targets", {}).get(name, {})
+        a = (ba["after"] or {}).get("targets", {}).get(name, {})
+        lines.append(f"{name + ' (mm)':24s} {_mm(b.get('pos_rms_m')):>12s} {_mm(a.get('pos_rms_m')):>12s} "
+                     f"{_mm(a.get('pos_max_m')):>12s} {(a or b).get('n_seen', 0):>6d}")
+    return "\n".join(lines)
