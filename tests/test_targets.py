@@ -136,3 +136,71 @@ def test_plain_columns_of_a_far_reflector_or_probe_reach_the_noise_limit(pose):
     pred = K.tool_poses(cal.geometry, cfg.q[50:], cfg.legs[50:]).T_M_T
     rms = np.sqrt(np.mean(np.sum((pred[:, :3, 3] - X[50:, :3, 3]) ** 2, 1)))
     assert rms < 3 * sigma, rms            # release 0.1: 1.5 mm residuals / "the fit diverged"
+
+
+def _random_setup(seed, kinds, n=80):
+    rng = np.random.default_rng(seed)
+    tg, P = [], []
+    for k, kind in enumerate(kinds, start=1):
+        tg.append(TG.default_target(k, kind))
+        d = rng.normal(size=3)
+        axis = rng.normal(size=3)
+        angle = np.pi * rng.uniform(0.5, 1.0) if kind == "frame" else 0.0
+        P.append(se3.exp6(np.concatenate([0.5 * rng.uniform(0.3, 1.0) * d / np.linalg.norm(d),
+                                          angle * axis / np.linalg.norm(axis)])))
+    em = EM.make_error_model("full", ROBOT.geometry, ROBOT.config)
+    theta = rng.normal(0, 3e-4, em.n)
+    # the tracker 3 m away, rotated by 120 degrees
+    axis = rng.normal(size=3)
+    theta[:6] = np.concatenate([3.0 * axis / np.linalg.norm(axis), np.radians(120) * axis / np.linalg.norm(axis)])
+    truth = em.geometry(theta)
+    cfg = sample_configurations(ROBOT.geometry, ROBOT.ranges, n, seed)
+    T = K.tool_poses(truth, cfg.q, cfg.legs).T_M_T
+    return rng, tuple(tg), np.array(P), truth, cfg, T
+
+
+@pytest.mark.parametrize("seed,kinds", [(21, ("point", "frame")), (22, ("point", "point", "frame", "point"))])
+def test_random_targets_reach_the_linearised_noise_limit_and_the_truth_started_fit(seed, kinds):
+    from iwr_calib.calibrate.identify import _Fitter, calibrate, error_model_of
+    from iwr_calib.measure.dataset import Noise
+
+    rng, tg, P, truth, cfg, T = _random_setup(seed, kinds)
+    sigma = 5e-6
+    noise = Noise(position=sigma, rotation=sigma, leg=sigma)
+    n_id = 50
+    td = TG.observe(T[:n_id], tg, P, sigma_p=sigma, sigma_r=sigma, missing=0.2, rng=rng)
+    data = Dataset(q=cfg.q[:n_id], legs=cfg.legs[:n_id], targets=td)
+    cal = calibrate(ROBOT, data, model="full", noise=noise, reject_outliers=False)
+    held = TG.TargetData(tg, np.stack([(T[n_id:] @ P[k])[:, :3, 3] for k in range(len(tg))], 1),
+                         np.stack([(T[n_id:] @ P[k])[:, :3, :3] for k in range(len(tg))], 1))
+    hd = Dataset(q=cfg.q[n_id:], legs=cfg.legs[n_id:], targets=held)
+
+    def held_out_rms(geom):
+        from iwr_calib.calibrate.validate import target_errors
+
+        e = np.concatenate([v["position"] for v in target_errors(geom, hd)["targets"].values()])
+        return float(np.sqrt(np.mean(e**2)))
+
+    rms = held_out_rms(cal.geometry)
+    # noise limit: the linearised covariance of the fit propagated to the held-out targets
+    em = error_model_of(cal)
+    idx = cal.identifiability.identifiable
+    J = Objective(data, "forward", noise).jacobian(em, cal.theta)[:, idx]
+    Jh = Objective(hd, "forward", noise).jacobian(em, cal.theta)[:, idx]
+    C = np.linalg.inv(J.T @ J)
+    var = np.einsum("ij,jk,ik->i", Jh, C, Jh) * sigma**2        # per held-out residual
+    pos_rows = np.concatenate([np.r_[j:j + 3] for j in np.cumsum([0] + [t.dim for t in tg])[:-1]])
+    per_pose = sum(t.dim for t in tg)
+    mask = np.zeros(per_pose, bool)
+    mask[pos_rows] = True
+    limit = np.sqrt(np.sum(var[np.tile(mask, hd.n)]) / (hd.n * len(tg)))
+    assert rms < 1.2 * limit, (rms, limit)
+    # the same optimum as a fit started at the truth (nominal = the true robot and placements)
+    fitter = _Fitter(Objective(data, "forward", noise), em, idx)
+    from iwr_calib.calibrate.errormodels import tangent_between
+    start = np.zeros(em.n)
+    g_true = TG.with_targets(truth, tg).copy(targets=P)
+    d = tangent_between(em.nominal, g_true)     # full model: the tangent is the parameter vector
+    start[:] = d
+    theta_t, _ = fitter.lm(start)
+    assert abs(held_out_rms(em.geometry(theta_t)) - rms) < 0.02 * rms

@@ -120,6 +120,13 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
         sv = np.maximum(sv, sv[0] * 1e-12)
         M = Vt.T / sv                                   # x = x0 + M z
         half_z = np.abs(sv[:, None] * Vt) @ half_x
+        if fitter.obj.kind == "forward":
+            # forward kinematics of far-off members do not close (and cost 50 Newton steps each):
+            # keep the box a few times around the linearised optimum z* = -U^T r0 of the start,
+            # which the closed-form registration puts within the robot's errors
+            U = J0 @ M
+            r0 = fitter.obj.residuals(em.geometry(theta0))
+            half_z = np.minimum(half_z, 3.0 * np.abs(U.T @ r0) + 3.0)
         lo, hi = -half_z, half_z
     else:
         M = None
@@ -127,6 +134,7 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
     npop = opts.population or 10 * D
     rng = np.random.default_rng(opts.seed)
     init = rng.uniform(lo, hi, size=(npop, D))
+    init[0] = np.clip(0.0 if M is not None else x0, lo, hi)     # the start itself is a member
     cost_chunk = PopulationCost(fitter, theta0)
     evaluate = RowMap(cost_chunk, opts.workers, chunks=opts.chunks)
 

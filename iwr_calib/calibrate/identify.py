@@ -35,6 +35,9 @@ from iwr_calib.calibrate.registration import register_base
 
 METHODS = ("lm", "de", "de+lm", "mcmc")
 
+#: Generations of the DE stage of ``de+lm`` unless stated: DE explores, LM polishes.
+DE_LM_GENERATIONS = 100
+
 
 @dataclass
 class Calibration:
@@ -385,7 +388,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     fitter = _Fitter(obj, em, idx, prior_std)
     history: list = []
     if method in ("de", "de+lm"):
-        theta, _ = _de(fitter, theta, de or DEOptions(), progress, history)
+        theta, _ = _de(fitter, theta, de or DEOptions(maxiter=DE_LM_GENERATIONS if method == "de+lm" else 3000),
+                       progress, history)
     if method in ("lm", "de+lm"):
         theta, res = fitter.lm(theta)
     # outliers: robust (soft-L1) refit, explicit test on studentized residuals, refit without them

@@ -202,6 +202,10 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     de.seed = seed
     if generations:
         de.maxiter = generations
+    elif method == "de+lm":
+        from iwr_calib.calibrate.identify import DE_LM_GENERATIONS
+
+        de.maxiter = DE_LM_GENERATIONS
     de.workers = workers
     with about(data_path):
         cal = calibrate(rob, data, model=model, objective=objective, method="lm" if method == "mcmc" else method,
