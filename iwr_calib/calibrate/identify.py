@@ -31,7 +31,6 @@ from iwr_calib.errors import DataError, UserError
 from iwr_calib.model.geometry import Geometry
 from iwr_calib.calibrate.identifiability import Identifiability, analyse
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise, Objective
-from iwr_calib.calibrate.registration import register_base
 
 METHODS = ("lm", "de", "de+lm", "mcmc")
 

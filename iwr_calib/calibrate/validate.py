@@ -15,7 +15,6 @@ from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.model.geometry import Geometry
 from iwr_calib.calibrate.objectives import Dataset
-from iwr_calib.calibrate.registration import register_base
 
 KEYS = ("legs_rms_m", "legs_max_m", "pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")
 
