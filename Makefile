@@ -25,6 +25,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
+	$(PY) benchmarks/bench_targets.py
 
 mutants: $(STAMP)
 	$(PY) tools/mutants.py -n $${MUTANTS:-90} --json out/mutants.json

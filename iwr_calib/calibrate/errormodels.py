@@ -223,6 +223,19 @@ class FullModel(ErrorModel):
         return apply_tangent(self.nominal.copy(targets=np.zeros((0, 4, 4)), target_kinds=(), target_names=()),
                              theta)
 
+    def tangent_jacobian(self, theta: np.ndarray, step: float = 1e-6) -> np.ndarray:
+        """d(full tangent)/d(theta), exact: the parameters are the tangent, so it is the identity
+        but for the right Jacobian of exp6 on each placement twist (``pin.Jexp6``)."""
+        import pinocchio as pin
+
+        theta = np.asarray(theta, dtype=float)
+        J = np.eye(self.n)
+        blocks = [T_BASE, *T_JOINT, T_TIP]
+        blocks += [sl for sl, k in zip(target_slices(self.nominal), self.nominal.target_kinds) if k == "frame"]
+        for sl in blocks:
+            J[sl, sl] = pin.Jexp6(theta[sl])
+        return J
+
 
 def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
     """Rz(theta) Tz(d) Tx(a) Rx(alpha), broadcast over leading dimensions."""

@@ -142,16 +142,20 @@ def observability_indices(s: np.ndarray, m: int) -> dict:
 
 
 def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8,
-            fixed: list[int] | tuple[int, ...] = ()) -> Identifiability:
+            fixed: list[int] | tuple[int, ...] = (), n_rows: int | None = None) -> Identifiability:
     """Identifiability from the Jacobian ``J (m, n)`` of the weighted residuals.
 
-    ``fixed``: parameters known beforehand (e.g. a target placement given as known): held at
-    nominal and reported as such, they take no part in the analysis.
+    ``J`` may also be a triangular factor R of the Jacobian (``R^T R = J^T J``, e.g. from a
+    chunked QR of many poses) with ``n_rows`` the Jacobian's number of rows: the column norms,
+    singular values and right singular vectors are the same.  ``fixed``: parameters known
+    beforehand (e.g. a target placement given as known): held at nominal and reported as such,
+    they take no part in the analysis.
     """
     if fixed:
-        return _analyse_with_fixed(J, parameters, rtol, sorted(set(fixed)))
+        return _analyse_with_fixed(J, parameters, rtol, sorted(set(fixed)), n_rows)
     J = np.array(J, dtype=float)
     m, n = J.shape
+    m_rows = m if n_rows is None else int(n_rows)
     norms = np.linalg.norm(J, axis=0)
     # columns that are zero up to round-off (a joint that never moves, a point on an axis) are
     # exactly zero: scaling them to unit norm would turn round-off into rank
@@ -188,13 +192,13 @@ def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8
     cond = float(s_id[0] / s_id[-1]) if len(s_id) and s_id[-1] > 0 else float("inf")
     return Identifiability(parameters=tuple(parameters), rank=rank, singular_values=s_full, condition_number=cond,
                            identifiable=ident, dropped=dropped_sorted, null_space=N_phys, column_norms=norms,
-                           observability=observability_indices(s_id, m), rtol=rtol)
+                           observability=observability_indices(s_id, m_rows), rtol=rtol)
 
 
-def _analyse_with_fixed(J, parameters, rtol, fixed) -> Identifiability:
+def _analyse_with_fixed(J, parameters, rtol, fixed, n_rows=None) -> Identifiability:
     n = len(parameters)
     free = [i for i in range(n) if i not in fixed]
-    sub = analyse(np.asarray(J)[:, free], tuple(parameters[i] for i in free), rtol)
+    sub = analyse(np.asarray(J)[:, free], tuple(parameters[i] for i in free), rtol, n_rows=n_rows)
     dropped = sorted(fixed + [free[i] for i in sub.dropped])
     N = np.zeros((n, len(dropped)))
     for j, d in enumerate(dropped):

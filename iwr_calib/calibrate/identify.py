@@ -200,6 +200,48 @@ def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noi
     return rank, per_pose, rank // per_pose + 1
 
 
+#: Above this many poses the analysis, the outlier test and the covariance work on chunks.
+LARGE = 5000
+
+
+def _factor(obj: Objective, em: EM.ErrorModel, theta: np.ndarray, cols) -> np.ndarray:
+    """Triangular factor R of the Jacobian columns ``cols`` (``R^T R = J^T J``), poses in chunks."""
+    from iwr_calib.calibrate.lm import chunks, factor
+
+    g = em.geometry(theta)
+    T = em.tangent_jacobian(theta)[:, cols]
+
+    def pieces():
+        for c in chunks(obj.data.n):
+            o = Objective(obj.data.subset(c), obj.kind, obj.noise)
+            yield o.tangent_jacobian(g) @ T, np.zeros(o.m)
+    return factor(pieces)[: len(cols), : len(cols)]
+
+
+def _scores_large(obj: Objective, em: EM.ErrorModel, theta: np.ndarray, keep: np.ndarray):
+    """Outlier scores of many poses: the largest residual of a pose over the robust (MAD) scale
+    of the kept poses' residuals (leverage is ~k/m and neglected).  ``(scores, residuals, sigma)``."""
+    r = obj.residuals(em.geometry(theta))
+    rr = r.reshape(obj.data.n, obj.per_pose)
+    sigma = max(_robust_scale(rr[keep].ravel()), _OUTLIER_SIGMA_FLOOR)
+    return np.max(np.abs(rr), axis=1) / sigma, r, sigma
+
+
+def _find_outliers_large(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, threshold: float,
+                         prior_std: np.ndarray | None = None):
+    """Outlier search of many poses: reject by :func:`_scores_large`, refit, until the set settles."""
+    ok = np.ones(obj.data.n, dtype=bool)
+    for _ in range(4):
+        z, _, _ = _scores_large(obj, em, theta, ok)
+        new_ok = z <= threshold
+        if np.array_equal(new_ok, ok):
+            break
+        ok = new_ok
+        sub = Objective(obj.data.subset(np.nonzero(ok)[0]), obj.kind, obj.noise)
+        theta, _ = _Fitter(sub, em, idx, prior_std).lm(theta)
+    return ok, theta
+
+
 class _Fitter:
     """Least squares on a subset ``idx`` of an error model's parameters."""
 
@@ -228,8 +270,37 @@ class _Fitter:
             J = self.obj.jacobian(self.em, self.full(x, theta0))[:, self.idx]
             return J if prior is None else np.vstack([J, np.diag(1.0 / prior)])
 
+        if loss == "linear":
+            return self._lm_chunked(theta0, max_nfev)
         res = least_squares(fun, theta0[self.idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
                             ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+        return self.full(res.x, theta0), res
+
+    def _lm_chunked(self, theta0: np.ndarray, max_nfev: int):
+        """Least squares by :func:`iwr_calib.calibrate.lm.levenberg_marquardt`: poses in chunks,
+        only the kept Jacobian columns, a TSQR factor instead of an SVD per iteration."""
+        from iwr_calib.calibrate.lm import chunks, levenberg_marquardt
+
+        obj, em, idx, prior = self.obj, self.em, self.idx, self.prior
+        parts = [obj] if obj.data.n <= 5000 else [Objective(obj.data.subset(c), obj.kind, obj.noise)
+                                                  for c in chunks(obj.data.n)]
+
+        def residuals(x):
+            self.nfev += 1
+            g = em.geometry(self.full(x, theta0))
+            r = np.concatenate([o.residuals(g) for o in parts])
+            return r if prior is None else np.concatenate([r, x / prior])
+
+        def pieces(x):
+            th = self.full(x, theta0)
+            g = em.geometry(th)
+            T = em.tangent_jacobian(th)[:, idx]
+            for o in parts:
+                yield o.tangent_jacobian(g) @ T, o.residuals(g)
+            if prior is not None:
+                yield np.diag(1.0 / prior), x / prior
+
+        res = levenberg_marquardt(residuals, pieces, theta0[idx], max_nfev=max_nfev)
         return self.full(res.x, theta0), res
 
 
@@ -362,9 +433,14 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     em, nominal, do_register = registered_error_model(robot, data, model, register, noise)
     obj = Objective(data, kind, noise)
     theta = em.zero()
-    J0 = obj.jacobian(em, theta)
     target_std, fixed = target_prior_and_fixed(em, data)
-    ident = analyse(J0, em.parameters, rtol=rtol, fixed=fixed)
+    if data.n > LARGE:
+        # the n x n triangular factor of J carries its singular values and right vectors: no
+        # (m x n) Jacobian in memory, cost linear in the poses
+        ident = analyse(_factor(obj, em, theta, np.arange(em.n)), em.parameters, rtol=rtol, fixed=fixed,
+                        n_rows=obj.m)
+    else:
+        ident = analyse(obj.jacobian(em, theta), em.parameters, rtol=rtol, fixed=fixed)
     ident.gauge = EM.platform_gauge(em)
     ident.notes.update(idle_joint_notes(em, data))
     idx = ident.identifiable
@@ -398,7 +474,16 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     # the test needs redundancy: at least two poses' worth of residuals beyond the parameters
     testable = data.n > 3 and obj.m - len(idx) >= 2 * obj.per_pose
     sigma = None
-    if testable:
+    if testable and data.n > LARGE:
+        ok, theta_t = _find_outliers_large(obj, em, idx, theta, outlier_threshold, prior_std)
+        z, r, sigma = _scores_large(obj, em, theta_t, ok)
+        if reject_outliers:
+            keep, theta = ok, theta_t
+        phys = _pose_residuals_physical(obj, r)
+        for j in np.nonzero(~ok)[0]:
+            outliers.append({"row": int(data.rows[j]), "score": float(z[j]), "rejected": bool(reject_outliers),
+                             "residuals": [float(x) for x in phys[j]], "units": units})
+    elif testable:
         ok, theta_t = _find_outliers(obj, em, idx, theta, outlier_threshold, prior_std)
         # scores and residuals of the fit without the outliers; with reject_outliers=False the
         # poses it leaves out are only flagged and the result keeps every pose
@@ -411,7 +496,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                              "residuals": [float(x) for x in phys[j]], "units": units})
     used = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
     r_used = used.residuals(em.geometry(theta))
-    J = used.jacobian(em, theta)[:, idx]
+    J = used.jacobian(em, theta)[:, idx] if used.data.n <= LARGE else _factor(used, em, theta, idx)[:len(idx), :len(idx)]
     if prior_std is not None:
         J = np.vstack([J, np.diag(1.0 / prior_std[idx])])
     dof = max(int(used.observed.sum()) - len(idx), 1)

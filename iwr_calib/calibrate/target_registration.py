@@ -21,6 +21,9 @@ from iwr_calib.model import se3
 
 _AXIS_POINTS = 0.1 * np.vstack([np.zeros(3), np.eye(3)])   # a frame target as 4 points (m)
 
+#: The closed-form start uses at most this many (evenly spread) poses.
+MAX_START_POSES = 1000
+
 
 def _point_rows(targets):
     """(target k, point offset in the target frame) for every virtual point."""
@@ -45,23 +48,25 @@ def _linear(A: np.ndarray, targets, rows) -> tuple[np.ndarray, list[np.ndarray]]
     n_pts = len(rows)
     n_unk = 27 * n_pts + 12
     eqs, rhs = [], []
+    I3 = np.eye(3)
     for j, (k, off) in enumerate(rows):
         y = _measured_points(targets, k, off)
         ok = np.all(np.isfinite(y), axis=1)
-        for i in np.nonzero(ok)[0]:
-            row = np.zeros((3, n_unk))
-            for a in range(3):
-                for b in range(3):
-                    row[:, 27 * j + 9 * a + 3 * b:27 * j + 9 * a + 3 * b + 3] = R_A[i, a, b] * np.eye(3)
-                row[:, 27 * n_pts + 3 * a:27 * n_pts + 3 * a + 3] = t_A[i, a] * np.eye(3)
-            row[:, 27 * n_pts + 9:] = np.eye(3)
-            eqs.append(row)
-            rhs.append(y[i])
+        n_ok = int(ok.sum())
+        if not n_ok:
+            continue
+        row = np.zeros((n_ok, 3, n_unk))
+        # y = sum_ab R_A[a, b] Z_ab + sum_a t_A[a] R[:, a] + t, with Z_ab = R[:, a] p_b (3 unknowns each)
+        row[:, :, 27 * j:27 * j + 27] = np.einsum("nab,ij->niabj", R_A[ok], I3).reshape(n_ok, 3, 27)
+        row[:, :, 27 * n_pts:27 * n_pts + 9] = np.einsum("na,ij->niaj", t_A[ok], I3).reshape(n_ok, 3, 9)
+        row[:, :, 27 * n_pts + 9:] = I3
+        eqs.append(row.reshape(3 * n_ok, n_unk))
+        rhs.append(y[ok].ravel())
     if not eqs:
         return None
     M, b = np.vstack(eqs), np.concatenate(rhs)
-    x, *_ = np.linalg.lstsq(M, b, rcond=None)
-    if np.linalg.matrix_rank(M) < n_unk - 1e-9:
+    x, _, rank, _ = np.linalg.lstsq(M, b, rcond=None)
+    if rank < n_unk:
         return None
     R = x[27 * n_pts:27 * n_pts + 9].reshape(3, 3).T          # columns R[:, a]
     U, _, Vt = np.linalg.svd(R)
@@ -132,12 +137,20 @@ def register_targets(geom, data, noise) -> tuple[np.ndarray, np.ndarray]:
     if ok.sum() < 3:
         raise DataError(f"cannot register the measurement frame: only {int(ok.sum())} poses could be closed "
                         "with the nominal geometry (need 3)")
-    A = fk.T_M_T[ok]
-    sub = targets.subset(np.nonzero(ok)[0])
-    for k, t in enumerate(sub.targets):
-        if not sub.seen[:, k].any():
+    closed = np.nonzero(ok)[0]
+    for k, t in enumerate(targets.targets):
+        if not targets.seen[closed, k].any():
             raise DataError(f"target {t.name} is never measured in these data (columns x{t.index},y{t.index},"
                             f"z{t.index} empty in every row): remove it from the targets file")
+    use = closed
+    if len(use) > MAX_START_POSES:      # a start needs a well-spread sample, not every pose
+        use = use[np.linspace(0, len(use) - 1, MAX_START_POSES).astype(int)]
+        for k in range(len(targets.targets)):   # and every target seen often enough in it
+            seen_k = closed[targets.seen[closed, k]]
+            if targets.seen[use, k].sum() < 50:
+                use = np.union1d(use, seen_k[:200])
+    A = fk.T_M_T[use]
+    sub = targets.subset(use)
     rows = _point_rows(sub)
     starts = []
     lin = _linear(A, sub, rows)
