@@ -1,4 +1,4 @@
-"""``iwr-calib export``: a calibrated robot as config YAML and URDF."""
+"""``iwr-calib export``: a calibrated (or the nominal) robot as config YAML, URDF, loops file and MJCF."""
 
 from __future__ import annotations
 
@@ -6,11 +6,12 @@ from iwr_calib.cli.common import add_common
 
 
 def add(sub) -> None:
-    s = sub.add_parser("export", help="calibrated robot as config YAML and URDF")
-    add_common(s, robot=False, units=False)
-    s.add_argument("calibration")
+    s = sub.add_parser("export", help="robot as config YAML, URDF, loops file and MJCF (MuJoCo), in frame M")
+    add_common(s, units=False)
+    s.add_argument("calibration", nargs="?", help="CAL.json to export (or --nominal)")
+    s.add_argument("--nominal", action="store_true", help="export the nominal robot of --robot (default iwr)")
     s.add_argument("--out", required=True, help="output directory")
-    s.add_argument("--name", help="file name stem (default from the calibration)")
+    s.add_argument("--name", help="file name stem (default from the calibration or the config)")
     s.set_defaults(func=run)
 
 
@@ -18,6 +19,7 @@ def run(args) -> int:
     from iwr_calib.cli.common import out_path
     from iwr_calib.deploy.export import export_calibration
 
-    for path in export_calibration(args.calibration, out_path(args.out), name=args.name, force=args.force):
+    for path in export_calibration(args.calibration, out_path(args.out), name=args.name, force=args.force,
+                                   nominal=args.nominal, robot=args.robot):
         print(f"wrote {path}")
     return 0

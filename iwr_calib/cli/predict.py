@@ -11,6 +11,8 @@ def add(sub) -> None:
     s.add_argument("input")
     s.add_argument("--out", required=True)
     s.add_argument("--calibration")
+    s.add_argument("--joints", action="store_true",
+                   help="add the 15 passive joint columns of the exported URDF/MJCF (rad), named as its joints")
     s.set_defaults(func=run)
 
 
@@ -19,6 +21,6 @@ def run(args) -> int:
     from iwr_calib.deploy.predict import predict_file
 
     pred = predict_file(args.input, out_path(args.out), calibration=args.calibration, robot=args.robot,
-                        units=args.units, force=args.force)
+                        units=args.units, force=args.force, joints=args.joints)
     print(f"predicted {pred.n - pred.n_failed} of {pred.n} tool poses (SI: m, quaternion xyzw) -> {pred.path}")
     return 3 if pred.n_failed else 0
