@@ -21,7 +21,7 @@ import pinocchio as pin
 import pytest
 
 import iwr_calib.cli as cli
-from iwr_calib.deploy.export import export_robot, exported_robot
+from iwr_calib.deploy.export import export_geometry, exported_robot
 from iwr_calib.measure.simulate import simulate, write_dataset
 from iwr_calib.model.config import ROBOTS_DIR, XACRO_PATH
 from iwr_calib.model.jointstate import joint_states
@@ -210,7 +210,7 @@ def test_target_frames_in_urdf_and_mjcf(robot, tmp_path):
         T[:3, :3] = pin.exp3(rng.normal(0, 0.5, 3))
         T[:3, 3] = rng.normal(0, 0.1, 3)
         targets.append((f"target{k + 1}", T))
-    paths = export_robot(geom, robot.config, tmp_path, "cell", targets=targets)
+    paths = export_geometry(geom, robot.config, tmp_path, "cell", targets=targets)
     assert [p.name for p in paths] == ["cell.yaml", "cell.urdf", "cell_loops.yaml", "cell.xml"]
     rob = exported_robot(geom, robot.config, "cell")
     conf = sample_configurations(geom, robot.ranges, 3, seed=1)

@@ -165,10 +165,18 @@ def robot_files(robot: "Robot", name: str, *, header: str = "", targets=()) -> d
 
 
 def export_robot(geom: Geometry, template: dict, out_dir: str | Path, name: str, *, header: str = "",
-                 force: bool = False, inputs=(), targets=()) -> list[Path]:
+                 force: bool = False, inputs=(), targets=()) -> tuple[Path, Path]:
+    """:func:`export_geometry`, returning only the config and URDF paths (the release 0.2 API)."""
+    paths = export_geometry(geom, template, out_dir, name, header=header, force=force, inputs=inputs,
+                            targets=targets)
+    return paths[0], paths[1]
+
+
+def export_geometry(geom: Geometry, template: dict, out_dir: str | Path, name: str, *, header: str = "",
+                    force: bool = False, inputs=(), targets=()) -> list[Path]:
     """Write ``<out_dir>/<name>.yaml`` (robot config), ``.urdf``, ``_loops.yaml`` and ``.xml`` (MJCF).
 
-    Returns the paths written (config first).  ``targets``: fixed target frames on the tool
+    Returns the paths written, in that order.  ``targets``: fixed target frames on the tool
     (see the module docstring).
     """
     from iwr_calib.model.robot import load_robot
@@ -259,5 +267,5 @@ def export_calibration(calibration: str | Path | None, out_dir: str | Path, *, n
     header = (f"Calibrated IWR geometry exported by iwr-calib from {cal.path.name}\n"
               f"model {cal.data.get('model')}, method {cal.data.get('method')}; SI units; load with "
               f"iwr_calib.load_robot(path)")
-    return export_robot(cal.geometry, cal.robot_config, out, name, header=header, force=force,
-                        inputs=[calibration], targets=targets)
+    return export_geometry(cal.geometry, cal.robot_config, out, name, header=header, force=force,
+                           inputs=[calibration], targets=targets)
