@@ -143,9 +143,10 @@ def test_export_calibration_with_offsets_and_default_name(robot, geom, tmp_path)
     cal.robot_name = "my iwr"          # the geometry is named "<robot_name>_calibrated"
     path = calfile.save_calibration(cal, tmp_path / "CAL.json")
     out = export.export_calibration(path, tmp_path / "out")
-    assert [p.name for p in out] == ["my_iwr_calibrated.yaml", "my_iwr_calibrated.urdf"]
+    stems = ("{}.yaml", "{}.urdf", "{}_loops.yaml", "{}.xml")  # config, URDF, loops, MJCF (issue 14)
+    assert [p.name for p in out] == [s.format("my_iwr_calibrated") for s in stems]
     _assert_same_geometry(load_robot(out[0]).geometry, geom, atol=1e-11)
     named = export.export_calibration(path, tmp_path / "out", name="cell-7")
-    assert [p.name for p in named] == ["cell-7.yaml", "cell-7.urdf"]
+    assert [p.name for p in named] == [s.format("cell-7") for s in stems]
     with pytest.raises(Exception, match="plain file name"):
         export.export_calibration(path, tmp_path / "out", name="../x")
