@@ -22,7 +22,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.calibrate.de import DEOptions, PopulationCost, _de, thesis_bounds  # noqa: F401 (re-exported)
@@ -31,6 +30,11 @@ from iwr_calib.errors import DataError, UserError
 from iwr_calib.model.geometry import Geometry
 from iwr_calib.calibrate.identifiability import Identifiability, analyse
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise, Objective
+
+from iwr_calib.calibrate.fitter import LARGE, _factor, _Fitter  # noqa: E402,F401  (re-exported)
+from iwr_calib.calibrate.outliers import (  # noqa: E402,F401  (re-exported)
+    _OUTLIER_SIGMA_FLOOR, _find_outliers, _find_outliers_large, _outlier_scores, _robust_scale, _scores_large,
+)
 
 METHODS = ("lm", "de", "de+lm", "mcmc")
 
@@ -68,117 +72,6 @@ class Calibration:
         return self.geometry.base
 
 
-def _robust_scale(r: np.ndarray) -> float:
-    mad = np.median(np.abs(r - np.median(r)))
-    return float(max(1.4826 * mad, 1e-12))
-
-
-#: Smallest robust residual scale used by the outlier test, in units of the stated noise: with
-#: noise-free data (residuals at rounding level) nothing below 0.6 stated sigmas is flagged.
-_OUTLIER_SIGMA_FLOOR = 0.1
-
-
-def _outlier_scores(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, keep: np.ndarray,
-                    prior_std: np.ndarray | None = None):
-    """Per-pose outlier scores at ``theta``: the largest standardized residual of each pose.
-
-    A pose's residual block r_i is standardized with the leverage block H_ii of the linearised
-    fit on the kept poses: ``(I - H_ii)^(-1/2) r_i`` for a kept pose, ``(I + H_ii)^(-1/2) r_i``
-    (prediction error) for one left out.  Both are N(0, sigma^2 I) for a clean pose and, by the
-    block-deletion identity, equal for a pose whichever way it is counted, however few redundant
-    poses there are.  sigma is the robust (MAD) scale of the kept poses' standardized residuals,
-    at least ``_OUTLIER_SIGMA_FLOOR``; a prior (``prior_std``) enters the leverage as extra rows.
-    Returns ``(scores (N,), residuals (m,), sigma)``.
-    """
-    n, k = obj.data.n, obj.per_pose
-    r = obj.residuals(em.geometry(theta))
-    J = obj.jacobian(em, theta)[:, idx]
-    rows = np.repeat(keep, k)
-    Jk = J[rows] if prior_std is None else np.vstack([J[rows], np.diag(1.0 / np.asarray(prior_std)[idx])])
-    _, s, Vt = np.linalg.svd(Jk, full_matrices=False)
-    good = s > (s[0] * 1e-10 if s.size else 0.0)
-    A = (J @ (Vt[good].T / s[good])).reshape(n, k, -1)
-    H = A @ np.swapaxes(A, 1, 2)                                    # (n, k, k) leverage blocks
-    M = np.where(keep[:, None, None], np.eye(k) - H, np.eye(k) + H)
-    w, U = np.linalg.eigh(M)
-    w = np.clip(w, 1e-6, None)
-    rr = r.reshape(n, k)
-    t = np.einsum("nij,nj,nkj,nk->ni", U, 1.0 / np.sqrt(w), U, rr)   # M^(-1/2) r_i
-    sigma = max(_robust_scale(t[keep].ravel()), _OUTLIER_SIGMA_FLOOR)
-    return np.max(np.abs(t), axis=1) / sigma, r, sigma
-
-
-def _find_outliers(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, threshold: float,
-                   prior_std: np.ndarray | None = None):
-    """``(kept mask, least-squares fit of the kept poses)``: the outlier search of :func:`calibrate`.
-
-    Each round proposes outliers with a robust (soft-L1) fit of the kept poses and then decides
-    with the least-squares fit without them: a pose is an outlier when its studentized score
-    (see :func:`_outlier_scores`) at that fit exceeds ``threshold``.  The proposal may be wrong
-    either way (a robust fit underestimates the scale, a gross outlier masks small ones); the
-    decision re-admits clean poses and catches what was missed, until the set settles.
-    """
-    data, kind, noise = obj.data, obj.kind, obj.noise
-    fits: dict = {}
-
-    def lsq(mask, starts):
-        """Least squares on the poses of ``mask``, the best of several starts (cached)."""
-        key = mask.tobytes()
-        if key not in fits:
-            sub = Objective(data.subset(np.nonzero(mask)[0]), kind, noise)
-            runs = [_Fitter(sub, em, idx, prior_std).lm(t0) for t0 in starts]
-            fits[key] = min(runs, key=lambda f: f[1].cost)[0]
-        return fits[key]
-
-    def enough(mask):
-        if mask.sum() * obj.per_pose <= len(idx):
-            raise DataError(f"{int((~mask).sum())} of {data.n} poses look like outliers; too few are left to "
-                            "calibrate (check the data and the stated noise)")
-
-    ok = np.ones(data.n, dtype=bool)
-    fits[ok.tobytes()] = theta
-    theta_t = theta
-    r_fit = np.median(np.abs(obj.residuals(em.geometry(theta))))
-    r_nom = obj.residuals(em.geometry(em.zero()))
-    if r_fit > 0.1 * np.median(np.abs(r_nom)):
-        # the fit has not explained the data: a gross outlier may have pulled it away; a robust fit
-        # from the nominal robot is the better start for the search when its residuals are smaller
-        theta_n, _ = _Fitter(obj, em, idx, prior_std).lm(em.zero(), loss="soft_l1",
-                                                         f_scale=3 * min(_robust_scale(r_nom), 1.0))
-        if np.median(np.abs(obj.residuals(em.geometry(theta_n)))) < r_fit:
-            theta_t = theta_n
-    for _ in range(6):
-        # proposal: robust fit of the kept poses, again on its own (smaller) scale until that
-        # settles; its scale is at most 3 stated sigmas, since a least-squares fit that absorbed
-        # small outliers inflates every residual and would hide them again
-        _, _, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
-        sub = Objective(data.subset(np.nonzero(ok)[0]), kind, noise)
-        theta_r = theta_t
-        for _ in range(4):
-            theta_r, _ = _Fitter(sub, em, idx, prior_std).lm(theta_r, loss="soft_l1", f_scale=3 * min(sigma, 1.0),
-                                                             max_nfev=30)
-            z, _, s_r = _outlier_scores(obj, em, idx, theta_r, ok, prior_std)
-            settled = s_r > 0.8 * sigma
-            sigma = s_r
-            if settled:
-                break
-        cand = z <= threshold
-        need = min(len(idx) // obj.per_pose + 2, data.n)
-        if cand.sum() < need:  # too many proposed: decide on the poses that fit best
-            cand = np.zeros(data.n, dtype=bool)
-            cand[np.argsort(z)[:need]] = True
-        # decision: least squares without the proposed outliers (from the robust fit and from the
-        # nominal robot, the start of a clean calibration)
-        theta_c = lsq(cand, (theta_r, em.zero()))
-        z, _, _ = _outlier_scores(obj, em, idx, theta_c, cand, prior_std)
-        new_ok = z <= threshold
-        enough(new_ok)
-        if np.array_equal(new_ok, cand):
-            return cand, theta_c
-        ok, theta_t = new_ok, theta_c
-    return ok, lsq(ok, (theta_t, em.zero()))
-
-
 def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noise, rtol: float):
     """``(rank, per_pose, need)``: the number of parameters plenty of poses would identify with the
     joints these data move (each over its span in the data), the residuals per pose and the
@@ -198,110 +91,6 @@ def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noi
     except (UserError, np.linalg.LinAlgError):
         return None
     return rank, per_pose, rank // per_pose + 1
-
-
-#: Above this many poses the analysis, the outlier test and the covariance work on chunks.
-LARGE = 5000
-
-
-def _factor(obj: Objective, em: EM.ErrorModel, theta: np.ndarray, cols) -> np.ndarray:
-    """Triangular factor R of the Jacobian columns ``cols`` (``R^T R = J^T J``), poses in chunks."""
-    from iwr_calib.calibrate.lm import chunks, factor
-
-    g = em.geometry(theta)
-    T = em.tangent_jacobian(theta)[:, cols]
-
-    def pieces():
-        for c in chunks(obj.data.n):
-            o = Objective(obj.data.subset(c), obj.kind, obj.noise)
-            yield o.tangent_jacobian(g) @ T, np.zeros(o.m)
-    return factor(pieces)[: len(cols), : len(cols)]
-
-
-def _scores_large(obj: Objective, em: EM.ErrorModel, theta: np.ndarray, keep: np.ndarray):
-    """Outlier scores of many poses: the largest residual of a pose over the robust (MAD) scale
-    of the kept poses' residuals (leverage is ~k/m and neglected).  ``(scores, residuals, sigma)``."""
-    r = obj.residuals(em.geometry(theta))
-    rr = r.reshape(obj.data.n, obj.per_pose)
-    sigma = max(_robust_scale(rr[keep].ravel()), _OUTLIER_SIGMA_FLOOR)
-    return np.max(np.abs(rr), axis=1) / sigma, r, sigma
-
-
-def _find_outliers_large(obj: Objective, em: EM.ErrorModel, idx, theta: np.ndarray, threshold: float,
-                         prior_std: np.ndarray | None = None):
-    """Outlier search of many poses: reject by :func:`_scores_large`, refit, until the set settles."""
-    ok = np.ones(obj.data.n, dtype=bool)
-    for _ in range(4):
-        z, _, _ = _scores_large(obj, em, theta, ok)
-        new_ok = z <= threshold
-        if np.array_equal(new_ok, ok):
-            break
-        ok = new_ok
-        sub = Objective(obj.data.subset(np.nonzero(ok)[0]), obj.kind, obj.noise)
-        theta, _ = _Fitter(sub, em, idx, prior_std).lm(theta)
-    return ok, theta
-
-
-class _Fitter:
-    """Least squares on a subset ``idx`` of an error model's parameters."""
-
-    def __init__(self, obj: Objective, em: EM.ErrorModel, idx: list[int], prior_std: np.ndarray | None = None):
-        self.obj, self.em, self.idx = obj, em, np.asarray(idx, dtype=int)
-        self.nfev = 0
-        # Gaussian prior N(0, prior_std^2) on the (kept) parameters, as extra residuals
-        self.prior = None if prior_std is None else np.asarray(prior_std, dtype=float)[self.idx]
-
-    def full(self, x: np.ndarray, base: np.ndarray) -> np.ndarray:
-        """Full parameter vector(s) with the kept entries set to ``x`` ((k,) or (P, k))."""
-        x = np.asarray(x, dtype=float)
-        th = np.array(np.broadcast_to(base, x.shape[:-1] + np.shape(base)), dtype=float)
-        th[..., self.idx] = x
-        return th
-
-    def lm(self, theta0: np.ndarray, loss: str = "linear", f_scale: float = 1.0, max_nfev: int = 100):
-        prior = self.prior
-
-        def fun(x):
-            self.nfev += 1
-            r = self.obj.residuals(self.em.geometry(self.full(x, theta0)))
-            return r if prior is None else np.concatenate([r, x / prior])
-
-        def jac(x):
-            J = self.obj.jacobian(self.em, self.full(x, theta0))[:, self.idx]
-            return J if prior is None else np.vstack([J, np.diag(1.0 / prior)])
-
-        if loss == "linear":
-            return self._lm_chunked(theta0, max_nfev)
-        res = least_squares(fun, theta0[self.idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
-                            ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
-        return self.full(res.x, theta0), res
-
-    def _lm_chunked(self, theta0: np.ndarray, max_nfev: int):
-        """Least squares by :func:`iwr_calib.calibrate.lm.levenberg_marquardt`: poses in chunks,
-        only the kept Jacobian columns, a TSQR factor instead of an SVD per iteration."""
-        from iwr_calib.calibrate.lm import chunks, levenberg_marquardt
-
-        obj, em, idx, prior = self.obj, self.em, self.idx, self.prior
-        parts = [obj] if obj.data.n <= 5000 else [Objective(obj.data.subset(c), obj.kind, obj.noise)
-                                                  for c in chunks(obj.data.n)]
-
-        def residuals(x):
-            self.nfev += 1
-            g = em.geometry(self.full(x, theta0))
-            r = np.concatenate([o.residuals(g) for o in parts])
-            return r if prior is None else np.concatenate([r, x / prior])
-
-        def pieces(x):
-            th = self.full(x, theta0)
-            g = em.geometry(th)
-            T = em.tangent_jacobian(th)[:, idx]
-            for o in parts:
-                yield o.tangent_jacobian(g) @ T, o.residuals(g)
-            if prior is not None:
-                yield np.diag(1.0 / prior), x / prior
-
-        res = levenberg_marquardt(residuals, pieces, theta0[idx], max_nfev=max_nfev)
-        return self.full(res.x, theta0), res
 
 
 def closable_subset(geometry: Geometry, data: Dataset, kind: str) -> tuple[Dataset, list[int]]:
