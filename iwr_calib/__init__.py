@@ -20,10 +20,29 @@ import os as _os
 
 # Small dense problems (a few hundred residuals, tens of parameters) are what this toolkit
 # solves; multi-threaded BLAS only adds contention on them (a 300x54 SVD took 0.35 s instead of
-# 3 ms with OpenBLAS threads on a busy 2-core machine).  Takes effect if numpy is not imported
-# yet; set the variables yourself to override.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+# 3 ms with OpenBLAS threads on a busy 2-core machine).  The variables take effect for BLAS
+# libraries loaded later; one already loaded (numpy imported first) is limited through
+# threadpoolctl.  Set any of the variables yourself to keep your own thread counts.
+_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+_user_set = any(_var in _os.environ for _var in _BLAS_VARS)
+for _var in _BLAS_VARS:
     _os.environ.setdefault(_var, "1")
+
+
+def _limit_loaded_blas() -> None:
+    """numpy imported before iwr_calib: its BLAS read the variables too early; limit it now."""
+    import sys
+
+    if _user_set or "numpy" not in sys.modules:
+        return
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return
+    threadpool_limits(limits=1, user_api="blas")  # stays in effect (not used as a context)
+
+
+_limit_loaded_blas()
 
 __version__ = "0.2.0"
 

@@ -22,8 +22,21 @@ from typing import Any
 
 from iwr_calib.errors import ConfigError, UserError
 
-__all__ = ["Spec", "Number", "Integer", "String", "Bool", "Vector", "ListOf", "Record", "Anything",
-           "check", "POSE", "LENGTH", "ANGLE"]
+__all__ = [
+    "ANGLE",
+    "LENGTH",
+    "POSE",
+    "Anything",
+    "Bool",
+    "Integer",
+    "ListOf",
+    "Number",
+    "Record",
+    "Spec",
+    "String",
+    "Vector",
+    "check",
+]
 
 
 def _show(value: Any, limit: int = 40) -> str:

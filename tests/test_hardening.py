@@ -290,3 +290,62 @@ def test_calibrated_file_passes_its_own_schema(base):
     cal = load_calibration(base["cal"])
     d = copy.deepcopy(cal.data)
     assert d["fit"]["n_used"] == 14
+
+
+# ----------------------------------------------------------------------------- start-up
+def test_compiled_kernel_one_signature_and_equal_to_numpy():
+    """The numba kernel: one compiled signature for read-only and writable inputs, same numbers as numpy."""
+    from iwr_calib.model import fastkin
+    from iwr_calib.model import kinematics as K
+
+    robot = load_robot("iwr")
+    ex = simulate(robot, n_identification=12, n_validation=1, noise=None, seed=5)
+    d = ex.identification
+    g = robot.geometry
+    q_ro = d.q.copy()
+    q_ro.setflags(write=False)
+    ref = K.leg_lengths(g, d.q, d.T_M_T)
+    a = fastkin.leg_lengths_population(g, q_ro, d.T_M_T, engine="numba")
+    b = fastkin.leg_lengths_population(g, d.q.copy(), np.array(d.T_M_T), engine="numba")
+    assert np.max(np.abs(a - ref)) < 1e-14 and np.max(np.abs(b - ref)) < 1e-14
+    from iwr_calib.model._legs_kernel import _legs_kernel
+
+    assert len(_legs_kernel.signatures) == 1, _legs_kernel.signatures
+    # small calls stay in numpy (numba is not worth importing for a 60-pose LM fit)
+    assert 12 < fastkin.MIN_COMPILED_WORK
+    with pytest.raises(ValueError, match="engine"):
+        fastkin.leg_lengths_population(g, d.q, d.T_M_T, engine="fortran")
+
+
+def test_blas_threads_limited_whatever_the_import_order():
+    import subprocess
+    import sys
+
+    code = ("import numpy; import iwr_calib; import scipy.linalg; from threadpoolctl import threadpool_info; "
+            "print(sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}))")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                                            "MKL_NUM_THREADS")}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip() == "[1]", out.stdout + out.stderr
+
+
+def test_urdf_cache_returns_the_xacro_expansion(tmp_path, monkeypatch):
+    from iwr_calib.model import robot as R
+    from iwr_calib.model.urdf_cache import cache_dir
+
+    monkeypatch.setenv("IWR_CALIB_CACHE_DIR", str(tmp_path / "cache"))
+    assert cache_dir() == tmp_path / "cache"
+    path = R.resolve_config("iwr")
+    fresh = R._expand_xacro_cached(str(path), path.stat().st_mtime)  # xacro itself
+    first = R.expand_urdf("iwr")
+    entries = list((tmp_path / "cache").glob("urdf-*.txt"))
+    assert first == fresh and len(entries) == 1
+    entries[0].write_text(fresh + "<!-- from the cache -->")  # the second call reads the entry
+    assert R.expand_urdf("iwr").endswith("<!-- from the cache -->")
+    cfg = tmp_path / "mine.yaml"
+    cfg.write_text(path.read_text())  # another config file: another key
+    R.expand_urdf(str(cfg))
+    assert len(list((tmp_path / "cache").glob("urdf-*.txt"))) == 2
+    monkeypatch.setenv("IWR_CALIB_CACHE_DIR", "off")
+    assert cache_dir() is None and R.expand_urdf("iwr") == fresh

@@ -4,7 +4,8 @@
 computes for a population geometry (leading dimension P) and N measured poses, in one compiled
 loop instead of a few dozen numpy calls on small 4x4 stacks -- the difference between minutes
 and seconds for 200,000 MCMC samples or a DE run.  Tests check it against the numpy version to
-round-off.  If numba is unavailable the numpy version is used.
+round-off.  If numba is unavailable, or the call is too small for the compiled kernel to pay off
+(:data:`MIN_COMPILED_WORK`), the numpy version is used; numba is imported only when needed.
 """
 
 from __future__ import annotations
@@ -15,71 +16,20 @@ import numpy as np
 
 from iwr_calib.model.geometry import Geometry
 
-try:  # pragma: no cover - exercised when numba is installed (it is a dependency)
-    import numba
-
-    _njit = numba.njit(cache=True, fastmath=False)
-except ImportError:  # pragma: no cover
-    numba = None
+#: Below this many pose evaluations (population size x poses) in a call the numpy version is used:
+#: importing numba and loading the compiled kernel (~0.4 s) would not pay off (a 60-pose LM fit
+#: makes ~30 calls of 0.6 ms each with numpy).
+MIN_COMPILED_WORK = 2000
 
 
-if numba is not None:
-
-    @_njit
-    def _compose(out, A, B):
-        for i in range(3):
-            for j in range(4):
-                s = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-                if j == 3:
-                    s += A[i, 3]
-                out[i, j] = s
-        out[3, 0] = 0.0
-        out[3, 1] = 0.0
-        out[3, 2] = 0.0
-        out[3, 3] = 1.0
-
-    @_njit
-    def _motion(out, kind, axis, value):
-        for i in range(4):
-            for j in range(4):
-                out[i, j] = 1.0 if i == j else 0.0
-        if kind == 0:  # prismatic
-            out[axis, 3] = value
-        else:
-            c = np.cos(value)
-            s = np.sin(value)
-            a = (axis + 1) % 3
-            b = (axis + 2) % 3
-            out[a, a] = c
-            out[a, b] = -s
-            out[b, a] = s
-            out[b, b] = c
-
-    @_njit
-    def _legs_kernel(base, placements, kinds, axes, offsets, tip, A, B, leg_off, q, T, out):
-        P = base.shape[0]
-        N = q.shape[0]
-        cur = np.empty((4, 4))
-        tmp = np.empty((4, 4))
-        mot = np.empty((4, 4))
-        for p in range(P):
-            for n in range(N):
-                for i in range(4):
-                    for j in range(4):
-                        cur[i, j] = base[p, i, j]
-                for k in range(4):
-                    _compose(tmp, cur, placements[p, k])
-                    _motion(mot, kinds[k], axes[k], q[n, k] + offsets[p, k])
-                    _compose(cur, tmp, mot)
-                _compose(tmp, cur, tip[p])
-                for leg in range(6):
-                    d2 = 0.0
-                    for i in range(3):
-                        a = tmp[i, 0] * A[p, leg, 0] + tmp[i, 1] * A[p, leg, 1] + tmp[i, 2] * A[p, leg, 2] + tmp[i, 3]
-                        b = (T[n, i, 0] * B[p, leg, 0] + T[n, i, 1] * B[p, leg, 1] + T[n, i, 2] * B[p, leg, 2]
-                             + T[n, i, 3])
-                        d2 += (b - a) * (b - a)
-                    out[p, n, leg] = np.sqrt(d2) - leg_off[p, leg]
+@functools.lru_cache(maxsize=1)
+def _kernel():
+    """The compiled kernel, or None when numba is not installed (imported on first need)."""
+    try:
+        from iwr_calib.model._legs_kernel import _legs_kernel
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return None
+    return _legs_kernel
 
 
 @functools.lru_cache(maxsize=64)
@@ -94,24 +44,38 @@ def _joint_codes(kinds: tuple, axis_names: tuple, axes_bytes: bytes):
 
 def _stacked(x: np.ndarray, nd: int, P: int) -> np.ndarray:
     x = np.asarray(x, dtype=float)
-    return np.ascontiguousarray(np.broadcast_to(x, (P,) + x.shape[-nd:]) if x.ndim == nd else x)
+    return _writable(np.broadcast_to(x, (P,) + x.shape[-nd:]) if x.ndim == nd else x)
 
 
-def leg_lengths_population(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
-    """Leg readings ``(P, N, 6)`` for a geometry population ``(P, ...)`` (or ``(N, 6)`` unstacked)."""
+def _writable(x) -> np.ndarray:
+    """C-contiguous, writable float64 (numba compiles read-only arrays as another signature)."""
+    return np.require(x, dtype=float, requirements=("C", "W"))
+
+
+def leg_lengths_population(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray, engine: str = "auto") -> np.ndarray:
+    """Leg readings ``(P, N, 6)`` for a geometry population ``(P, ...)`` (or ``(N, 6)`` unstacked), m.
+
+    ``engine``: ``"auto"`` (the compiled kernel from :data:`MIN_COMPILED_WORK` pose evaluations on,
+    numpy below), ``"numba"`` or ``"numpy"``.  Both give the same numbers to round-off.
+    """
     from iwr_calib.model import kinematics as K
 
+    if engine not in ("auto", "numba", "numpy"):
+        raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
     single = np.ndim(geom.base) == 2
-    if numba is None:
-        return K.leg_lengths(geom, q, T_M_T)
     P = 1 if single else np.shape(geom.base)[0]
+    n_poses = int(np.shape(np.atleast_2d(q))[0])
+    if engine == "numpy" or (engine == "auto" and P * n_poses < MIN_COMPILED_WORK):
+        return K.leg_lengths(geom, q, T_M_T)
+    kernel = _kernel()
+    if kernel is None:  # pragma: no cover
+        return K.leg_lengths(geom, q, T_M_T)
     kinds, axes = _joint_codes(geom.kinds, geom.axis_names, geom.axes.tobytes())
     if axes is None:
         return K.leg_lengths(geom, q, T_M_T)   # only +x/+y/+z joint axes are compiled
-    q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+    q = _writable(np.atleast_2d(q))
     out = np.empty((P, q.shape[0], 6))
-    _legs_kernel(_stacked(geom.base, 2, P), _stacked(geom.placements, 3, P), kinds, axes,
-                 _stacked(geom.joint_offsets, 1, P), _stacked(geom.tip, 2, P), _stacked(geom.A, 2, P),
-                 _stacked(geom.B, 2, P), _stacked(geom.leg_offsets, 1, P), q,
-                 np.ascontiguousarray(T_M_T, dtype=float), out)
+    kernel(_stacked(geom.base, 2, P), _stacked(geom.placements, 3, P), kinds, axes,
+           _stacked(geom.joint_offsets, 1, P), _stacked(geom.tip, 2, P), _stacked(geom.A, 2, P),
+           _stacked(geom.B, 2, P), _stacked(geom.leg_offsets, 1, P), q, _writable(T_M_T), out)
     return out[0] if single else out

@@ -70,7 +70,18 @@ def expand_urdf(config: str | Path = "iwr") -> str:
     """The URDF text of a robot config (built-in name or path), expanded by xacro."""
     path = resolve_config(config)
     read_config(path)  # validate first: xacro's own errors are obscure
-    return _expand_xacro_cached(str(path), path.stat().st_mtime)
+    return _urdf_text(path)
+
+
+def _urdf_text(path: Path) -> str:
+    """The expanded URDF of a (validated) config file, through the on-disk cache (start-up time)."""
+    from importlib.metadata import version
+
+    from iwr_calib import __version__
+    from iwr_calib.model.urdf_cache import cached_text
+
+    return cached_text("urdf", [XACRO_PATH, path, Path(__file__)], [__version__, version("xacro")],
+                       lambda: _expand_xacro_cached(str(path), path.stat().st_mtime))
 
 
 @dataclass(eq=False)
@@ -189,7 +200,7 @@ def load_robot(config: str | Path = "iwr") -> Robot:
     Raises :class:`~iwr_calib.errors.ConfigError` for a missing or malformed config.
     """
     cfg, path = read_config(config)
-    urdf = _expand_xacro_cached(str(path), path.stat().st_mtime)
+    urdf = _urdf_text(path)
     return robot_from_urdf(urdf, cfg, path)
 
 
