@@ -22,7 +22,10 @@ from iwr_calib.parallel import RowMap, Workers
 if TYPE_CHECKING:
     from iwr_calib.calibrate.identify import _Fitter
 
-__all__ = ["DEOptions", "PopulationCost", "thesis_bounds"]
+__all__ = ["DEOptions", "PopulationCost", "thesis_bounds", "THESIS_STOP_SS"]
+
+#: The thesis' DE stop rule SS < 1e-23 (mm^2, its leg lengths in mm), in m^2.
+THESIS_STOP_SS = 1e-23 * 1e-6
 
 
 @dataclass
@@ -31,8 +34,9 @@ class DEOptions:
 
     ``bound`` is the half-width of the search box per parameter in units of the model's
     scale (1 mm, 1 mrad): a scalar, or an array with one entry per model parameter (or per
-    identifiable parameter); the thesis used +/-0.5 for everything, which leaves some of its
-    own preset errors outside the box (angles up to 1.4 mrad, twist tilts of 0.02).
+    identifiable parameter); the thesis used +/-0.5 in its units (mm, degrees, unitless twist
+    components; ``bound="thesis"``, :func:`thesis_bounds`), a box that contains all of its preset
+    errors of Tables 3, 7 and 8 (``iwr-calib thesis`` counts them).
     ``population`` is the number of individuals (the thesis' NP). ``workers`` evaluates the
     population elsewhere: an int (forked processes), a ``concurrent.futures.Executor``, a
     ``dask.distributed.Client`` or a map-like ``map(func, chunks)`` (see
@@ -40,7 +44,9 @@ class DEOptions:
     worker slot), and the result is the same as with one process. ``whiten`` runs DE in
     coordinates whitened by the identification Jacobian at the start (the default; measured in
     ``benchmarks/``: poe60 with 100 noisy poses reaches the LM optimum in about 7 s, where plain
-    DE does not within 60 s).
+    DE does not within 60 s).  ``stop_ss`` stops when the best individual's sum of squared leg
+    residuals (the thesis' SS of Eqs. 30/36, unweighted, in m^2; inverse objective only) falls
+    below it; ``max_seconds`` stops after that wall time (checked once per generation).
     """
 
     strategy: str = "randtobest1bin"
@@ -55,13 +61,22 @@ class DEOptions:
     workers: Workers = 1
     chunks: int | None = None          # None: one chunk per worker (process, thread, Dask thread)
     whiten: bool = True
+    stop_ss: float | None = None       # m^2, the thesis' SS (inverse objective)
+    max_seconds: float | None = None
 
     @staticmethod
     def thesis() -> DEOptions:
-        """The thesis' preset (Ch. 4.1): DE/rand-to-best/1, F = 0.75, CR = 0.95, NP = 600, +/-0.5 bounds
-        in the thesis' units (mm for lengths, degrees for angles, unitless twist components)."""
-        return DEOptions(strategy="randtobest1bin", mutation=0.75, recombination=0.95, population=600, maxiter=40000,
-                         tol=0.0, atol=0.0, bound="thesis", whiten=False)
+        """The thesis' preset (Ch. 4.1 and Publication 2): DE/rand-to-best/1, F = 0.75, CR = 0.95, NP = 600,
+        +/-0.5 bounds in the thesis' units (mm for lengths, degrees for angles, unitless twist components),
+        G_max = 40000 and the stop SS < 1e-23.
+
+        Storn's DE code (the thesis' Matlab source) writes rand-to-best/1 as
+        ``x_i + F (best - x_i) + F (r1 - r2)``: that is scipy's ``currenttobest1bin`` (scipy's
+        ``randtobest1bin`` starts from a random member r0 instead of x_i).  The thesis' SS is in
+        mm^2 (its leg lengths are in mm): 1e-23 mm^2 = 1e-29 m^2.
+        """
+        return DEOptions(strategy="currenttobest1bin", mutation=0.75, recombination=0.95, population=600,
+                         maxiter=40000, tol=0.0, atol=0.0, bound="thesis", whiten=False, stop_ss=THESIS_STOP_SS)
 
 
 
@@ -146,6 +161,9 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
 
     gen = [0]
     t0 = time.perf_counter()
+    obj = fitter.obj
+    # weighted cost -> the thesis' SS in m^2 (inverse objective: residuals are leg errors / sigma_leg)
+    ss_scale = obj.noise.leg ** 2 if (opts.stop_ss is not None and obj.kind == "inverse") else None
 
     def callback(intermediate_result):
         gen[0] += 1
@@ -154,6 +172,9 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
             history.append({"generation": gen[0], "cost": f, "seconds": time.perf_counter() - t0})
         if progress:
             progress(gen[0], opts.maxiter, f)
+        if ss_scale is not None and f * ss_scale < opts.stop_ss:
+            return True
+        return opts.max_seconds is not None and time.perf_counter() - t0 > opts.max_seconds
 
     try:
         res = differential_evolution(cost, list(zip(lo, hi)), strategy=opts.strategy, mutation=opts.mutation,

@@ -1,7 +1,7 @@
 """The ``iwr-calib`` command line: the parser and the dispatch with its error contract.
 
 Commands (names and options are a contract): ``show``, ``simulate``, ``calibrate``,
-``predict``, ``compensate``, ``validate``, ``identifiability``, ``plan``, ``export``, ``report``, ``solidworks``, ``demo``;
+``predict``, ``compensate``, ``validate``, ``identifiability``, ``plan``, ``export``, ``report``, ``solidworks``, ``demo``, ``thesis``;
 each lives in its own module of :mod:`iwr_calib.cli`, parses its options, calls one library
 function and prints.
 
@@ -46,13 +46,13 @@ import sys
 import warnings
 
 from iwr_calib.cli import calibrate, compensate, demo, export, identifiability, predict, report, show, simulate, solidworks
-from iwr_calib.cli import plan, validate
+from iwr_calib.cli import plan, thesis, validate
 from iwr_calib.cli.common import Parser
 from iwr_calib.errors import UserError
 
 #: The command modules, in the order of ``--help``; each has ``add(subparsers)`` and ``run(args)``.
 COMMANDS = [show, simulate, calibrate, predict, compensate, validate, identifiability, plan, export, report, solidworks,
-            demo]
+            demo, thesis]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,28 @@
+"""``iwr-calib thesis``: the thesis' tables side by side with ours (thesis value, ours, difference, reason)."""
+
+from __future__ import annotations
+
+from iwr_calib.cli.common import count
+
+
+def add(sub) -> None:
+    s = sub.add_parser("thesis", help="the thesis' tables 1-15 side by side with ours (values, differences, reasons)")
+    s.add_argument("--json", action="store_true", help="print JSON (rows, Table 9 in both definitions, quoted numbers)")
+    s.add_argument("--seed", type=count(0, "seed"), default=0)
+    s.add_argument("--quick", action="store_true", help="skip the slow extras (figures); the numbers are the same")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+
+    from iwr_calib.thesis.tables import format_tables, thesis_tables
+
+    res = thesis_tables(seed=args.seed, quick=args.quick)
+    if args.json:
+        from iwr_calib.calibrate.calfile import _clean
+
+        print(json.dumps(_clean(res), indent=1))
+    else:
+        print(format_tables(res))
+    return 0

@@ -1,0 +1,192 @@
+"""The thesis' tables side by side with ours (``iwr-calib thesis``): thesis value, ours, difference, reason.
+
+:func:`thesis_tables` computes every number (nothing is typed but the thesis' printed values
+and the errata of ``/data/README.md``): Table 9 through :mod:`iwr_calib.thesis.table9`, Tables
+13-15 through :mod:`iwr_calib.thesis.solidworks`, the preset errors of Tables 3/7/8 against the
+thesis' DE box through :mod:`iwr_calib.calibrate.presets` and :func:`iwr_calib.calibrate.de.thesis_bounds`.
+Rows are in the thesis' units (mm, deg) since they sit next to its printed values; ``numbers``
+holds the SI values the README and docs quote (``docs/thesis_numbers.json``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["thesis_tables", "format_tables", "quoted_numbers"]
+
+MM, DEG = 1e3, 180.0 / math.pi
+_UNIT = {"m": ("mm", MM), "rad": ("deg", DEG)}
+
+
+def _row(table: str, item: str, thesis, ours, unit: str, reason: str, **extra) -> dict:
+    diff = None if thesis is None or ours is None else ours - thesis
+    return dict(table=table, item=item, unit=unit, thesis=thesis, ours=ours, difference=diff, reason=reason, **extra)
+
+
+def _box_rows() -> list[dict]:
+    from iwr_calib.calibrate import errormodels as EM
+    from iwr_calib.calibrate.de import thesis_bounds
+    from iwr_calib.calibrate.presets import thesis_errors
+    from iwr_calib.model.robot import load_robot
+
+    rows = []
+    for tables, robot, model in (("3/8", "thesis_dh", "dh54"), ("7/8", "iwr", "poe60")):
+        r = load_robot(robot)
+        em = EM.make_error_model(model, r.geometry, r.config)
+        ratio = np.abs(thesis_errors(em)) / thesis_bounds(em)
+        worst = em.parameters[int(np.argmax(ratio))].name
+        rows.append(_row(tables, f"preset errors outside the DE box +/-0.5 ({model}, {em.n} parameters)", None,
+                         int((ratio > 1).sum()), "count",
+                         f"all inside; the largest is {worst} at {ratio.max():.3f} of its half-width",
+                         largest_fraction=float(ratio.max())))
+    return rows
+
+
+def _table9_rows(t9: dict) -> list[dict]:
+    rows = []
+    th, cons, s = t9["thesis"], t9["thesis_consistency"], t9["settings"]
+    for q, unit in (("pos", "m"), ("rot", "rad")):
+        u, f = _UNIT[unit]
+        for col, k, ours_key in (("before", 0, "before_nominal"), ("after", 1, "after")):
+            c = cons[f"{q}_{col}"]
+            rnd, pre = s["random"][ours_key], s["preset"][ours_key]
+            verdict = ("as a true RMS it is impossible (max/sqrt(25) = "
+                       f"{c['least_true_rms'] * f:.4g} {u} > printed); as sqrt(sum)/N it fits "
+                       f"({c['least_sqrt_sum_over_n'] * f:.4g} <= printed <= {c['least_true_rms'] * f:.4g})") \
+                if not c["true_rms_possible"] and c["sqrt_sum_over_n_possible"] else \
+                f"consistent with both definitions (max/sqrt(25) = {c['least_true_rms'] * f:.4g} {u})"
+            rows.append(_row("9", f"{'position' if q == 'pos' else 'orientation'} 'RMS' {col}", th[f"{q}_rms_{unit}"][k] * f,
+                             rnd[f"{q}_thesis_{unit}"] * f, u,
+                             "thesis inconsistency: " + verdict + "; ours = random tolerance errors, sqrt(sum)/N"
+                             + (", nominal frame" if col == "before" else ""),
+                             ours_true_rms=rnd[f"{q}_rms_{unit}"] * f, preset_thesis_def=pre[f"{q}_thesis_{unit}"] * f,
+                             preset_true_rms=pre[f"{q}_rms_{unit}"] * f))
+            rows.append(_row("9", f"{'position' if q == 'pos' else 'orientation'} max {col}", th[f"{q}_max_{unit}"][k] * f,
+                             rnd[f"{q}_max_{unit}"] * f, u,
+                             ("our limitation: the thesis' random draw is unknown; tolerance-level errors give the "
+                              "same order" if col == "before" else
+                              "at the tracker's noise level (0.003 mm, 3e-6 rad per axis) in both"),
+                             preset=pre[f"{q}_max_{unit}"] * f))
+    return rows
+
+
+def _solidworks_rows(sw) -> list[dict]:
+    rows = []
+    floor = sw.noise_floor
+    for table, key, label in (("14", "legs_rms_m", "leg RMS"), ("14", "legs_max_m", "leg max"),
+                              ("15", "pos_rms_m", "position RMS"), ("15", "pos_max_m", "position max"),
+                              ("15", "rot_rms_rad", "orientation RMS"), ("15", "rot_max_rad", "orientation max")):
+        u, f = _UNIT[key.rsplit("_", 1)[1]]
+        for col in ("before", "after"):
+            ours = getattr(sw, col)[key] * f
+            if col == "before" and key.startswith("rot") and sw.thesis["before"][key] == 0.0:
+                why = "the thesis' 'before' orientations are Table 12's (zero by construction)"
+            elif col == "before":
+                why = ("ours: nominal model with the measurement frame registered (the frame offset is not a robot "
+                       "error); the thesis' 'before' (its nominal frame) is not reproduced")
+            else:
+                fk = {"legs_rms_m": "legs_rms_m", "pos_rms_m": "pos_rms_m", "rot_rms_rad": "rot_rms_rad"}.get(key)
+                why = (f"ours at the wire-rounding noise floor ({floor[fk] * f:.4g} {u})" if fk else
+                       "ours at the wire-rounding noise floor") + "; thesis DE stopped above it"
+            if table == "14" and col == "after":
+                why += "; erratum applied: pose 45 d5 'after' 556.13 is 516.13"
+            rows.append(_row(table, f"verification poses 26-45, {label} {col}", sw.thesis[col][key] * f, ours, u, why))
+    off = np.array(sw.base_xyz_m) * MM
+    rows.append(_row("13", "measurement frame {w} in S (x, y, z)", None, [round(float(v), 3) for v in off], "mm",
+                     "identified with the base; x = -1 mm is the thesis' assembly error of q2 "
+                     f"(rotation {sw.base_rotation_rad * DEG:.4f} deg)"))
+    idl = sw.identifiability
+    rows.append(_row("13", "identifiable parameters (full model, poses 1-25)", None, int(idl["rank"]), "count",
+                     f"of {idl['n_parameters']}: joints never moved: {', '.join(idl['joints_never_moved']) or 'none'}; "
+                     "Table 13 lists values for the 60 poe60 errors (Eq. 35) from the same 25 poses"))
+    for o in sw.outliers:
+        rows.append(_row("11", f"pose {o['pose']} rejected", None, None, "", "erratum (reading): " + o["explanation"]["text"]))
+    return rows
+
+
+_STATUS = [  # tables without a number computed here: what they are and where they are used
+    ("1", "nominal DH parameters", "input: robots/config (not recomputed)"),
+    ("2", "the 100 simulated poses", "our limitation: not transcribed; we draw seeded random poses in the same ranges"),
+    ("4/5/6", "DH identification (DE, MCMC)", "notebooks 02-03 (Table 5: our length errors 9x the thesis', "
+     "angles match; its standard deviations are exceeded by its own errors)"),
+    ("8", "b_t6z nominal 231.6", "erratum: a copy error for 0 (data README); errors unaffected"),
+    ("10", "P_e2 = (-130.92, -60) mm", "erratum: (-103.92, -60) mm (data README)"),
+    ("11", "leg numbering", "erratum: Table 11's leg i is Table 8's leg i+2 (data README)"),
+    ("12", "wire lengths", "input: data/solidworks_ch5.csv (0.01 mm rounding = our noise floor)"),
+]
+
+
+def quoted_numbers(t9: dict, sw) -> dict:
+    """The SI numbers the README/docs quote (``docs/thesis_numbers.json``); each key names its source."""
+    pre, rnd = t9["settings"]["preset"], t9["settings"]["random"]
+    return {
+        "table9_preset_before_registered_pos_rms_m": pre["before_registered"]["pos_rms_m"],
+        "table9_preset_before_nominal_pos_rms_m": pre["before_nominal"]["pos_rms_m"],
+        "table9_preset_before_nominal_pos_thesis_m": pre["before_nominal"]["pos_thesis_m"],
+        "table9_preset_after_pos_rms_m": pre["after"]["pos_rms_m"],
+        "table9_preset_after_vs_measured_pos_rms_m": pre["after_vs_measured"]["pos_rms_m"],
+        "table9_random_before_nominal_pos_rms_m": rnd["before_nominal"]["pos_rms_m"],
+        "table9_random_before_nominal_pos_thesis_m": rnd["before_nominal"]["pos_thesis_m"],
+        "table9_random_before_nominal_pos_max_m": rnd["before_nominal"]["pos_max_m"],
+        "table9_random_after_pos_thesis_m": rnd["after"]["pos_thesis_m"],
+        "solidworks_frame_offset_m": list(sw.base_xyz_m),
+        "solidworks_after_legs_rms_m": sw.after["legs_rms_m"],
+        "solidworks_noise_floor_legs_rms_m": sw.noise_floor["legs_rms_m"],
+        "solidworks_thesis_after_legs_rms_m": sw.thesis["after"]["legs_rms_m"],
+        "solidworks_thesis_after_legs_max_m": sw.thesis["after"]["legs_max_m"],
+    }
+
+
+def thesis_tables(seed: int = 0, quick: bool = False) -> dict:
+    """All rows and the quoted numbers (JSON-ready).  ``quick`` is accepted for the figures still to come
+    (it changes no number)."""
+    from iwr_calib.model.robot import load_robot
+    from iwr_calib.thesis.demo import limit_blas_threads
+    from iwr_calib.thesis.solidworks import reproduce
+    from iwr_calib.thesis.table9 import table9
+
+    robot = load_robot("iwr")
+    t9 = table9(robot, seed=seed)
+    with limit_blas_threads(1):
+        sw = reproduce(robot)
+    rows = _box_rows() + _table9_rows(t9) + _solidworks_rows(sw)
+    rows += [_row(t, item, None, None, "", why) for t, item, why in _STATUS]
+    rows.sort(key=lambda r: [int(x) for x in r["table"].split("/")[0:1]])
+    out = {"rows": rows, "table9": t9, "numbers": quoted_numbers(t9, sw), "seed": seed, "quick": quick,
+           "figures": []}
+    return out
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, list):
+        return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+    if isinstance(v, (int, np.integer)):
+        return str(v)
+    return f"{v:.4g}"
+
+
+def format_tables(res: dict) -> str:
+    """The rows as text, then Table 9 side by side in both definitions and both error settings."""
+    lines = [f"{'table':6s} {'item':52s} {'unit':5s} {'thesis':>10s} {'ours':>10s} {'diff':>10s}  reason"]
+    for r in res["rows"]:
+        lines.append(f"{r['table']:6s} {r['item'][:52]:52s} {r['unit']:5s} {_fmt(r['thesis']):>10s} "
+                     f"{_fmt(r['ours']):>10s} {_fmt(r['difference']):>10s}  {r['reason']}")
+    t9 = res["table9"]
+    lines += ["", "Table 9 side by side (25 validation poses vs the true poses; mm): RMS = sqrt(mean e^2), "
+              "thesis = sqrt(sum e^2)/N = RMS/5", f"{'setting':8s} {'column':18s} {'RMS':>10s} {'thesis def':>10s} "
+              f"{'max':>10s}"]
+    th = t9["thesis"]
+    lines.append(f"{'thesis':8s} {'before':18s} {'-':>10s} {th['pos_rms_m'][0] * MM:10.4g} {th['pos_max_m'][0] * MM:10.4g}")
+    lines.append(f"{'thesis':8s} {'after':18s} {'-':>10s} {th['pos_rms_m'][1] * MM:10.4g} {th['pos_max_m'][1] * MM:10.4g}")
+    for name in ("preset", "random"):
+        for col in ("before_nominal", "before_registered", "after", "after_vs_measured"):
+            d = t9["settings"][name][col]
+            lines.append(f"{name:8s} {col:18s} {d['pos_rms_m'] * MM:10.4g} {d['pos_thesis_m'] * MM:10.4g} "
+                         f"{d['pos_max_m'] * MM:10.4g}")
+    for f in res.get("figures", []):
+        lines.append(f"wrote {f}")
+    return "\n".join(lines)

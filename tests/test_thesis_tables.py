@@ -1,0 +1,105 @@
+"""``iwr-calib thesis``: the thesis' tables side by side; the numbers the README/docs quote
+(``docs/thesis_numbers.json``, regenerate with ``iwr-calib thesis --json --quick > docs/thesis_numbers.json``)."""
+
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+NUMBERS = Path(__file__).resolve().parents[1] / "docs" / "thesis_numbers.json"
+
+
+@pytest.fixture(scope="module")
+def result():
+    from iwr_calib.cli.app import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["thesis", "--json", "--quick"]) == 0
+    return json.loads(buf.getvalue())
+
+
+def test_quoted_numbers_match_the_code(result):
+    """Fails when a number quoted from docs/thesis_numbers.json no longer matches what the code produces."""
+    committed = json.loads(NUMBERS.read_text())["numbers"]
+    assert set(committed) == set(result["numbers"])
+    for key, want in committed.items():
+        np.testing.assert_allclose(result["numbers"][key], want, rtol=1e-3, atol=1e-9, err_msg=key)
+    # the figures the README quotes, at their printed precision
+    n = result["numbers"]
+    assert round(n["table9_preset_before_registered_pos_rms_m"] * 1e3, 1) == 13.9
+    assert round(n["table9_preset_before_nominal_pos_rms_m"] * 1e3, 1) == 28.1
+    assert round(n["table9_preset_after_pos_rms_m"] * 1e3, 4) == 0.0032
+
+
+def test_table9_two_definitions_differ_by_sqrt_n(result):
+    """sqrt(sum e^2)/N = RMS/sqrt(N) exactly (both computed from the per-pose errors independently)."""
+    for setting in result["table9"]["settings"].values():
+        for col in ("before_nominal", "before_registered", "after", "after_vs_measured"):
+            d = setting[col]
+            assert d["n_poses"] == 25
+            assert d["pos_thesis_m"] * math.sqrt(25) == pytest.approx(d["pos_rms_m"], rel=1e-12)
+            assert d["rot_thesis_rad"] * math.sqrt(25) == pytest.approx(d["rot_rms_rad"], rel=1e-12)
+            # and a max is between sqrt(sum)/N * sqrt(N) and * N
+            assert d["pos_rms_m"] <= d["pos_max_m"] <= d["pos_thesis_m"] * 25 * (1 + 1e-12)
+    assert setting["n_identification"] == 50
+
+
+def test_thesis_table9_fits_only_sqrt_sum_over_n(result):
+    """Closed form: 3.797 mm max over 25 poses needs a true RMS >= 0.7594 mm > 0.3604 printed."""
+    c = result["table9"]["thesis_consistency"]["pos_before"]
+    assert c["least_true_rms"] == pytest.approx(3.797e-3 / 5)
+    assert not c["true_rms_possible"] and c["sqrt_sum_over_n_possible"]
+    for k in ("pos_after", "rot_before", "rot_after"):
+        assert result["table9"]["thesis_consistency"][k]["sqrt_sum_over_n_possible"]
+
+
+def test_rows_cover_the_tables_and_state_reasons(result):
+    tables = {t for r in result["rows"] for t in r["table"].split("/")}
+    assert {str(k) for k in range(1, 16)} <= tables
+    assert all(r["reason"] for r in result["rows"])
+    box = [r for r in result["rows"] if r["item"].startswith("preset errors outside")]
+    assert [r["ours"] for r in box] == [0, 0]
+    # independent: Table 7's twist tilts are sin(0.02) (unitless) in a +/-0.5 box, and the largest
+    # poe60 error is leg 1's offset -0.3794 mm in a +/-0.5 mm box
+    assert max(r["largest_fraction"] for r in box if "poe60" in r["item"]) == pytest.approx(0.3794 / 0.5, rel=1e-9)
+    for r in result["rows"]:
+        if r["thesis"] is not None and isinstance(r["ours"], float):
+            assert r["difference"] == pytest.approx(r["ours"] - r["thesis"])
+
+
+def test_de_thesis_preset_strategy_and_stop_rule():
+    """rand-to-best/1 of Storn's code is x + F(best - x) + F(r1 - r2): scipy's currenttobest1bin; SS < 1e-23 mm^2."""
+    from iwr_calib.calibrate.de import THESIS_STOP_SS, DEOptions
+    from iwr_calib.calibrate.identify import calibrate
+    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.model.robot import load_robot
+
+    o = DEOptions.thesis()
+    assert (o.strategy, o.mutation, o.recombination, o.population, o.maxiter) == ("currenttobest1bin", 0.75, 0.95,
+                                                                                 600, 40000)
+    assert o.stop_ss == THESIS_STOP_SS == pytest.approx(1e-29)
+    robot = load_robot("iwr")
+    ex = simulate(robot, model="poe60", errors="thesis", n_identification=12, n_validation=1, noise=None, seed=2)
+    seen = []
+    opts = DEOptions(strategy="currenttobest1bin", population=20, maxiter=30, bound=1.0, seed=1, whiten=True)
+
+    def run(stop):
+        seen.clear()
+        opts.stop_ss = stop
+        calibrate(robot, ex.identification, model="poe60", method="de", de=opts, register=False,
+                  reject_outliers=False, progress=lambda g, n, f: seen.append(f))
+        return list(seen)
+
+    free = run(None)
+    assert len(free) == 30
+    # stop as soon as the thesis' SS (m^2) = weighted cost * sigma_leg^2 falls below the threshold
+    from iwr_calib.calibrate.objectives import LASER_TRACKER
+    ss = np.array(free) * LASER_TRACKER.leg ** 2
+    threshold = float(ss[4]) * (1 + 1e-9)
+    stopped = run(threshold)
+    assert len(stopped) == int(np.argmax(ss < threshold)) + 1 <= 5
