@@ -160,6 +160,12 @@ def test_posterior_ess_is_ess_bulk_and_json_uses_them() -> None:
     assert d["max_rhat"] == pytest.approx(float(np.max(rhat(x))))
     assert d["converged"] is (d["max_rhat"] < 1.01 and d["min_ess"] >= 400)
     assert d["thresholds"] == {"rhat_max": 1.01, "ess_min": 400.0}
+    # mixed chains (R-hat ~ 1) but too few draws for an ESS of 400: not converged, with one warning
+    few = np.random.default_rng(2).standard_normal((4, 75, 1))
+    p2 = Posterior(samples=few, names=["a"], log_post=np.zeros((4, 75)), acceptance_rate=np.full(4, 0.3))
+    assert p2.rhat[0] < 1.005 and p2.ess[0] < 400
+    d2 = p2.to_json_dict()["diagnostics"]
+    assert d2["converged"] is False and len(d2["warnings"]) == 1 and "below 400" in d2["warnings"][0]
 
 
 # ---------------------------------------------------------------------------------------------

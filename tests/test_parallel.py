@@ -123,3 +123,38 @@ def test_mcmc_on_dask_equals_one_process(client) -> None:
     e_dask = emcee_sample(lin, lin.theta, n_samples=960, n_walkers=32, sigma=0.05, seed=5, workers=client)
     np.testing.assert_array_equal(e_dask.samples, e_ref.samples)
     assert np.ptp(ref.samples[:, :, 0]) > 0     # the chains moved
+
+
+class CountingMap:
+    """A map-like that records the chunk sizes of every call (and maps in this process)."""
+
+    def __init__(self) -> None:
+        self.calls: list[list[int]] = []
+
+    def __call__(self, fn, chunks):
+        chunks = list(chunks)
+        self.calls.append([len(c) for c in chunks])
+        return map(fn, chunks)
+
+
+def test_workers_really_evaluate_the_populations() -> None:
+    """DE and MCMC send every population through ``workers`` (not only: the same answer)."""
+    from iwr_calib.bayes.mcmc import adaptive_metropolis
+    from iwr_calib.calibrate import identify as I
+    from iwr_calib.calibrate.de import DEOptions
+    from iwr_calib.measure import simulate as S
+    from iwr_calib.model.robot import load_robot
+
+    n = os.cpu_count() or 1
+    dh = load_robot("thesis_dh")
+    ex = S.simulate(dh, model="dh36", errors="thesis", n_identification=12, n_validation=2, noise=None, seed=5)
+    cm = CountingMap()
+    opts = DEOptions(maxiter=3, population=30, bound=1.0, seed=1, workers=cm, tol=0.0)
+    I.calibrate(dh, ex.identification, model="dh36", method="de", de=opts, reject_outliers=False)
+    assert len(cm.calls) == 4                       # the initial population and 3 generations
+    assert all(sum(c) == 30 and len(c) == min(30, n) for c in cm.calls)
+    lin, cm = Linear(), CountingMap()
+    adaptive_metropolis(lin, lin.theta, n_samples=80, n_chains=8, sigma=0.05, seed=0, workers=cm,
+                        delayed_rejection=False)
+    # the initial states and one proposal batch per step (10 steps), 8 chains each
+    assert len(cm.calls) == 11 and all(sum(c) == 8 and len(c) == min(8, n) for c in cm.calls)
