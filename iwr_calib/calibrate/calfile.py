@@ -25,7 +25,7 @@ from iwr_calib import __version__
 from iwr_calib.model import se3
 from iwr_calib.model.config import ROBOT_FAMILY, validate_config
 from iwr_calib.errors import ConfigError
-from iwr_calib.deploy.export import geometry_from_config, geometry_to_config
+from iwr_calib.model.geometry_config import geometry_from_config, geometry_to_config
 from iwr_calib.model.geometry import Geometry
 from iwr_calib.files import atomic_write_text
 

@@ -20,7 +20,7 @@ from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.parallel import RowMap, Workers
 
 if TYPE_CHECKING:
-    from iwr_calib.calibrate.identify import _Fitter
+    from iwr_calib.calibrate.fitter import _Fitter
 
 __all__ = ["DEOptions", "PopulationCost", "thesis_bounds", "THESIS_STOP_SS"]
 

@@ -32,14 +32,7 @@ from iwr_calib.measure.dataset import LASER_TRACKER, Dataset, Noise  # noqa: F40
 from iwr_calib.model.geometry import Geometry
 
 
-def adjoint(T: np.ndarray) -> np.ndarray:
-    """Adjoint matrices ``(..., 6, 6)`` of poses, acting on twists ``[v, w]``."""
-    R, p = T[..., :3, :3], T[..., :3, 3]
-    Ad = np.zeros(T.shape[:-2] + (6, 6))
-    Ad[..., :3, :3] = R
-    Ad[..., 3:, 3:] = R
-    Ad[..., :3, 3:] = se3.skew(p) @ R
-    return Ad
+adjoint = se3.adjoint  # re-exported: the adjoint lives with the other SE(3) helpers
 
 
 def chain_jacobian(geom: Geometry, q: np.ndarray) -> np.ndarray:

@@ -70,7 +70,4 @@ def tangent_jacobian(T: np.ndarray, eps: np.ndarray, geom, targets, noise, jr_in
     return np.concatenate(blocks, axis=1).reshape(N * targets.per_pose, ntan)
 
 
-def _adjoint(T: np.ndarray) -> np.ndarray:
-    from iwr_calib.calibrate.objectives import adjoint
-
-    return adjoint(T)
+_adjoint = se3.adjoint

@@ -97,7 +97,7 @@ def truth_dict(robot, ex: Experiment, *, errors: str, seed: int, equivalent: np.
     """The ``truth.json`` object of a simulated experiment (true errors, true geometry, true
     validation poses); ``equivalent`` adds the parameters an exact calibration would find."""
     from iwr_calib.calibrate.calfile import _clean
-    from iwr_calib.deploy.export import geometry_to_config
+    from iwr_calib.model.geometry_config import geometry_to_config
 
     params = []
     for j, (p, v) in enumerate(zip(ex.model.parameters, ex.theta_true)):

@@ -194,3 +194,13 @@ def rigid_fit(p_src: np.ndarray, p_dst: np.ndarray) -> np.ndarray:
     T[..., :3, 3] = cd - np.einsum("...ij,...j->...i", R, cs)
     T[..., 3, 3] = 1.0
     return T
+
+
+def adjoint(T: np.ndarray) -> np.ndarray:
+    """Adjoint matrices ``(..., 6, 6)`` of poses, acting on twists ``[v, w]``."""
+    R, p = T[..., :3, :3], T[..., :3, 3]
+    Ad = np.zeros(T.shape[:-2] + (6, 6))
+    Ad[..., :3, :3] = R
+    Ad[..., 3:, 3:] = R
+    Ad[..., :3, 3:] = skew(p) @ R
+    return Ad

@@ -76,7 +76,7 @@ def display_unit(param, kinds: Sequence[str] | None = None) -> tuple[float, str]
         element, kind, axis, unit = (param.get("element", ""), param.get("kind", ""), param.get("axis", ""),
                                      param.get("unit", ""))
     else:
-        element, kind, axis, unit = param.element, param.kind, param.axis, param.unit
+        element, unit = param.element, param.unit
     if unit == "m|1":  # twist v: m for revolute joints, a unit direction for prismatic ones
         revolute = None
         if kinds is not None and element[:1] == "q" and element[1:].isdigit():
