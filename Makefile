@@ -2,14 +2,15 @@
 #   make demo   simulate the thesis' POE experiment, calibrate, validate, write out/
 #   make test   run the test suite
 #   make mutants  a sampled mutation-testing run over the core modules (tools/mutants.py, ~30 min)
-# Both bootstrap a local virtual environment (.venv) from pyproject.toml when it is missing
+#   make notebooks  execute notebooks/*.ipynb (quick settings) and store them with their outputs
+# They bootstrap a local virtual environment (.venv) from pyproject.toml when it is missing
 # or older than pyproject.toml.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench mutants clean
+.PHONY: demo test bench notebooks mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -22,6 +23,9 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q
+
+notebooks: $(STAMP)
+	$(PY) notebooks/execute.py
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py

@@ -1,4 +1,7 @@
-"""The notebooks of ``notebooks/`` run top to bottom (quick settings) and are stored without outputs.
+"""The notebooks of ``notebooks/`` are stored with fresh outputs and run top to bottom (quick settings).
+
+Stored notebooks come from ``make notebooks`` (``notebooks/execute.py``), which records the hash
+of the code cells in ``metadata.iwr_calib``: a notebook whose code changed afterwards is stale.
 
 Each notebook is executed with nbclient in a kernel of *this* interpreter (a kernelspec written
 to a temporary Jupyter path points at ``sys.executable``, so the kernel sees the same installed
@@ -47,15 +50,51 @@ def test_the_six_notebooks_exist():
     assert [p.stem for p in NOTEBOOKS] == EXPECTED
 
 
+def _executor():
+    """``notebooks/execute.py`` as a module (it is a script, not part of the package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("notebook_execute", NOTEBOOK_DIR / "execute.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+MAX_BYTES = 1_500_000  # a stored notebook (outputs included)
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_stored_without_outputs(path: Path):
+def test_stored_with_fresh_outputs(path: Path):
     doc = json.loads(path.read_text(encoding="utf-8"))  # valid JSON
     nb = nbformat.reads(json.dumps(doc), as_version=4)
     nbformat.validate(nb)
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert code, "no code cells"
-    assert all(c.outputs == [] and c.execution_count is None for c in code), "clear the outputs before committing"
     assert "IWR_NOTEBOOK_QUICK" in code[0].source, "the first code cell reads IWR_NOTEBOOK_QUICK"
+    assert _executor().problems(doc) == [], "run `make notebooks` and commit the result"
+    assert doc["metadata"]["iwr_calib"]["settings"] == "quick"
+    outputs = [o for c in code for o in c.outputs]
+    assert outputs and "".join(o.get("text", "") for o in code[0].outputs).startswith("quick settings")
+    assert any("image/png" in o.get("data", {}) or "text/markdown" in o.get("data", {}) for o in outputs)
+    assert path.stat().st_size < MAX_BYTES, f"{path.name}: {path.stat().st_size / 1e6:.1f} MB stored"
+    first = nb.cells[0].source
+    assert first.startswith("#") and "Run time" in first and "full settings" in first, \
+        "the first cell says how long the full settings take"
+
+
+def test_staleness_is_detected():
+    ex = _executor()
+    doc = json.loads(NOTEBOOKS[0].read_text(encoding="utf-8"))
+    assert ex.problems(doc) == []
+    code = [c for c in doc["cells"] if c["cell_type"] == "code"]
+    code[-1]["source"] = "".join(code[-1]["source"]) + "\nprint('changed')"
+    assert any(p.startswith("stale") for p in ex.problems(doc))
+    doc["metadata"]["iwr_calib"]["code_sha256"] = ex.code_sha256(doc)
+    assert ex.problems(doc) == []
+    code[-1]["outputs"].append({"output_type": "error", "ename": "ValueError", "evalue": "boom", "traceback": []})
+    assert ex.problems(doc) == ["error output: ValueError: boom"]
+    code[0]["execution_count"] = None
+    assert any(p.startswith("not executed") for p in ex.problems(doc))
 
 
 @pytest.mark.slow
