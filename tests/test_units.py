@@ -140,3 +140,17 @@ def test_extra_integer_columns_at_the_int64_edge(tmp_path):
         assert pose.dtype == dtype, values
         if dtype == np.int64:
             assert pose.tolist() == values
+
+
+@pytest.mark.parametrize("pad", [0, 70_000, (1 << 16) - 1])
+def test_undecodable_byte_offset_is_exact(tmp_path, pad):
+    """The message gives the file offset of the first byte that is not UTF-8, also past the
+    first 64 KiB read chunk and when a multi-byte character straddles the chunk boundary."""
+    head = (",".join(HEADER) + ",note\n").encode()
+    row = ",".join(repr(float(SI_ROWS[0][c])) for c in HEADER).encode()
+    body = head + row + b"," + b"a" * pad + "é".encode() + b"\xff" + b"\n"
+    path = tmp_path / "data.csv"
+    path.write_bytes(body)
+    msg = _error(path)
+    at = body.index(b"\xff")
+    assert f"undecodable byte at offset {at}" in msg, msg
