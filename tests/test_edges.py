@@ -230,3 +230,20 @@ def test_drop_preference_order():
             ident = analyse(J, params)
             held = params[ident.dropped[0]]
             assert ident.rank == 3 and held == order[i], (order[i], order[i + 1], held)
+
+
+def test_collinear_effector_points_are_refused(tmp_path):
+    from pathlib import Path
+
+    from iwr_calib.errors import ConfigError
+
+    src = Path(__file__).resolve().parent.parent / "robots" / "config" / "wires_thesis.yaml"
+    text = src.read_text()
+    old = "  P_e2: [-0.10392, -0.060, 0.064511]"
+    assert old in text
+    p = tmp_path / "w.yaml"
+    p.write_text(text.replace(old, "  P_e2: [0.0, 0.0, 0.064511]"))     # midpoint of P_e1 P_e3
+    with pytest.raises(ConfigError, match="collinear"):
+        W.load_wire_system(p)
+    p.write_text(text.replace(old, "  P_e2: [0.001, 0.0, 0.064511]"))   # 1 mm off the line: fine
+    assert W.load_wire_system(p).effector_points[1, 0] == 0.001

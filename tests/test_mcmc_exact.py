@@ -98,3 +98,14 @@ def test_adapted_proposal_covariance_is_the_sample_covariance(small):
     assert p.proposal_cov is not None
     np.testing.assert_allclose(p.proposal_cov, exact, rtol=0.15, atol=0.15 * np.sqrt(np.outer(np.diag(exact),
                                                                                               np.diag(exact))).max())
+
+
+def test_laplace_covariance_with_estimated_sigma(small):
+    """sigma=None: s^2 (J^T J)^-1 with the textbook s^2 = chi2_min / (m - d)."""
+    from iwr_calib.bayes.mcmc import laplace_covariance
+
+    cov = laplace_covariance(small.residuals, small.theta_hat, sigma=None, jacobian=small.J)
+    exact = small.chi2_min / (M - D) * np.linalg.inv(small.J.T @ small.J)
+    np.testing.assert_allclose(cov, exact, rtol=1e-10)
+    known = laplace_covariance(small.residuals, small.theta_hat, sigma=0.1, jacobian=small.J)
+    np.testing.assert_allclose(known, 0.01 * np.linalg.inv(small.J.T @ small.J), rtol=1e-10)

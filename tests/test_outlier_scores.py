@@ -177,3 +177,15 @@ def test_forward_objective_statistics_by_hand(setup):
     assert cal.fit["pos_rms_m"] == pytest.approx(float(np.sqrt(np.mean(pos**2))), rel=1e-6)
     assert cal.fit["rot_rms_rad"] == pytest.approx(float(np.sqrt(np.mean(rot**2))), rel=1e-6)
     assert 1e-7 < cal.fit["pos_rms_m"] < 1e-4
+
+
+def test_analyse_data_picks_the_objective(setup):
+    """Full poses: inverse objective; positions only: forward (inverse cannot use them)."""
+    em, obj, idx = setup
+    robot = load_robot("thesis_dh")
+    d = obj.data
+    ident, kind, unclosed = I.analyse_data(robot, d, model="dh36", noise=NOISE, register=False)
+    assert kind == "inverse" and unclosed == [] and ident.rank == 36
+    pos = Dataset(q=d.q, legs=d.legs, position=d.position)
+    ident, kind, _ = I.analyse_data(robot, pos, model="dh36", noise=NOISE, register=False)
+    assert kind == "forward" and ident.rank <= 36
