@@ -247,3 +247,16 @@ def test_collinear_effector_points_are_refused(tmp_path):
         W.load_wire_system(p)
     p.write_text(text.replace(old, "  P_e2: [0.001, 0.0, 0.064511]"))   # 1 mm off the line: fine
     assert W.load_wire_system(p).effector_points[1, 0] == 0.001
+
+
+def test_uniform_wire_rounding_sigma(tmp_path):
+    """sigma of a uniform rounding error of half width h is 2h / sqrt(12)."""
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parent.parent / "robots" / "config" / "wires_thesis.yaml"
+    text = src.read_text()
+    old = "  sigma: 2.886751345948129e-06\n"
+    assert old in text
+    p = tmp_path / "w.yaml"
+    p.write_text(text.replace(old, "").replace("half_width: 5.0e-6", "half_width: 3.0e-5"))
+    assert W.load_wire_system(p).sigma_r == pytest.approx(6.0e-5 / math.sqrt(12.0), rel=1e-12)

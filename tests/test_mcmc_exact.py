@@ -109,3 +109,24 @@ def test_laplace_covariance_with_estimated_sigma(small):
     np.testing.assert_allclose(cov, exact, rtol=1e-10)
     known = laplace_covariance(small.residuals, small.theta_hat, sigma=0.1, jacobian=small.J)
     np.testing.assert_allclose(known, 0.01 * np.linalg.inv(small.J.T @ small.J), rtol=1e-10)
+
+
+def test_converged_needs_both_rhat_and_ess():
+    """Well-mixed iid chains: R-hat ~ 1; too few draws for ESS >= 400 -> not converged; many ->
+    converged; chains at different locations (R-hat >> 1) with many draws -> not converged."""
+    from iwr_calib.bayes.mcmc import Posterior
+
+    rng = np.random.default_rng(0)
+
+    def flag(samples):
+        p = Posterior(samples=samples, names=["a"], log_post=np.zeros(samples.shape[:2]),
+                      acceptance_rate=np.full(samples.shape[0], 0.3))
+        return p.to_json_dict()["diagnostics"]
+
+    few = flag(rng.normal(size=(4, 40, 1)))
+    assert few["min_ess"] < 400 and few["max_rhat"] < 1.05 and few["converged"] is False
+    many = flag(rng.normal(size=(4, 2000, 1)))
+    assert many["min_ess"] > 400 and many["max_rhat"] < 1.01 and many["converged"] is True
+    shifted = rng.normal(size=(4, 2000, 1)) + np.array([0.0, 0.0, 0.0, 3.0])[:, None, None]
+    bad = flag(shifted)
+    assert bad["max_rhat"] > 1.01 and bad["converged"] is False
