@@ -103,3 +103,22 @@ def test_de_thesis_preset_strategy_and_stop_rule():
     threshold = float(ss[4]) * (1 + 1e-9)
     stopped = run(threshold)
     assert len(stopped) == int(np.argmax(ss < threshold)) + 1 <= 5
+
+
+def test_figure11_subsets_from_different_regions_reach_the_rounding_floor(tmp_path):
+    """Five 15-pose subsets in disjoint q2 bands; LM on noise-free data reaches SS ~ 1e-24 mm^2 in each
+    (the double-precision floor of 90 leg residuals of ~0.5 m: (90 * (1e-16 m)^2) = 9e-31 m^2 order)."""
+    from iwr_calib.model.robot import load_robot
+    from iwr_calib.thesis.figures import _plot11, figure11
+
+    f = figure11(load_robot("iwr"), generations=3, population=20)
+    subs = f["subsets"]
+    assert [len(s["poses"]) for s in subs] == [15] * 5
+    assert len({p for s in subs for p in s["poses"]}) == 75
+    for a, b in zip(subs, subs[1:]):
+        assert a["q2_range_m"][1] <= b["q2_range_m"][0]          # disjoint, ordered regions of q2
+    for s in subs:
+        assert s["lm_ss_mm2"] < 1e-20 and len(s["de_ss_mm2"]) == 3
+        assert s["de_ss_mm2"][-1] <= s["de_ss_mm2"][0]             # DE keeps its best
+    _plot11(f, tmp_path / "f11.png")
+    assert (tmp_path / "f11.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -139,9 +139,21 @@ def quoted_numbers(t9: dict, sw) -> dict:
     }
 
 
-def thesis_tables(seed: int = 0, quick: bool = False) -> dict:
-    """All rows and the quoted numbers (JSON-ready).  ``quick`` is accepted for the figures still to come
-    (it changes no number)."""
+def _figure_rows(f11: dict) -> list[dict]:
+    rows = []
+    for s in f11["subsets"]:
+        lo, hi = s["q2_range_m"]
+        rows.append(_row("Fig. 11", f"15-pose subset {s['subset']} (q2 {lo * MM:.0f}..{hi * MM:.0f} mm): LM SS", 1e-22,
+                         s["lm_ss_mm2"], "mm^2",
+                         f"the same small value for every region, as the thesis; our DE (whitened, "
+                         f"{f11['generations']} generations, NP {f11['population']}) is at {s['de_ss_mm2'][-1]:.3g} mm^2, "
+                         "the thesis' DE needed hours"))
+    return rows
+
+
+def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool = False) -> dict:
+    """All rows and the quoted numbers (JSON-ready).  Without ``quick`` and with ``out_dir``, also
+    Figures 11 and 18 as PNGs in ``out_dir`` (and Figure 11's rows); ``quick`` changes no number."""
     from iwr_calib.model.robot import load_robot
     from iwr_calib.thesis.demo import limit_blas_threads
     from iwr_calib.thesis.solidworks import reproduce
@@ -156,6 +168,13 @@ def thesis_tables(seed: int = 0, quick: bool = False) -> dict:
     rows.sort(key=lambda r: [int(x) for x in r["table"].split("/")[0:1]])
     out = {"rows": rows, "table9": t9, "numbers": quoted_numbers(t9, sw), "seed": seed, "quick": quick,
            "figures": []}
+    if not quick and out_dir is not None:
+        from iwr_calib.thesis.figures import write_figures
+
+        paths, f11 = write_figures(out_dir, robot, seed=seed, force=force)
+        out["figures"] = [str(p) for p in paths]
+        out["figure11"] = f11
+        out["rows"] += _figure_rows(f11)
     return out
 
 

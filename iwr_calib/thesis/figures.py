@@ -1,0 +1,106 @@
+"""Thesis figures with data, reproduced as PNGs by ``iwr-calib thesis`` (not in ``--quick``).
+
+* :func:`figure11` -- Figure 11: DE fitness against generations for five 15-pose subsets of
+  100 noise-free poses (thesis preset errors, model ``poe60``), each subset from a different
+  workspace region: the 100 poses sorted by the carriage reading q2 and cut into five blocks of
+  20, the first 15 of each.  The thesis finds that all subsets reach about the same fitness.
+  DE here is the whitened DE of :class:`iwr_calib.calibrate.de.DEOptions` (a short run), and the
+  LM optimum of each subset is given too.  Fitness: the thesis' SS in mm^2.
+* :func:`figure18` -- Figure 18: 2-D marginals of the posterior (poe60, 50 noisy poses, adaptive
+  Metropolis of :func:`iwr_calib.bayes.pipeline.run_mcmc`) for six parameters (``plot_corner``'s selection).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["figure11", "figure18", "write_figures"]
+
+
+def figure11(robot, seed: int = 0, generations: int = 120, population: int = 60) -> dict:
+    """Five region subsets: per subset the DE fitness history (mm^2), the LM optimum and the q2 range (m)."""
+    from iwr_calib.calibrate.de import DEOptions
+    from iwr_calib.calibrate.identify import calibrate
+    from iwr_calib.measure.dataset import LASER_TRACKER
+    from iwr_calib.measure.simulate import simulate
+
+    ex = simulate(robot, model="poe60", errors="thesis", n_identification=100, n_validation=1, noise=None, seed=seed)
+    data = ex.identification
+    order = np.argsort(data.q[:, 1], kind="stable")
+    out = []
+    for k in range(5):
+        rows = np.sort(order[20 * k:20 * k + 15])
+        sub = data.subset(rows)
+        hist: list = []
+        opts = DEOptions(population=population, maxiter=generations, seed=seed + k)
+        calibrate(robot, sub, model="poe60", method="de", de=opts, register=False, reject_outliers=False,
+                        progress=lambda g, n, f, h=hist: h.append(f))
+        lm = calibrate(robot, sub, model="poe60", method="lm", register=False, reject_outliers=False)
+        leg2 = LASER_TRACKER.leg ** 2     # weighted cost -> SS in m^2 (calibrate's default noise)
+        out.append({"subset": k + 1, "poses": rows.tolist(), "q2_range_m": [float(sub.q[:, 1].min()),
+                                                                             float(sub.q[:, 1].max())],
+                    "de_ss_mm2": [float(f * leg2 * 1e6) for f in hist],
+                    "lm_ss_mm2": float(lm.fit["chi2"] * leg2 * 1e6)})
+    return {"subsets": out, "generations": generations, "population": population, "seed": seed}
+
+
+def _plot11(fig11: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from iwr_calib.present.mcmc_plots import _save
+
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    for s in fig11["subsets"]:
+        lo, hi = s["q2_range_m"]
+        line, = ax.semilogy(np.arange(1, len(s["de_ss_mm2"]) + 1), s["de_ss_mm2"],
+                            label=f"set {s['subset']}: q2 {lo * 1e3:.0f}..{hi * 1e3:.0f} mm")
+        ax.axhline(max(s["lm_ss_mm2"], 1e-30), color=line.get_color(), ls=":", lw=0.8)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("SS (mm$^2$)")
+    ax.set_title("Figure 11: DE on five 15-pose subsets from different workspace regions (dotted: LM)", fontsize=9)
+    ax.legend(fontsize=8)
+    _save(fig, path, 120)
+    plt.close(fig)
+
+
+def figure18(robot, seed: int = 0, n_samples: int = 20000, n_chains: int = 4):
+    """The posterior (``Posterior``) of poe60 on 50 poses with laser-tracker noise (thesis preset errors)."""
+    from iwr_calib.bayes.pipeline import run_mcmc
+    from iwr_calib.calibrate.identify import calibrate
+    from iwr_calib.calibrate.objectives import LASER_TRACKER
+    from iwr_calib.measure.simulate import simulate
+
+    ex = simulate(robot, model="poe60", errors="thesis", n_identification=50, n_validation=1, noise=LASER_TRACKER,
+                  seed=seed)
+    cal = calibrate(robot, ex.identification, model="poe60", method="lm", register=False, reject_outliers=False)
+    cal = run_mcmc(robot, ex.identification, cal, n_samples=n_samples, n_chains=n_chains, seed=seed)
+    return cal.posterior_samples
+
+
+def write_figures(out_dir, robot=None, seed: int = 0, force: bool = False) -> tuple[list[Path], dict]:
+    """Write ``figure11.png`` and ``figure18.png`` into ``out_dir``; returns the paths and Figure 11's data."""
+    from iwr_calib.files import check_output_path
+    from iwr_calib.model.robot import load_robot
+    from iwr_calib.present.mcmc_plots import plot_corner
+    from iwr_calib.thesis.demo import limit_blas_threads
+
+    robot = robot or load_robot("iwr")
+    out = Path(out_dir)
+    paths = [out / "figure11.png", out / "figure18.png"]
+    for p in paths:
+        check_output_path(p, force=force)
+    out.mkdir(parents=True, exist_ok=True)
+    with limit_blas_threads(1):
+        f11 = figure11(robot, seed=seed)
+        _plot11(f11, paths[0])
+        post = figure18(robot, seed=seed)
+    import matplotlib.pyplot as plt
+
+    fig = plot_corner(post, max_params=6, path=paths[1])
+    plt.close(fig)
+    return paths, f11
