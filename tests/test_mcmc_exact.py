@@ -130,3 +130,13 @@ def test_converged_needs_both_rhat_and_ess():
     shifted = rng.normal(size=(4, 2000, 1)) + np.array([0.0, 0.0, 0.0, 3.0])[:, None, None]
     bad = flag(shifted)
     assert bad["max_rhat"] > 1.01 and bad["converged"] is False
+
+
+def test_default_walkers_grow_with_dimension():
+    """Default walkers: max(2 d + 2, 32), even: 36 for d = 17."""
+    rng = np.random.default_rng(1)
+    J = rng.standard_normal((40, 17))
+    y = rng.standard_normal(40)
+    th = np.linalg.lstsq(J, y, rcond=None)[0]
+    p = emcee_sample(lambda t: t @ J.T - y, th, n_samples=36 * 20, sigma=1.0, seed=0)
+    assert p.samples.shape[0] == 36
