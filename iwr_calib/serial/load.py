@@ -1,0 +1,169 @@
+"""Building :class:`~iwr_calib.serial.robot.SerialRobot` s, and telling the robot families apart.
+
+``--robot`` names either the hybrid family (the IWR configs ``iwr``, ``thesis_dh`` or a YAML
+robot config) or a serial robot: an example-robot-data name (``ur10``, ``ur5``, ``kinova``...)
+or a URDF path.  :func:`robot_family` decides which without loading anything heavy;
+:func:`load_serial` builds the serial robot.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from iwr_calib.errors import ConfigError, InputError
+from iwr_calib.serial.robot import SerialRobot
+
+#: ``--robot`` values that are the hybrid (IWR) family.
+HYBRID_NAMES = ("iwr", "thesis_dh")
+ERD_PREFIX = "example-robot-data:"
+
+
+def robot_family(robot: str | None) -> str:
+    """``"hybrid"`` (IWR configs, YAML robot configs, None) or ``"serial"`` (URDF, example-robot-data)."""
+    if robot is None:
+        return "hybrid"
+    text = str(robot)
+    low = text.lower()
+    if low in HYBRID_NAMES or low.endswith((".yaml", ".yml")):
+        return "hybrid"
+    if low.endswith((".urdf", ".xml")) or text.startswith(ERD_PREFIX):
+        return "serial"
+    if "/" not in text and _erd_has(text):
+        return "serial"
+    return "hybrid"          # the hybrid loader names what it does not know
+
+
+def _erd_has(name: str) -> bool:
+    try:
+        from example_robot_data.robots_loader import ROBOTS
+    except ImportError:  # pragma: no cover - optional dependency
+        return False
+    return name in ROBOTS
+
+
+def _frame_list(model: pin.Model) -> str:
+    names = [f.name for f in model.frames]
+    return f"{', '.join(names[-8:])}{' ...' if len(names) > 8 else ''}"
+
+
+def robot_from_model(model: pin.Model, tool_frame: str | None = None, *, joints=None, q_locked=None,
+                     tool_offset: np.ndarray | None = None, target_placements=None, name: str = "serial",
+                     source: str = "") -> SerialRobot:
+    """Wrap a Pinocchio model.
+
+    ``tool_frame``: the tip frame (default: the model's last frame).  ``joints``: names of the
+    moving joints (default: every joint supporting the tip frame); all other joints are locked at
+    ``q_locked`` (a source-model configuration, default neutral).  ``tool_offset`` (4x4): an extra
+    fixed transform from ``tool_frame`` to the measured point/frame; it becomes a new frame
+    ``<tool_frame>_target`` (the tip).  ``target_placements (K, 4, 4)``: nominal placements of the
+    measured targets in the tip frame (default one, the identity).
+    """
+    if tool_frame is None:
+        tool_frame = model.frames[len(model.frames) - 1].name
+    if not model.existFrame(tool_frame):
+        raise ConfigError(f"tool frame {tool_frame!r} (--tip) is not in model {name!r} (frames: {_frame_list(model)})")
+    src = model
+    parent = model.frames[model.getFrameId(tool_frame)].parentJoint
+    chain = [int(j) for j in model.supports[parent]][1:]
+    if joints is None:
+        keep = chain
+    else:
+        keep = []
+        for nm in joints:
+            if not model.existJointName(nm):
+                raise ConfigError(f"joint {nm!r} is not in model {name!r}")
+            jid = int(model.getJointId(nm))
+            if jid not in chain:
+                raise ConfigError(f"joint {nm!r} of {name!r} does not move the tip frame {tool_frame!r}")
+            keep.append(jid)
+    lock = [j for j in range(1, model.njoints) if j not in keep]
+    q_ref = pin.neutral(model) if q_locked is None else np.asarray(q_locked, dtype=float)
+    if q_ref.shape != (model.nq,):
+        raise ConfigError(f"q_locked must have {model.nq} values (the configuration of model {name!r})")
+    model = pin.buildReducedModel(model, lock, q_ref) if lock else model.copy()
+    if tool_offset is not None:
+        fr = model.frames[model.getFrameId(tool_frame)]
+        T = np.asarray(tool_offset, dtype=float)
+        new = pin.Frame(f"{tool_frame}_target", fr.parentJoint, fr.placement * pin.SE3(T[:3, :3], T[:3, 3]),
+                        pin.FrameType.OP_FRAME)
+        model.addFrame(new)
+        tool_frame = new.name
+    idx = np.array([src.joints[src.getJointId(model.names[j])].idx_q for j in range(1, model.njoints)])
+    return SerialRobot(model=model, tool_frame=tool_frame, name=name, source_model=src, source_q_index=idx,
+                       target_placements=target_placements, q_locked=q_ref, source=source)
+
+
+def _load_urdf_model(path: Path) -> pin.Model:
+    try:
+        return pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # pinocchio raises ValueError/RuntimeError with long messages
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"{path}: cannot read the URDF ({first})") from None
+
+
+def robot_from_urdf(path, tool_frame: str | None = None, **kw) -> SerialRobot:
+    """Load a URDF (kinematics only, no meshes); keywords as :func:`robot_from_model`."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"URDF file {str(p)!r} does not exist")
+    kw.setdefault("name", p.stem)
+    kw.setdefault("source", str(p.resolve()))
+    return robot_from_model(_load_urdf_model(p), tool_frame, **kw)
+
+
+def example_robot_urdf(name: str) -> Path:
+    """The URDF file of example-robot-data robot ``name``."""
+    try:
+        from example_robot_data.robots_loader import ROBOTS
+    except ImportError:
+        raise ConfigError("example-robot-data is not installed (pip install example-robot-data)") from None
+    if name not in ROBOTS:
+        raise ConfigError(f"example-robot-data has no robot {name!r}")
+    loader = ROBOTS[name]()
+    return Path(loader.df_path)
+
+
+def robot_from_example_robot_data(name: str, tool_frame: str | None = None, **kw) -> SerialRobot:
+    """``example_robot_data.load(name)``, e.g. ``"ur5"`` (tip frame default ``tool0`` if present)."""
+    import example_robot_data
+
+    try:
+        wrapper = example_robot_data.load(name)
+    except Exception as exc:
+        raise ConfigError(f"example-robot-data has no robot {name!r} ({type(exc).__name__})") from None
+    model = wrapper.model
+    if tool_frame is None and model.existFrame("tool0"):
+        tool_frame = "tool0"
+    kw.setdefault("name", name)
+    kw.setdefault("source", ERD_PREFIX + name)
+    return robot_from_model(model, tool_frame, **kw)
+
+
+def load_serial(robot: str, tip: str | None = None, *, n_targets: int = 1, joints=None,
+                q_locked=None) -> SerialRobot:
+    """The serial robot of ``--robot`` (example-robot-data name or URDF path) and ``--tip``.
+
+    ``n_targets`` targets at the tip frame (their placements are fitted); ``joints`` restricts the
+    moving joints (default: every joint that moves the tip).
+    """
+    P = np.repeat(np.eye(4)[None], max(int(n_targets), 1), axis=0)
+    text = str(robot)
+    if text.startswith(ERD_PREFIX):
+        text = text[len(ERD_PREFIX):]
+    else:
+        p = Path(text)
+        if p.suffix.lower() in (".urdf", ".xml") or p.exists():
+            return robot_from_urdf(p, tip, target_placements=P, joints=joints, q_locked=q_locked)
+    return robot_from_example_robot_data(text, tip, target_placements=P, joints=joints, q_locked=q_locked)
+
+
+def source_urdf(robot: SerialRobot) -> Path:
+    """The URDF file the robot was built from (for export)."""
+    if robot.source.startswith(ERD_PREFIX):
+        return example_robot_urdf(robot.source[len(ERD_PREFIX):])
+    if robot.source:
+        return Path(robot.source)
+    raise ConfigError(f"robot {robot.name!r} was not built from a URDF; export needs one")

@@ -1,0 +1,108 @@
+"""Held-out accuracy of serial robots: per-pose errors, rms/max statistics, before/after tables.
+
+Errors of a model on measured (or true) target poses in M: position error norms (m) and, for
+targets measured as frames, rotation angles (rad).  "Before" is the nominal model with its base
+registered to the data in closed form, so it measures the robot, not where the tracker stood.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from iwr_calib.errors import UserError
+from iwr_calib.model import se3
+from iwr_calib.serial.calibration import SerialCalibration, register_serial_base
+from iwr_calib.serial.robot import SerialRobot
+
+STATS_KEYS = ("pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")
+
+
+def serial_pose_errors(robot: SerialRobot, model: pin.Model, q, T_ref: np.ndarray | None = None,
+                       p_ref: np.ndarray | None = None) -> dict:
+    """Per-pose errors of ``model``: ``position (N,)`` m, ``rotation (N,)`` rad (nan without poses)."""
+    T = robot.tool_poses(q, model=model)
+    if T_ref is not None:
+        T_ref = np.asarray(T_ref, dtype=float)
+        p_ref = T_ref[:, :3, 3]
+    dp = T[:, :3, 3] - np.asarray(p_ref, dtype=float)
+    rot = se3.rotation_error(T[:, :3, :3], T_ref[:, :3, :3]) if T_ref is not None else np.full(len(T), np.nan)
+    return {"position": np.linalg.norm(dp, axis=1), "rotation": rot, "position_vectors": dp, "predicted": T}
+
+
+def summarize_serial(err: dict) -> dict:
+    """rms/max statistics (keys of :data:`STATS_KEYS`, ``None`` when not measured)."""
+    from iwr_calib.calibrate.validate import finite_max as mx
+    from iwr_calib.calibrate.validate import finite_rms as rms
+
+    return {"pos_rms_m": rms(err["position"]), "pos_max_m": mx(err["position"]), "rot_rms_rad": rms(err["rotation"]),
+            "rot_max_rad": mx(err["rotation"]), "n_poses": len(err["position"])}
+
+
+def validate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_meas: np.ndarray | None = None, *,
+                    calibration: SerialCalibration | None = None, register: bool = True) -> dict:
+    """``{"before": stats, "after": stats}`` on held-out data (after is None without a calibration).
+
+    "Before" is the nominal model with its base registered to these data in closed form (unless
+    ``register=False``), so it measures the robot, not where the tracker stood.  ``T_meas`` /
+    ``p_meas`` may also be true poses (simulation) to measure the model error itself.  Rotation
+    statistics are ``None`` when not measured, and "after" ones also for a position-only
+    calibration (its tool orientation is arbitrary).
+    """
+    q = robot.check_q(q)
+    if (T_meas is None) == (p_meas is None):
+        raise UserError("give measured tool poses T_meas (N, 4, 4) or positions p_meas (N, 3), not both")
+    p = np.asarray(T_meas)[:, :3, 3] if T_meas is not None else np.asarray(p_meas)
+    B = register_serial_base(robot, q, p) if register else np.eye(4)
+    before = robot.perturbed_model(robot.zero(), B)
+    out = {"before": summarize_serial(serial_pose_errors(robot, before, q, T_meas, p_meas)), "after": None}
+    if calibration is not None:
+        out["after"] = summarize_serial(serial_pose_errors(robot, calibration.model, q, T_meas, p_meas))
+        if calibration.position_only:           # the tool orientation was neither measured nor fitted
+            out["after"]["rot_rms_rad"] = out["after"]["rot_max_rad"] = None
+    return out
+
+
+
+
+def target_errors(robot: SerialRobot, model: pin.Model, q, p_targets: np.ndarray,
+                  R_targets: np.ndarray | None = None) -> dict:
+    """Errors of every seen target: ``position``/``rotation`` ``(N, K)`` (nan where unseen or unmeasured)."""
+    T = robot.target_poses(q, model=model)
+    p = np.asarray(p_targets, dtype=float)
+    pos = np.linalg.norm(T[..., :3, 3] - p, axis=2)          # nan where unseen
+    rot = np.full(pos.shape, np.nan)
+    if R_targets is not None:
+        R = np.asarray(R_targets, dtype=float)
+        ok = np.all(np.isfinite(R), axis=(2, 3))
+        if ok.any():
+            rot[ok] = se3.rotation_error(T[..., :3, :3][ok], R[ok])
+    return {"position": pos, "rotation": rot, "predicted": T}
+
+
+def summarize_targets(err: dict) -> dict:
+    """Pooled rms/max over every seen target (keys of :data:`STATS_KEYS`), and per target."""
+    from iwr_calib.calibrate.validate import finite_max as mx
+    from iwr_calib.calibrate.validate import finite_rms as rms
+
+    pos, rot = err["position"], err["rotation"]
+    out = {"pos_rms_m": rms(pos.ravel()), "pos_max_m": mx(pos.ravel()), "rot_rms_rad": rms(rot.ravel()),
+           "rot_max_rad": mx(rot.ravel()), "n_poses": len(pos),
+           "n_observations": int(np.count_nonzero(np.isfinite(pos)))}
+    if pos.shape[1] > 1:
+        out["targets"] = [{"pos_rms_m": rms(pos[:, k]), "rot_rms_rad": rms(rot[:, k])} for k in range(pos.shape[1])]
+    return out
+
+
+def validate_targets(robot: SerialRobot, q, p_targets: np.ndarray, R_targets: np.ndarray | None = None, *,
+                     calibration: SerialCalibration | None = None, register: bool = True) -> dict:
+    """:func:`validate_serial` for several targets (NaN where unseen): ``{"before", "after"}``."""
+    q = robot.check_q(q)
+    B = register_serial_base(robot, q, p_targets) if register else np.eye(4)
+    before = robot.perturbed_model(robot.zero(), B)
+    out = {"before": summarize_targets(target_errors(robot, before, q, p_targets, R_targets)), "after": None}
+    if calibration is not None:
+        out["after"] = summarize_targets(target_errors(robot, calibration.model, q, p_targets, R_targets))
+        if calibration.position_only:
+            out["after"]["rot_rms_rad"] = out["after"]["rot_max_rad"] = None
+    return out
