@@ -20,6 +20,7 @@ import numpy as np
 from iwr_calib.errors import ClosureError, ConfigError, DataError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise
 from iwr_calib.messages import warn, warn_rows
+from iwr_calib.serial.family import refuse_serial_options, robot_family
 
 UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
 
@@ -28,6 +29,13 @@ MAX_ERROR = {"m": 0.1, "rad": 0.5}
 
 
 # ----------------------------------------------------------------------------- shared steps
+def serial_jobs():
+    """The jobs of the serial family (:mod:`iwr_calib.serial.jobs`), imported on first use."""
+    from iwr_calib.serial import jobs
+
+    return jobs
+
+
 def robot_for(robot: str | None = None, cal=None):
     """The robot of ``--robot`` (default: the calibration's own config, else ``iwr``).
 
@@ -174,7 +182,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
                    keep_outliers: bool = False, de_preset: str = "default", generations: int | None = None,
                    workers=1, samples: int = 200_000, chains: int = 4, seed: int = 0, force: bool = False,
                    progress=None, mcmc_progress=None, provenance: dict | None = None,
-                   targets: str | None = None) -> CalibrationRun:
+                   targets: str | None = None, tip: str | None = None, prior: str | None = None) -> CalibrationRun:
     """Calibrate from a measurement CSV and write CAL.json (and ``.chain.npz`` for MCMC).
 
     Every output is checked before anything is computed.  ``method``: ``lm``, ``de``, ``de+lm`` or
@@ -187,6 +195,12 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     from iwr_calib.files import check_output_path
     from iwr_calib.measure.load import load_dataset
 
+    if robot_family(robot) == "serial":    # serial robots (URDF, example-robot-data): iwr_calib.serial.jobs
+        return serial_jobs().calibrate_file(data_path, out, robot=robot, tip=tip, units=units, model=model,
+                                            method=method, noise=noise, loss=loss, keep_outliers=keep_outliers,
+                                            prior=prior, seed=seed, force=force, provenance=provenance,
+                                            targets=targets)
+    refuse_serial_options(tip=tip, prior=prior)
     if method == "mcmc":
         from iwr_calib.bayes.options import check_chains_and_samples
 
@@ -231,7 +245,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
 
 # ----------------------------------------------------------------------------- validate
 def validate_file(data_path: str, calibration: str | None = None, *, robot: str | None = None,
-                  units: str = "si", targets: str | None = None) -> dict:
+                  units: str = "si", targets: str | None = None, tip: str | None = None) -> dict:
     """Before/after accuracy on measured data: ``{"before", "after", "unclosed_rows"}`` (SI statistics).
 
     "before" is the nominal robot with the measurement frame (and the target placements)
@@ -241,6 +255,9 @@ def validate_file(data_path: str, calibration: str | None = None, *, robot: str 
     from iwr_calib.calibrate.validate import before_after
     from iwr_calib.measure.load import load_dataset
 
+    if robot_family(robot, calibration) == "serial":
+        return serial_jobs().validate_file(data_path, calibration, robot=robot, tip=tip, units=units)
+    refuse_serial_options(tip=tip)
     cal = load_calibration_file(calibration)
     rob = robot_for(robot, cal)
     declared = _targets(targets)
@@ -278,7 +295,8 @@ def calibration_targets(cal) -> tuple:
 
 # ----------------------------------------------------------------------------- identifiability
 def identifiability_file(data_path: str, *, robot: str | None = None, units: str = "si", model: str = "full",
-                         objective: str = "auto", noise: Noise = LASER_TRACKER, targets: str | None = None):
+                         objective: str = "auto", noise: Noise = LASER_TRACKER, targets: str | None = None,
+                         tip: str | None = None):
     """Identifiability of measured data: ``(Identifiability, summary dict)``.
 
     The dict is the JSON of ``iwr-calib identifiability --json`` (rank, condition number,
@@ -287,6 +305,10 @@ def identifiability_file(data_path: str, *, robot: str | None = None, units: str
     from iwr_calib.calibrate.identify import analyse_data
     from iwr_calib.measure.load import load_dataset
 
+    if robot_family(robot) == "serial":
+        return serial_jobs().identifiability_file(data_path, robot=robot, tip=tip, units=units, model=model,
+                                                  noise=noise, targets=targets)
+    refuse_serial_options(tip=tip)
     rob = robot_for(robot)
     data = load_dataset(data_path, rob, units, need_pose=True, targets=_targets(targets))
     with about(data_path):

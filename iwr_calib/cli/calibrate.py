@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import sys
 
-from iwr_calib.cli.common import add_common, count
+from iwr_calib.cli.common import MODELS, add_common, count
 from iwr_calib.measure.dataset import NOISE_HELP
 
 
 def add(sub) -> None:
     s = sub.add_parser("calibrate", help="identify the parameters from measurements")
-    add_common(s)
+    add_common(s, tip=True)
     s.add_argument("data")
     s.add_argument("--targets", help="YAML of the measured targets (reflectors, probes) on the platform")
     s.add_argument("--out", required=True)
-    s.add_argument("--model", choices=("full", "dh54", "dh36", "poe60"), default="full")
+    s.add_argument("--model", choices=MODELS, default="full",
+                   help="error model: full, dh54, dh36, poe60 (IWR); full or offsets (serial robots)")
+    s.add_argument("--prior", default=None,
+                   help="serial robots: Gaussian prior on the joint parameters (MAP): none (default), cv (scale "
+                        "chosen by 5-fold cross-validation) or a scale of the default std (1 mm, 1 mrad)")
     s.add_argument("--method", choices=("lm", "de", "de+lm", "mcmc"), default="lm")
     s.add_argument("--objective", choices=("auto", "inverse", "forward"), default="auto")
     s.add_argument("--noise", default="laser-tracker", help="stated measurement uncertainty: " + NOISE_HELP)
@@ -49,6 +53,6 @@ def run(args) -> int:
                               generations=args.generations, workers=args.workers, samples=args.samples,
                               chains=args.chains, seed=args.seed, force=args.force, progress=de_bar,
                               mcmc_progress=mcmc_bar, provenance={"command": command},
-                              targets=args.targets)
+                              targets=args.targets, tip=args.tip, prior=args.prior)
     print("\n".join(run_.lines()))
     return 0

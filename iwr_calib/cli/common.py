@@ -33,11 +33,21 @@ def count(low: int, what: str = "number", high: int | None = None):
     return parse
 
 
-def add_common(sp, robot: bool = True, units: bool = True, force: bool = True) -> None:
-    """``--robot``, ``--units``, ``--force`` and the hidden per-command ``--debug``."""
+#: ``--model`` choices: the hybrid error models, and ``offsets`` of serial robots (``full`` is both's).
+MODELS = ("full", "dh54", "dh36", "poe60", "offsets")
+
+
+def add_common(sp, robot: bool = True, units: bool = True, force: bool = True, tip: bool = False) -> None:
+    """``--robot`` (and ``--tip``), ``--units``, ``--force`` and the hidden per-command ``--debug``."""
     if robot:
         sp.add_argument("--robot", default=None,
-                        help="robot config: iwr, thesis_dh or a YAML path (default: the calibration's, else iwr)")
+                        help="robot: iwr, thesis_dh or a YAML config (the hybrid IWR), or a serial robot: an "
+                             "example-robot-data name (ur10, ur5, kinova...) or a URDF path (default: the "
+                             "calibration's, else iwr)")
+    if tip:
+        sp.add_argument("--tip", default=None,
+                        help="serial robots: the frame the measured targets are fixed to (default: tool0 of "
+                             "example-robot-data robots, else the URDF's last frame)")
     if units:
         sp.add_argument("--units", choices=("si", "mm-deg"), default="si",
                         help="units of input CSV files: si (m, rad) or mm-deg (mm, deg); outputs are SI")

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from iwr_calib.cli.common import add_common
+from iwr_calib.cli.common import MODELS, add_common
 
 
 def add(sub) -> None:
     s = sub.add_parser("identifiability", help="rank, identifiable parameters and lost directions")
-    add_common(s, force=False)
+    add_common(s, force=False, tip=True)
     s.add_argument("data")
     s.add_argument("--targets", help="YAML of the measured targets (reflectors, probes) on the platform")
-    s.add_argument("--model", choices=("full", "dh54", "dh36", "poe60"), default="full")
+    s.add_argument("--model", choices=MODELS, default="full")
     s.add_argument("--objective", choices=("auto", "inverse", "forward"), default="auto")
     s.add_argument("--noise", default="laser-tracker")
     s.add_argument("--json", action="store_true")
@@ -27,7 +27,7 @@ def run(args) -> int:
     noise = parse_noise(args.noise, allow_none=False)
     ident, d = identifiability_file(args.data, robot=args.robot, units=args.units, model=args.model,
                                     objective=args.objective, noise=noise,
-                                    targets=args.targets)
+                                    targets=args.targets, tip=args.tip)
     if args.json:
         if not args.singular_values:
             d.pop("singular_values", None)

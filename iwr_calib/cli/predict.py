@@ -7,7 +7,7 @@ from iwr_calib.cli.common import add_common
 
 def add(sub) -> None:
     s = sub.add_parser("predict", help="forward kinematics of readings")
-    add_common(s)
+    add_common(s, tip=True)
     s.add_argument("input")
     s.add_argument("--out", required=True)
     s.add_argument("--calibration")
@@ -21,6 +21,6 @@ def run(args) -> int:
     from iwr_calib.deploy.predict import predict_file
 
     pred = predict_file(args.input, out_path(args.out), calibration=args.calibration, robot=args.robot,
-                        units=args.units, force=args.force, joints=args.joints)
+                        units=args.units, force=args.force, joints=args.joints, tip=args.tip)
     print(f"predicted {pred.n - pred.n_failed} of {pred.n} tool poses (SI: m, quaternion xyzw) -> {pred.path}")
     return 3 if pred.n_failed else 0

@@ -7,7 +7,7 @@ from iwr_calib.cli.common import add_common
 
 def add(sub) -> None:
     s = sub.add_parser("validate", help="before/after accuracy on measurements")
-    add_common(s, force=False)
+    add_common(s, force=False, tip=True)
     s.add_argument("data")
     s.add_argument("--calibration")
     s.add_argument("--json", action="store_true")
@@ -20,7 +20,7 @@ def run(args) -> int:
     from iwr_calib.calibrate.pipeline import validate_file
     from iwr_calib.present.tables import format_before_after, format_targets
 
-    res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units)
+    res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units, tip=args.tip)
     if args.json:
         print(json.dumps({k: res[k] for k in ("before", "after", "unclosed_rows")}, indent=1))
     else:

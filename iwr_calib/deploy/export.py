@@ -211,6 +211,12 @@ def export_calibration(calibration: str | Path | None, out_dir: str | Path, *, n
         return export_nominal(robot, out_dir, name=name, force=force, targets=targets or ())
     if calibration is None:
         raise UserError("give a calibration file (CAL.json) to export, or --nominal for the nominal robot")
+    from iwr_calib.serial.family import robot_family
+
+    if robot_family(None, calibration) == "serial":      # a calibrated URDF: iwr_calib.serial.export
+        from iwr_calib.serial.jobs import export_file
+
+        return export_file(calibration, out_dir, name=name, force=force)
     if robot is not None:
         raise UserError("--robot applies to --nominal; a calibration carries its own robot config")
     cal = load_calibration(calibration)

@@ -89,13 +89,21 @@ class Prediction:
 
 
 def predict_file(input_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
-                 units: str = "si", force: bool = False, joints: bool = False) -> Prediction:
+                 units: str = "si", force: bool = False, joints: bool = False,
+                 tip: str | None = None) -> Prediction:
     """Predict the tool poses of the readings in ``input_path`` (nominal robot, or a calibration).
 
     ``joints`` adds the passive joint columns (module docstring) of the model ``iwr-calib export``
     writes for the same robot or calibration; ``Prediction.q`` then holds the full configurations
     ``(N, 25)`` in the order of ``Prediction.joint_names``.
     """
+    from iwr_calib.serial.family import refuse_serial_options, robot_family
+
+    if robot_family(robot, calibration) == "serial":     # targets and tip pose: iwr_calib.serial.jobs
+        from iwr_calib.serial.jobs import predict_file as serial_predict
+
+        return serial_predict(input_path, out, calibration=calibration, robot=robot, tip=tip, units=units, force=force)
+    refuse_serial_options(tip=tip)
     from iwr_calib.calibrate.pipeline import UNCLOSED, input_files, load_calibration_file, robot_for
     from iwr_calib.files import check_output_path
     from iwr_calib.measure.csvio import read_measurements

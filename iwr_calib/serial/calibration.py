@@ -165,7 +165,32 @@ class _Fit:
         else:
             res = least_squares(fun, theta0[idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
                                 ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
-        return full(res.x), res
+        x = res.x
+        if loss == "linear":                      # polish: trf stops on ftol before the gradient is zero
+            x = _gauss_newton_polish(fun, jac, x)
+        return full(x), res
+
+
+def _gauss_newton_polish(fun, jac, x: np.ndarray, steps: int = 3) -> np.ndarray:
+    """A few Gauss-Newton steps from a least-squares optimum (to ``J^T r = 0``, beyond trf's ftol stop).
+
+    A step is kept unless the cost rises by more than its rounding noise (``1e-12`` relative): at
+    the optimum, cost differences are rounding, while the step still moves ``x`` to where the
+    gradient vanishes (the point every solver's normal equations define).
+    """
+    r = fun(x)
+    cost = float(r @ r)
+    for _ in range(steps):
+        dx = np.linalg.lstsq(jac(x), -r, rcond=None)[0]
+        x_new = x + dx
+        r_new = fun(x_new)
+        c_new = float(r_new @ r_new)
+        if not c_new <= cost * (1 + 1e-12) + 1e-300:
+            break
+        x, r, cost = x_new, r_new, c_new
+        if np.max(np.abs(dx)) <= 1e-14 * max(np.max(np.abs(x)), 1e-300):
+            break
+    return x
 
 
 def _data_only_loss(name: str, m: int):
@@ -188,13 +213,15 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
                      noise: Noise = LASER_TRACKER, base: np.ndarray | None = None, register: bool = True,
                      reject_outliers: bool = True, outlier_threshold: float = 6.0, rtol: float = 1e-8,
                      max_nfev: int = 100, model: str = "full", p_targets: np.ndarray | None = None,
-                     R_targets: np.ndarray | None = None, prior_std: np.ndarray | None = None) -> SerialCalibration:
+                     R_targets: np.ndarray | None = None, prior_std: np.ndarray | None = None,
+                     fixed=None) -> SerialCalibration:
     """Calibrate ``robot`` from readings ``q (N, n_joints)`` and measured targets in M.
 
     Measurements: ``T_meas (N, 4, 4)`` or ``p_meas (N, 3)`` (one target seen in every pose), or
     ``p_targets (N, K, 3)`` [+ ``R_targets (N, K, 3, 3)``] with NaN where a target is unseen.
     ``base``: a known ``T_M_W`` to start from; by default (``register=True``) it is estimated in
-    closed form.  ``model``: ``full`` or ``offsets`` (:func:`model_parameters`).  ``prior_std``
+    closed form.  ``model``: ``full`` or ``offsets`` (:func:`model_parameters`); ``fixed``: indices
+    of parameters held at nominal (known targets).  ``prior_std``
     ``(n_parameters,)``: Gaussian prior std per parameter (SI; ``inf`` = no prior) for a MAP fit.
     Outliers: a pose is rejected when its largest weighted residual exceeds
     ``outlier_threshold`` times the robust residual scale (never below the stated noise).
@@ -203,6 +230,8 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     q = robot.check_q(q)
     obj = SerialObjective(robot, q, T_meas, p_meas, noise, None, p_targets, R_targets)
     active = model_parameters(robot, model)
+    if fixed is not None and len(fixed):
+        active = np.setdiff1d(active, np.asarray(fixed, dtype=int))
     if base is not None:
         B0 = np.asarray(base, dtype=float)
     else:

@@ -14,34 +14,8 @@ import numpy as np
 import pinocchio as pin
 
 from iwr_calib.errors import ConfigError, InputError
+from iwr_calib.serial.family import ERD_PREFIX, HYBRID_NAMES, refuse_serial_options, robot_family  # noqa: F401
 from iwr_calib.serial.robot import SerialRobot
-
-#: ``--robot`` values that are the hybrid (IWR) family.
-HYBRID_NAMES = ("iwr", "thesis_dh")
-ERD_PREFIX = "example-robot-data:"
-
-
-def robot_family(robot: str | None) -> str:
-    """``"hybrid"`` (IWR configs, YAML robot configs, None) or ``"serial"`` (URDF, example-robot-data)."""
-    if robot is None:
-        return "hybrid"
-    text = str(robot)
-    low = text.lower()
-    if low in HYBRID_NAMES or low.endswith((".yaml", ".yml")):
-        return "hybrid"
-    if low.endswith((".urdf", ".xml")) or text.startswith(ERD_PREFIX):
-        return "serial"
-    if "/" not in text and _erd_has(text):
-        return "serial"
-    return "hybrid"          # the hybrid loader names what it does not know
-
-
-def _erd_has(name: str) -> bool:
-    try:
-        from example_robot_data.robots_loader import ROBOTS
-    except ImportError:  # pragma: no cover - optional dependency
-        return False
-    return name in ROBOTS
 
 
 def _frame_list(model: pin.Model) -> str:
@@ -143,13 +117,15 @@ def robot_from_example_robot_data(name: str, tool_frame: str | None = None, **kw
 
 
 def load_serial(robot: str, tip: str | None = None, *, n_targets: int = 1, joints=None,
-                q_locked=None) -> SerialRobot:
+                q_locked=None, target_placements=None) -> SerialRobot:
     """The serial robot of ``--robot`` (example-robot-data name or URDF path) and ``--tip``.
 
-    ``n_targets`` targets at the tip frame (their placements are fitted); ``joints`` restricts the
-    moving joints (default: every joint that moves the tip).
+    ``n_targets`` targets at the tip frame (nominal placements ``target_placements (K, 4, 4)``,
+    default the identity); ``joints`` restricts the moving joints (default: every joint that
+    moves the tip).
     """
-    P = np.repeat(np.eye(4)[None], max(int(n_targets), 1), axis=0)
+    P = np.repeat(np.eye(4)[None], max(int(n_targets), 1), axis=0) if target_placements is None else \
+        np.asarray(target_placements, dtype=float)
     text = str(robot)
     if text.startswith(ERD_PREFIX):
         text = text[len(ERD_PREFIX):]
@@ -167,3 +143,4 @@ def source_urdf(robot: SerialRobot) -> Path:
     if robot.source:
         return Path(robot.source)
     raise ConfigError(f"robot {robot.name!r} was not built from a URDF; export needs one")
+

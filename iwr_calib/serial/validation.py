@@ -80,7 +80,7 @@ def target_errors(robot: SerialRobot, model: pin.Model, q, p_targets: np.ndarray
     return {"position": pos, "rotation": rot, "predicted": T}
 
 
-def summarize_targets(err: dict) -> dict:
+def summarize_targets(err: dict, names: list[str] | None = None) -> dict:
     """Pooled rms/max over every seen target (keys of :data:`STATS_KEYS`), and per target."""
     from iwr_calib.calibrate.validate import finite_max as mx
     from iwr_calib.calibrate.validate import finite_rms as rms
@@ -89,8 +89,10 @@ def summarize_targets(err: dict) -> dict:
     out = {"pos_rms_m": rms(pos.ravel()), "pos_max_m": mx(pos.ravel()), "rot_rms_rad": rms(rot.ravel()),
            "rot_max_rad": mx(rot.ravel()), "n_poses": len(pos),
            "n_observations": int(np.count_nonzero(np.isfinite(pos)))}
-    if pos.shape[1] > 1:
-        out["targets"] = [{"pos_rms_m": rms(pos[:, k]), "rot_rms_rad": rms(rot[:, k])} for k in range(pos.shape[1])]
+    if pos.shape[1] > 1:        # keyed like calibrate.validate.summarize_targets (present.tables.format_targets)
+        names = names or [f"target{k + 1}" for k in range(pos.shape[1])]
+        out["targets"] = {nm: {"pos_rms_m": rms(pos[:, k]), "pos_max_m": mx(pos[:, k]), "rot_rms_rad": rms(rot[:, k]),
+                               "n_seen": int(np.count_nonzero(np.isfinite(pos[:, k])))} for k, nm in enumerate(names)}
     return out
 
 

@@ -1,0 +1,159 @@
+"""CAL.json of a serial robot (a contract: keys are kept and extended, never renamed).
+
+Top-level keys: ``format`` ("iwr-calib/calibration"), ``version`` (1), ``robot`` ("serial"),
+``robot_name``, ``urdf`` ({``source``: "example-robot-data:<name>" or the URDF path, ``sha256``}),
+``tip`` (the tip frame), ``joints`` (moving joints, reading order), ``joint_kinds``, ``q_locked``
+(source-model configuration of the other joints), ``model`` (full | offsets), ``method`` (lm |
+map), ``noise``, ``targets`` (list of {``name``, ``kind`` point|frame, ``column`` k of xk..,
+``placement`` {xyz, quat} nominal in the tip frame, ``std``}), ``base_registered`` (closed-form
+``T_M_W``, {xyz, quat}), ``base`` (calibrated ``T_M_W``), ``parameters`` (list of {element,
+kind, axis, name, unit, value, std, identifiable}; SI), ``identifiable``, ``unidentifiable``,
+``identifiability``, ``prior`` (null or {scale, std per parameter name, cross_validation}),
+``fit``, ``outliers`` (1-based data rows), ``provenance``.
+
+The calibrated model is ``SerialRobot.perturbed_model(theta, base_registered)`` of the robot
+rebuilt from ``urdf``/``tip``/``joints``/``q_locked`` (:func:`load_serial_calibration`).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, versions
+from iwr_calib.errors import ConfigError
+from iwr_calib.files import atomic_write_text, file_sha256
+from iwr_calib.model import se3
+from iwr_calib.serial.calibration import SerialCalibration
+from iwr_calib.serial.robot import SerialRobot
+
+FAMILY = "serial"
+
+
+def _pose(d: dict, where: str) -> np.ndarray:
+    try:
+        return se3.pose_from_position_quat(np.array(d["xyz"], dtype=float), np.array(d["quat"], dtype=float))
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConfigError(f"{where}: not a pose {{xyz, quat}} ({err})") from None
+
+
+def serial_calibration_dict(cal: SerialCalibration, *, kinds: list[str], numbers: list[int],
+                            data_rows: np.ndarray | None = None, prior: dict | None = None,
+                            known: dict | None = None,
+                            extra_provenance: dict | None = None) -> dict:
+    """The CAL.json object of a :class:`SerialCalibration` (``kinds``/``numbers``: the targets' CSV)."""
+    from iwr_calib.serial.load import source_urdf
+
+    rob, ident = cal.robot, cal.identifiability
+    ids = set(int(i) for i in cal.identified)
+    params = []
+    for j, p in enumerate(cal.parameters):
+        d = p.to_dict()
+        d.update({"value": float(cal.theta[j]), "std": float(cal.std[j]) if np.isfinite(cal.std[j]) else None,
+                  "identifiable": j in ids})
+        params.append(d)
+    try:
+        urdf = source_urdf(rob)
+        sha = file_sha256(urdf) if urdf.is_file() else None
+    except ConfigError:
+        sha = None
+    rows = np.arange(1, cal.fit["n_poses"] + 1) if data_rows is None else np.asarray(data_rows)
+    outliers = [dict(o, row=int(rows[o["index"]])) for o in cal.outliers]
+    known = known or {}
+    targets = [{"name": f"target{k}", "kind": kind, "column": int(k), "placement": _pose_dict(P),
+                "known": bool(known.get(k, (False, None))[0]), "std": known.get(k, (False, None))[1]}
+               for k, kind, P in zip(numbers, kinds, rob.target_placements)]
+    prov = dict(versions(), created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    prov.update(extra_provenance or {})
+    return _clean({
+        "format": FORMAT, "version": VERSION, "robot": FAMILY, "robot_name": rob.name,
+        "urdf": {"source": rob.source, "sha256": sha}, "tip": rob.tool_frame, "joints": rob.joint_names,
+        "joint_kinds": rob.kinds, "q_locked": rob.q_locked, "model": cal.model_name,
+        "method": "map" if cal.prior_std is not None else "lm", "noise": cal.noise.to_dict(), "targets": targets,
+        "base_registered": _pose_dict(cal.base_registered), "base": _pose_dict(cal.base), "parameters": params,
+        "identifiable": [cal.parameters[i].name for i in cal.identified],
+        "unidentifiable": ident.descriptions(),
+        "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
+        "prior": prior, "fit": cal.fit, "outliers": outliers, "provenance": prov})
+
+
+def save_serial_calibration(d: dict, path, *, force: bool = False, inputs=()) -> Path:
+    """Write a serial CAL.json dict atomically."""
+    return atomic_write_text(path, json.dumps(d, indent=1) + "\n", force=force, inputs=inputs)
+
+
+@dataclass
+class LoadedSerialCalibration:
+    """A serial calibration read back: the raw dict, the robot, ``theta`` and the registered base."""
+
+    data: dict
+    robot: SerialRobot
+    theta: np.ndarray
+    base_registered: np.ndarray
+    path: Path
+
+    @property
+    def model(self):
+        """The calibrated ``pin.Model`` (world frame = M, with the target frames)."""
+        return self.robot.perturbed_model(self.theta, self.base_registered)
+
+    @property
+    def target_kinds(self) -> list[str]:
+        return [t["kind"] for t in self.data["targets"]]
+
+    @property
+    def target_numbers(self) -> list[int]:
+        return [int(t["column"]) for t in self.data["targets"]]
+
+    @property
+    def position_only(self) -> bool:
+        return "frame" not in self.target_kinds
+
+
+def read_json(path) -> dict:
+    """The JSON object of a calibration file (:class:`ConfigError` when unreadable)."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: calibration file not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ConfigError(f"{path}: not a readable calibration file ({err})") from None
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise ConfigError(f"{path}: not an iwr-calib calibration file")
+    return d
+
+
+def load_serial_calibration(path) -> LoadedSerialCalibration:
+    """Read a serial CAL.json and rebuild its robot; :class:`ConfigError` if malformed."""
+    from iwr_calib.serial.load import load_serial
+
+    path = Path(path)
+    d = read_json(path)
+    if d.get("version") != VERSION:
+        raise ConfigError(f"{path}: calibration file version {d.get('version')!r} is not supported")
+    if d.get("robot") != FAMILY:
+        raise ConfigError(f"{path}: calibration is for robot family {d.get('robot')!r}, not {FAMILY!r}")
+    for key in ("urdf", "tip", "joints", "targets", "parameters", "base_registered"):
+        if key not in d:
+            raise ConfigError(f"{path}: calibration file lacks '{key}'")
+    src = d["urdf"].get("source") if isinstance(d["urdf"], dict) else None
+    if not src:
+        raise ConfigError(f"{path}: 'urdf' has no 'source'")
+    P = np.stack([_pose(t.get("placement", {}), f"{path}: targets") for t in d["targets"]])
+    robot = load_serial(src, d["tip"], joints=d["joints"], q_locked=d.get("q_locked"), target_placements=P)
+    if robot.joint_names != list(d["joints"]):
+        raise ConfigError(f"{path}: the URDF {src} no longer has the joints {d['joints']}")
+    by_name = {p.get("name"): p.get("value") for p in d["parameters"] if isinstance(p, dict)}
+    theta = np.zeros(robot.n_parameters)
+    for i, p in enumerate(robot.parameters):
+        v = by_name.get(p.name)
+        if v is None:
+            raise ConfigError(f"{path}: parameter {p.name!r} is missing")
+        theta[i] = float(v)
+    return LoadedSerialCalibration(data=d, robot=robot, theta=theta,
+                                   base_registered=_pose(d["base_registered"], f"{path}: base_registered"), path=path)
