@@ -314,6 +314,8 @@ def test_bad_inputs_one_line_exit_2(trip, capsys, tmp_path):
         (["calibrate", d / "id.csv", "--robot", "ur5", "--out", d / "id.csv"], "refusing to overwrite"),
         (["calibrate", d / "id.csv", "--robot", "ur5", "--out", d / "cal.json"], "already exists"),
         (["calibrate", d / "id.csv", "--robot", "iwr", "--tip", "tool0", "--out", out], "only for serial robots"),
+        (["calibrate", d / "id.csv", "--robot", "iwr", "--model", "offsets", "--out", out], "--model offsets: only"),
+        (["calibrate", d / "id.csv", "--prior", "cv", "--out", out], "--prior: only for serial"),
         (["validate", d / "id.csv", "--calibration", d / "cal.json", "--robot", "ur10"], "not 'ur10'"),
         (["validate", d / "id.csv", "--calibration", d / "cal.json", "--tip", "wrist_3_link"], "tip frame"),
         (["validate", f["missing_joint"], "--calibration", d / "cal.json"], "missing joint column"),

@@ -200,7 +200,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
                                             method=method, noise=noise, loss=loss, keep_outliers=keep_outliers,
                                             prior=prior, seed=seed, force=force, provenance=provenance,
                                             targets=targets)
-    refuse_serial_options(tip=tip, prior=prior)
+    refuse_serial_options(tip=tip, prior=prior, model=model)
     if method == "mcmc":
         from iwr_calib.bayes.options import check_chains_and_samples
 
@@ -308,7 +308,7 @@ def identifiability_file(data_path: str, *, robot: str | None = None, units: str
     if robot_family(robot) == "serial":
         return serial_jobs().identifiability_file(data_path, robot=robot, tip=tip, units=units, model=model,
                                                   noise=noise, targets=targets)
-    refuse_serial_options(tip=tip)
+    refuse_serial_options(tip=tip, model=model)
     rob = robot_for(robot)
     data = load_dataset(data_path, rob, units, need_pose=True, targets=_targets(targets))
     with about(data_path):

@@ -52,9 +52,12 @@ def _erd_has(name: str) -> bool:
     return name in ROBOTS
 
 
-def refuse_serial_options(**options) -> None:
-    """Options only serial robots have (``--tip``, ``--prior``) given for the hybrid family: ConfigError."""
+def refuse_serial_options(model: str | None = None, **options) -> None:
+    """Options only serial robots have (``--tip``, ``--prior``, ``--model offsets``) given for the
+    hybrid family: ConfigError."""
     given = [f"--{k.replace('_', '-')}" for k, v in options.items() if v is not None]
+    if model == "offsets":
+        given.append("--model offsets")
     if given:
         raise ConfigError(f"{', '.join(given)}: only for serial robots (--robot <example-robot-data name> or "
                           "<file.urdf>)")

@@ -198,9 +198,12 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None, tip: str | No
         cal = calibrate_serial(rob, data.q, p_targets=data.p, R_targets=data.R, prior_std=prior_std, **kw)
     except UserError as err:
         raise _about(data_path, err) from None
+    roots = {nm for nm, j in zip(rob.joint_names, rob.joint_ids) if rob.model.parents[j] == 0}
     for i in cal.identified:
         p = cal.parameters[i]
         lim = MAX_ERROR.get(p.unit)
+        if p.kind == "placement" and p.element in roots:
+            continue                  # a root joint's placement carries the base (where the tracker stood)
         if p.element in rob.joint_names and lim is not None and not abs(cal.theta[i]) <= lim:
             raise DataError(f"{data_path}: the fit diverged: {p.name} moved {cal.theta[i]:.4g} {p.unit} from "
                             "nominal; check the data for gross errors, the units (--units), the joint columns and "
