@@ -336,3 +336,41 @@ def test_bad_inputs_one_line_exit_2(trip, capsys, tmp_path):
     broken.write_text(json.dumps(cal))
     rc, _, err = run(capsys, "predict", d / "q.csv", "--calibration", broken, "--out", tmp_path / "p2.csv")
     assert rc == 2 and "is missing" in err and len(err.strip().splitlines()) == 1
+
+
+def test_map_optimum_tight_prior_and_cross_validation():
+    """The MAP fit minimises data + prior cost (every random nearby point costs more); with a tiny
+    prior the joint parameters stay nominal (only base and target move); cross-validation returns
+    the scale of its smallest held-out error."""
+    from iwr_calib.serial.calibration import calibrate_serial
+    from iwr_calib.serial.objective import SerialObjective
+    from iwr_calib.serial.priors import cross_validate_prior, default_prior_std
+
+    robot = load_serial("ur5")
+    noise = Noise(position=3e-4, rotation=1.0)
+    ex = simulate_serial(robot, n_identification=24, n_validation=50, noise=noise, seed=2)
+    p = ex.T_id[:, None, :3, 3]
+    kw = dict(p_targets=p, noise=noise, reject_outliers=False)
+    std = default_prior_std(robot, 1.0)
+    cal = calibrate_serial(robot, ex.q_id, prior_std=std, **kw)
+    obj = SerialObjective(robot, ex.q_id, noise=noise, base=cal.base_registered, p_targets=p)
+    w = np.where(np.isfinite(std), 1 / std, 0.0)
+
+    def cost(th):
+        r = obj.residuals(th)
+        return r @ r + np.sum((w * th) ** 2)
+
+    c0 = cost(cal.theta)
+    rng = np.random.default_rng(0)
+    idx = cal.identified
+    for _ in range(20):
+        th = cal.theta.copy()
+        th[idx] += rng.normal(0, 1, len(idx)) * np.where(np.isfinite(std[idx]), std[idx], 1e-3) * 1e-3
+        assert cost(th) > c0 - 1e-9 * c0
+    tight = calibrate_serial(robot, ex.q_id, prior_std=default_prior_std(robot, 1e-7), **kw)
+    joint = [i for i, q in enumerate(robot.parameters) if q.element in robot.joint_names]
+    assert np.abs(tight.theta[joint]).max() < 1e-8
+    cv = cross_validate_prior(robot, ex.q_id, p, noise=noise, scales=(0.3, 3.0, np.inf), folds=3,
+                              reject_outliers=False)
+    key = "inf" if not np.isfinite(cv["scale"]) else repr(cv["scale"])
+    assert cv["rms_m"][key] == min(cv["rms_m"].values()) and len(cv["rms_m"]) == 3

@@ -8,7 +8,9 @@ nominal on the parameters of the error model (``full``: every placement and offs
 test), linearised standard deviations.
 
 Priors (MAP, :mod:`iwr_calib.serial.priors`): optional Gaussian priors ``theta_i ~ N(0, s_i^2)``
-on the identified joint parameters add the rows ``theta_i / s_i`` to the weighted residuals.
+add the rows ``theta_i / s_i`` to the weighted residuals; every parameter with a prior is then
+determined and fitted (the identifiability analysis runs on the Jacobian with the prior rows),
+only prior-free directions (base, targets) can still be held at nominal.
 """
 
 from __future__ import annotations
@@ -238,9 +240,13 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
         B0 = register_serial_base(robot, q, obj.p_targets) if register else np.eye(4)
     obj.base = B0
     theta = robot.zero()
-    ident = analyse_serial(obj.jacobian(theta)[:, active], tuple(robot.parameters[i] for i in active), rtol=rtol)
+    J0 = obj.jacobian(theta)[:, active]
+    if prior_std is not None:        # MAP: a parameter with a prior is determined; only prior-free ones can drop
+        w = 1.0 / np.asarray(prior_std, dtype=float)[active]
+        J0 = np.vstack([J0, np.diag(w)[w > 0]])
+    ident = analyse_serial(J0, tuple(robot.parameters[i] for i in active), rtol=rtol)
     idx = active[np.asarray(ident.identifiable, dtype=int)]
-    if obj.m <= len(idx):
+    if prior_std is None and obj.m <= len(idx):
         per = max(obj.per_pose, 1)
         need = len(idx) // per + 1
         raise DataError(f"{obj.n} poses give {obj.m} residuals for {len(idx)} identifiable parameters of "
@@ -263,7 +269,7 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
             if np.array_equal(new_keep, keep):
                 break
             keep = new_keep
-            if obj.subset(np.nonzero(keep)[0]).m <= len(idx):
+            if obj.subset(np.nonzero(keep)[0]).m <= (0 if prior_std is not None else len(idx)):
                 raise DataError(f"{int((~keep).sum())} of {obj.n} poses look like outliers; too few are left to "
                                 "calibrate (check the data)")
             theta, _ = fitter.run(theta, max_nfev=max_nfev, obj=obj.subset(np.nonzero(keep)[0]))
