@@ -204,3 +204,31 @@ def test_random_targets_reach_the_linearised_noise_limit_and_the_truth_started_f
     start[:] = d
     theta_t, _ = fitter.lm(start)
     assert abs(held_out_rms(em.geometry(theta_t)) - rms) < 0.02 * rms
+
+
+def test_report_and_validate_show_every_target(three_reflectors):
+    """validate --json and the HTML report give per-target errors equal to an independent computation."""
+    import json
+    import re
+
+    tmp, true_valid, sigma = three_reflectors
+    cal = tmp / "cal_rep.json"
+    rc, _, err = run("calibrate", tmp / "ident.csv", "--out", cal, "--quiet", "--force")
+    assert rc == 0, err
+    rc, out, err = run("validate", tmp / "valid.csv", "--calibration", cal, "--json")
+    assert rc == 0, err
+    per = json.loads(out)["after"]["targets"]
+    rc, _, err = run("predict", tmp / "valid.csv", "--calibration", cal, "--out", tmp / "pred_rep.csv", "--force")
+    rows = list(csv.DictReader(open(tmp / "pred_rep.csv")))
+    for k in range(3):
+        p = np.array([[float(r[f"{a}{k + 1}"]) for a in "xyz"] for r in rows])
+        # valid.csv holds the true positions: the validation error is the prediction error
+        rms = np.sqrt(np.mean(np.sum((p - true_valid[:, k]) ** 2, 1)))
+        assert per[f"target{k + 1}"]["pos_rms_m"] == pytest.approx(rms, rel=1e-9)
+    rc, _, err = run("report", cal, "--data", tmp / "valid.csv", "--out", tmp / "rep", "--force")
+    assert rc == 0, err
+    html = re.sub("<[^>]+>", " ", (tmp / "rep" / "report.html").read_text())
+    table = html[html.index("Errors per measured target"):]
+    for k in (2, 3):
+        assert f"target{k}" in table[:600]
+        assert f"{per[f'target{k}']['pos_rms_m'] * 1e3:.4f}" in table[:600]

@@ -49,25 +49,94 @@ __all__ = ["write_report", "REPORT_NAME", "VIEW_NAME", "SECTIONS", "MAX_VIEW_POS
 
 REPORT_NAME = "report.html"
 VIEW_NAME = "view.html"
-SECTIONS = ("summary", "validation", "pose-errors", "parameters", "identifiability", "outliers", "convergence",
+SECTIONS = ("summary", "validation", "pose-errors", "compensation", "parameters", "identifiability", "outliers",
+            "convergence",
             "posterior", "view", "provenance")
 MAX_VIEW_POSES = 60  # poses of the 3-D view (evenly spread when the data have more)
 
 
 # ----------------------------------------------------------------------------- inputs
-def _read_data(path, units: str, robot):
-    from iwr_calib.measure.csvio import read_measurements
-    from iwr_calib.calibrate.objectives import Dataset
+def _read_data(path, units: str, robot, targets=None):
+    from iwr_calib.measure.load import load_dataset
 
-    meas = read_measurements(path, units=units, ranges=robot.ranges)
-    data = Dataset.from_measurements(meas)
+    data = load_dataset(str(path), robot, units, targets=targets)
+    if data.has_targets:
+        return data
     if not (data.has_pose or data.has_position):
         raise DataError(f"{path}: no measured tool pose (x,y,z[,qx,qy,qz,qw]) or wire lengths (r1..r6) to "
                         "validate against")
     return data
 
 
-def _identification_data(cal_path: Path, prov: dict, robot):
+def _target_views(robot, loaded, dataset, extra):
+    """For a calibration with targets: a dataset of target 1 (the drawn "tool"), the before/after
+    statistics per target, the nominal (registered) and calibrated geometries with their tool frame
+    on target 1, and :class:`~iwr_calib.present.animation.Target` series for the other targets."""
+    from iwr_calib.calibrate.pipeline import calibration_targets
+    from iwr_calib.calibrate.target_registration import register_targets, reexpress_tool
+    from iwr_calib.calibrate.validate import before_after
+    from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
+    from iwr_calib.measure.targets import with_targets
+    from iwr_calib.model import kinematics as K
+    from iwr_calib.present.animation import Target
+
+    td = dataset.targets
+    if td is None:
+        raise DataError(f"{dataset.source}: the calibration has measured targets "
+                        f"({', '.join(loaded.geometry.target_names)}); these data have no target columns")
+    ba = before_after(robot.geometry, loaded.geometry, dataset)
+    g_nom = with_targets(robot.geometry, td.targets)
+    base, P = register_targets(g_nom, dataset, LASER_TRACKER)
+    g_nom = g_nom.copy(base=base, targets=P)
+    names = list(loaded.geometry.target_names)
+    series = []
+    fk_b = K.tool_poses(g_nom, dataset.q, dataset.legs, raise_on_failure=False).T_M_T
+    fk_a = K.tool_poses(loaded.geometry, dataset.q, dataset.legs, raise_on_failure=False).T_M_T
+    for k, t in enumerate(td.targets[1:], start=1):
+        j = names.index(t.name)
+        series.append(Target(t.name, td.position[:, k], (fk_b @ P[k])[:, :3, 3],
+                             (fk_a @ loaded.geometry.targets[j])[:, :3, 3]))
+    first = td.targets[0]
+    T1_nom, T1_cal = P[0].copy(), loaded.geometry.targets[names.index(first.name)].copy()
+    for T1 in (T1_nom, T1_cal):
+        T1[:3, :3] = np.eye(3)        # the drawn tool takes the target's position only
+    tool_data = Dataset(q=dataset.q, legs=dataset.legs, position=td.position[:, 0], rows=dataset.rows,
+                        source=dataset.source, sha256=dataset.sha256)
+    return (tool_data, ba, reexpress_tool(g_nom, T1_nom), reexpress_tool(loaded.geometry, T1_cal),
+            series + list(extra))
+
+
+def _compensation(robot, loaded, dataset) -> str:
+    """Nominal vs calibrated leg commands for the measured poses, and the error of nominal commands."""
+    if dataset is None or not dataset.has_pose or loaded.geometry.n_targets:
+        return H.p("Needs measured full tool poses (x,y,z,qx,qy,qz,qw) of the tool itself: not available here.")
+    from iwr_calib.deploy.compensation_report import compensation_summary
+
+    table, fig = compensation_summary(robot.geometry, loaded.geometry, dataset.q, dataset.T_M_T, legs=dataset.legs)
+
+    def mm(x):
+        return "-" if x is None else f"{x * 1e3:.4f}"
+
+    rows = [("leg correction (calibrated - nominal command)", mm(table["leg_correction_rms_m"]),
+             mm(table["leg_correction_max_m"])),
+            ("pose error of sending nominal commands: position", mm(table["nominal_commands_pos_rms_m"]),
+             mm(table["nominal_commands_pos_max_m"]))]
+    return (H.p("For each measured pose (carriage readings as measured, desired pose = the measured pose): the leg "
+                "commands of the calibrated robot (iwr-calib compensate) against those of the nominal robot, and "
+                "where the calibrated model says the nominal commands would put the tool.")
+            + H.table(("quantity (mm)", "rms", "max"), rows) + H.img(fig, "compensation per pose"))
+
+
+def _declared(loaded):
+    """The targets of a loaded calibration (None without targets)."""
+    if not loaded.geometry.n_targets:
+        return None
+    from iwr_calib.calibrate.pipeline import calibration_targets
+
+    return calibration_targets(loaded)
+
+
+def _identification_data(cal_path: Path, prov: dict, robot, targets=None):
     """The identification data named in the provenance, if still there with the same hash."""
     src, sha = prov.get("source"), prov.get("sha256")
     if not src or not sha:
@@ -77,7 +146,7 @@ def _identification_data(cal_path: Path, prov: dict, robot):
             if cand.is_file() and file_sha256(cand) == sha:
                 for units in UNITS:
                     try:
-                        return _read_data(cand, units, robot), cand
+                        return _read_data(cand, units, robot, targets), cand
                     except UserError:
                         continue
         except (OSError, UserError):
@@ -177,13 +246,14 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
 
     dataset, data_sha, what, data_label = None, None, "", ""
     if data is not None:
-        dataset = _read_data(data, units, nominal_robot)
+        dataset = _read_data(data, units, nominal_robot, _declared(loaded))
         data_sha = dataset.sha256 or file_sha256(data)
         what = f"validation on {dataset.n} poses of {Path(data).name}"
         data_label = "validation data"
     ident_data, ident_path = (None, None)
     if dataset is None:
-        ident_data, ident_path = _identification_data(cal_path, d.get("provenance") or {}, nominal_robot)
+        ident_data, ident_path = _identification_data(cal_path, d.get("provenance") or {}, nominal_robot,
+                                                      _declared(loaded))
         if ident_data is not None:
             dataset = ident_data
             what = f"fit on the {dataset.n} identification poses of {ident_path.name} (not a validation)"
@@ -203,12 +273,19 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
     # the ghost of the 3-D view without data: the nominal robot where the calibration registered it
     g0 = nominal_robot.geometry.copy(base=_pose_matrix(d["nominal_base"])) if d.get("nominal_base") \
         else nominal_robot.geometry
+    cal_geometry = loaded.geometry
+    if dataset is not None and loaded.geometry.n_targets:
+        # measured targets: the first is drawn as "the tool" (the robots' tool frames moved onto it),
+        # every target gets its row in the per-target table
+        dataset, ba, g0, cal_geometry, targets = _target_views(nominal_robot, loaded, dataset, list(targets))
+        cal_robot = nominal_robot.with_geometry(cal_geometry)
     if dataset is not None:
-        ba = before_after(nominal_robot.geometry, loaded.geometry, dataset)
-        g0 = nominal_robot.geometry.copy(base=register_base(nominal_robot.geometry, dataset.q, dataset.legs,
-                                                            dataset.position))
+        if not loaded.geometry.n_targets:
+            ba = before_after(nominal_robot.geometry, loaded.geometry, dataset)
+            g0 = nominal_robot.geometry.copy(base=register_base(nominal_robot.geometry, dataset.q, dataset.legs,
+                                                                dataset.position))
         before = pose_errors(g0, dataset)
-        after = pose_errors(loaded.geometry, dataset)
+        after = pose_errors(cal_geometry, dataset)
         if dataset.has_pose:
             from iwr_calib.present.plots import rotation_vectors
 
@@ -245,6 +322,8 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
                    "in the calibration's provenance were not found with the same SHA-256: no before/after table."))
         section("pose-errors", "Errors per pose", H.p("No data: no per-pose errors."))
 
+    section("compensation", "Compensation (commands for the measured poses)", _compensation(nominal_robot, loaded,
+                                                                                        dataset))
     section("parameters", "Identified parameters", S.parameters(d, truth_d, kinds))
     section("identifiability", "Identifiability", S.identifiability(d))
     section("outliers", "Outliers", S.outliers(d))
