@@ -30,6 +30,7 @@ notebooks: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 	$(PY) benchmarks/bench_targets.py
+	$(PY) benchmarks/bench_scale.py
 
 mutants: $(STAMP)
 	$(PY) tools/mutants.py -n $${MUTANTS:-90} --json out/mutants.json
