@@ -151,9 +151,9 @@ def _build(doc: Any, where: str) -> WireSystem:
         raise ConfigError(f"{where}: 'format' must be '{FORMAT}', got {doc.get('format')!r}")
     if doc.get("version") != VERSION:
         raise ConfigError(f"{where}: unsupported version {doc.get('version')!r} (expected {VERSION})")
-    for key in ("base_points", "effector_points", "wires", "sequence"):
-        if key not in doc:
-            raise ConfigError(f"{where}: missing key '{key}'")
+    missing = [key for key in ("base_points", "effector_points", "wires", "sequence") if key not in doc]
+    if missing:
+        raise ConfigError(f"{where}: missing key '{missing[0]}'")
     base_names, base = _points(doc["base_points"], "base_points", where)
     eff_names, eff = _points(doc["effector_points"], "effector_points", where)
     if len(eff_names) != 3:
