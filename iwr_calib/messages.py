@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import sys
+from typing import Any
 from collections.abc import Iterable
 
 logger = logging.getLogger("iwr_calib")
@@ -36,7 +37,7 @@ def warn_rows(source, rows: Iterable[int], what: str) -> None:
 class _StderrHandler(logging.StreamHandler):
     """A handler writing to the *current* ``sys.stderr`` (which tests and callers may redirect)."""
 
-    @property  # type: ignore[override]
+    @property
     def stream(self):
         return sys.stderr
 
@@ -75,7 +76,8 @@ class progress_bar:
     """
 
     def __init__(self, label: str, enabled: bool = True):
-        self.label, self.enabled, self._bar = label, enabled, None
+        self.label, self.enabled = label, enabled
+        self._bar: Any = None   # a tqdm bar, created on the first call
 
     def __call__(self, done: int, total: int, value: float | None = None) -> None:
         if not self.enabled or total <= 0:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor
-from typing import Any, Union
+from typing import Any, Union, cast
 
 import numpy as np
 
@@ -67,9 +67,9 @@ def worker_count(workers: Workers) -> int:
     nthreads = getattr(owner, "nthreads", None)          # dask.distributed.Client
     if callable(nthreads):
         try:
-            n = sum(int(v) for v in nthreads().values())
-            if n > 0:
-                return n
+            total = sum(int(v) for v in nthreads().values())
+            if total > 0:
+                return total
         except Exception:  # noqa: BLE001 - a client without workers yet: fall back below
             pass
     inner = getattr(owner, "_client", None)              # dask's ClientExecutor
@@ -139,7 +139,7 @@ class RowMap:
             return self.fn(X)
         parts = self._parts(X)
         self.n_tasks += len(parts)
-        w = self.workers
+        w: Any = self.workers   # duck-typed: int, Executor, dask Client or a map-like callable
         if isinstance(w, (int, np.integer)):
             results = self._pool_map(parts)
         elif hasattr(w, "submit") and hasattr(w, "scatter") and hasattr(w, "gather"):   # dask Client
@@ -164,7 +164,7 @@ class RowMap:
 
             _FN = self.fn   # inherited by the forked children: never pickled
             try:
-                self._pool = mp.get_context("fork").Pool(int(self.workers))
+                self._pool = mp.get_context("fork").Pool(int(cast(int, self.workers)))
             finally:
                 _FN = None
         return self._pool.map(_call_global, parts, chunksize=1)

@@ -36,6 +36,7 @@ def _drop_rank(p: Parameter, index: int) -> tuple:
     """Preference for holding a parameter at nominal (lower = held first).  Names outside the
     IWR's (e.g. a serial robot's joints) fall back to the kind of parameter."""
     k = _joint_number(p.element)
+    r: float
     if (p.element, p.kind) in _DROP_ORDER:
         r = _DROP_ORDER[(p.element, p.kind)]
     elif p.element == "tip" or p.element == "tool":
@@ -84,7 +85,7 @@ class Identifiability:
         if self.gauge is None:
             return False
         c, *_ = np.linalg.lstsq(self.gauge, vec, rcond=None)
-        return bool(np.linalg.norm(self.gauge @ c - vec) <= 1e-6 * max(np.linalg.norm(vec), 1e-300))
+        return bool(np.linalg.norm(self.gauge @ c - vec) <= 1e-6 * max(float(np.linalg.norm(vec)), 1e-300))
 
     @property
     def n_parameters(self) -> int:

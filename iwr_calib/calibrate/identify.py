@@ -117,7 +117,7 @@ def registered_error_model(robot, data: Dataset, model: str, register: str | boo
     the targets' parameters.  Returns ``(error_model, nominal_geometry, registered)``.
     """
     nominal = robot.geometry
-    if data.has_targets:
+    if data.targets is not None:
         from iwr_calib.calibrate.target_registration import register_targets
         from iwr_calib.measure.targets import with_targets
 
@@ -142,7 +142,7 @@ def registered_error_model(robot, data: Dataset, model: str, register: str | boo
 
 def target_prior_and_fixed(em: EM.ErrorModel, data: Dataset) -> tuple[np.ndarray | None, list[int]]:
     """Prior std per parameter from the targets' ``std`` (inf = none) and the indices of known targets."""
-    if not data.has_targets:
+    if data.targets is None:
         return None, []
     std = np.full(em.n, np.inf)
     fixed = []
@@ -177,7 +177,7 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
 def _pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
     """Per-pose residuals in physical units (m, rad), ``(N, per_pose)``."""
     rr = r.reshape(obj.data.n, obj.per_pose).copy()
-    if obj.data.has_targets:
+    if obj.data.targets is not None:
         j = 0
         for tg in obj.data.targets.targets:
             rr[:, j:j + 3] *= obj.noise.position
@@ -299,14 +299,15 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     std = np.full(em.n, np.nan)
     std[idx] = std_id
     phys = _pose_residuals_physical(used, r_used)
-    fit = {"n_poses": int(n_given), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
+    fit: dict = {"n_poses": int(n_given), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
            "chi2": chi2, "reduced_chi2": s2, "rms_weighted": float(np.sqrt(np.mean(r_used**2))),
            "seconds": time.perf_counter() - t_start, "function_evaluations": fitter.nfev,
            "registered_base": bool(do_register), "prior": None if prior is None else
            (prior if isinstance(prior, str) else "custom")}
     fit["unclosed_rows"] = unclosed
     fit["outlier_test"] = None if not testable else {  # scale: robust sigma, in units of the stated noise
-        "threshold": float(outlier_threshold), "scale": float(sigma), "rejecting": bool(reject_outliers)}
+        "threshold": float(outlier_threshold), "scale": float(sigma),  # type: ignore[arg-type]  # set whenever testable
+        "rejecting": bool(reject_outliers)}
     if data.has_targets:
         fit.update(target_fit_statistics(used, phys))
     elif kind == "inverse":
@@ -320,12 +321,13 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                        noise=noise, parameters=em.parameters, theta=theta, std=std, identifiability=ident,
                        nominal=nominal, geometry=em.geometry(theta), fit=fit, outliers=outliers, history=history,
                        provenance={"source": data.source, "sha256": data.sha256},
-                       targets=data.targets.targets if data.has_targets else ())
+                       targets=data.targets.targets if data.targets is not None else ())
 
 
 def target_fit_statistics(obj: Objective, phys: np.ndarray) -> dict:
     """Residual statistics per measured target (m, rad) over the rows where it was seen."""
     td = obj.data.targets
+    assert td is not None  # called only for measured targets
     out, allp, j = {}, [], 0
     for k, tg in enumerate(td.targets):
         seen = td.seen[:, k]

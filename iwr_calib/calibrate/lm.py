@@ -54,10 +54,11 @@ def factor(pieces) -> np.ndarray:
     above 1e10, i.e. J's above 1e5) the factor is recomputed by a chunked QR (TSQR), which
     never squares the condition number.
     """
-    G = None
+    G: np.ndarray | None = None
     for J, r in pieces():
         A = np.column_stack([J, r])
         G = A.T @ A if G is None else G + A.T @ A
+    assert G is not None, "pieces() yielded no chunk"
     k = G.shape[0] - 1
     d = np.sqrt(np.diag(G)[:k])
     d = np.where(d > 0, d, 1.0)
@@ -68,9 +69,10 @@ def factor(pieces) -> np.ndarray:
     except np.linalg.LinAlgError:
         ok = False
     if not ok:
-        R = None
+        R: np.ndarray | None = None
         for J, r in pieces():
             R = _fold(R, np.column_stack([J, r]))
+        assert R is not None
         return R
     Rk = L.T * d[None, :]                               # R^T R = J^T J
     qtr = solve_triangular(Rk, G[:k, k], trans="T", check_finite=False)
@@ -91,7 +93,7 @@ def levenberg_marquardt(residuals, jacobian_pieces, x0: np.ndarray, *, max_nfev:
     """
     x = np.array(x0, dtype=float)
     k = len(x)
-    R = factor(lambda: jacobian_pieces(x))
+    R = factor(lambda x=x: jacobian_pieces(x))
     njev, nfev = 1, 0
     cost = 0.5 * float(R[k, k] ** 2 + R[:k, k] @ R[:k, k]) if R.shape[0] > k else 0.5 * float(R[:k, k] @ R[:k, k])
     D = np.linalg.norm(R[:k, :k], axis=0)
@@ -123,10 +125,10 @@ def levenberg_marquardt(residuals, jacobian_pieces, x0: np.ndarray, *, max_nfev:
             lam = max(lam / 3.0, 1e-12)
             if small_step or small_gain or cost == 0.0:
                 status = "converged"
-                R = factor(lambda: jacobian_pieces(x))
+                R = factor(lambda x=x: jacobian_pieces(x))
                 njev += 1
                 break
-            R = factor(lambda: jacobian_pieces(x))
+            R = factor(lambda x=x: jacobian_pieces(x))
             njev += 1
             D = np.maximum(D, np.linalg.norm(R[:k, :k], axis=0))
         else:

@@ -96,7 +96,7 @@ class Objective:
 
     @property
     def per_pose(self) -> int:
-        if self.data.has_targets:
+        if self.data.targets is not None:
             return self.data.targets.per_pose
         return 6 if self.kind == "inverse" else (3 if self.position_only else 6)
 
@@ -125,6 +125,7 @@ class Objective:
         if self.kind == "inverse":
             from iwr_calib.model.fastkin import leg_lengths_population
 
+            assert d.T_M_T is not None  # the inverse objective needs full poses
             r = (d.legs - leg_lengths_population(geom, d.q, d.T_M_T)) / self.noise.leg
             return r.reshape(r.shape[:-2] + (-1,))
         fk = self.forward_poses(geom)
@@ -137,6 +138,7 @@ class Objective:
         if self.position_only:
             out = e_p
         else:
+            assert d.T_M_T is not None  # full poses unless position_only
             e_r = se3.log3(np.einsum("nji,...njk->...nik", d.T_M_T[:, :3, :3], T[..., :3, :3])) / self.noise.rotation
             out = np.concatenate([e_p, e_r], axis=-1)
         out = np.where(fk.converged[..., None], out, 1e6)  # unclosable poses: a large, finite penalty
@@ -152,6 +154,7 @@ class Objective:
         T_M_H = K.carriage_poses(geom, d.q)
         if self.kind == "inverse":
             a = se3.transform_points(T_M_H, geom.A)
+            assert d.T_M_T is not None  # the inverse objective needs full poses
             b = se3.transform_points(d.T_M_T, geom.B)
             dv = b - a
             u = dv / np.linalg.norm(dv, axis=-1, keepdims=True)          # (N, 6, 3) in M
@@ -188,6 +191,7 @@ class Objective:
         Jp = np.einsum("nij,njk->nik", T[:, :3, :3], eps[:, :3]) / self.noise.position
         if self.position_only:
             return Jp.reshape(N * 3, ntan)
+        assert d.T_M_T is not None  # full poses unless position_only
         r = se3.log3(np.einsum("nji,njk->nik", d.T_M_T[:, :3, :3], T[:, :3, :3]))
         Jr = np.einsum("nij,njk->nik", _jr_inv(r), eps[:, 3:]) / self.noise.rotation
         return np.concatenate([Jp, Jr], axis=1).reshape(N * 6, ntan)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,11 @@ from iwr_calib.errors import ClosureError, ConfigError, DataError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise
 from iwr_calib.messages import warn, warn_rows
 from iwr_calib.serial.family import refuse_serial_options, robot_family
+
+if TYPE_CHECKING:
+    from iwr_calib.calibrate.identify import Calibration
+    from iwr_calib.measure.dataset import Dataset
+    from iwr_calib.model.robot import Robot
 
 UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
 
@@ -36,7 +42,7 @@ def serial_jobs():
     return jobs
 
 
-def robot_for(robot: str | None = None, cal=None):
+def robot_for(robot: str | Path | None = None, cal=None):
     """The robot of ``--robot`` (default: the calibration's own config, else ``iwr``).
 
     An explicit ``robot`` must be the config ``cal`` was made for (:class:`ConfigError` otherwise).
@@ -144,9 +150,9 @@ def _targets(path: str | None):
 class CalibrationRun:
     """What :func:`calibrate_file` did: the calibration, the data, where it was written."""
 
-    calibration: object
-    data: object
-    robot: object
+    calibration: Calibration
+    data: Dataset
+    robot: Robot
     path: Path
     idle_joints: list[str] = field(default_factory=list)
 

@@ -159,12 +159,12 @@ def register_targets(geom, data, noise) -> tuple[np.ndarray, np.ndarray]:
         starts.append((T_lin, _placements_from_points(sub, rows, pts, geom.targets)))
     # the nominal placements with a Kabsch frame: the fallback when the rotations vary too little
     P_nom = np.array(geom.targets, dtype=float)
-    src, dst = [], []
+    src_parts, dst_parts = [], []
     for k in range(len(sub.targets)):
         m = sub.seen[:, k]
-        src.append((A[m] @ P_nom[k])[:, :3, 3])
-        dst.append(sub.position[m, k])
-    src, dst = np.vstack(src), np.vstack(dst)
+        src_parts.append((A[m] @ P_nom[k])[:, :3, 3])
+        dst_parts.append(sub.position[m, k])
+    src, dst = np.vstack(src_parts), np.vstack(dst_parts)
     if len(src) >= 3:
         starts.append((se3.rigid_fit(src, dst), P_nom))
     best = None

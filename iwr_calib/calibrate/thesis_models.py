@@ -40,7 +40,7 @@ class DHModel(ErrorModel):
     placement of joint k+1 (link 4: the tip); the measurement frame is DH frame {0}.
     """
 
-    dh: np.ndarray = None  # (4, 4) rows: theta, d, a, alpha (constant parts)
+    dh: np.ndarray = None  # type: ignore[assignment]  # required; set by the factory. (4, 4) rows: theta, d, a, alpha (constant parts)
     with_A: bool = True
     config: dict | None = None
 
@@ -77,9 +77,9 @@ class POEModel(ErrorModel):
     construction and reported as such.
     """
 
-    twists: np.ndarray = None      # (4, 6) nominal twists in S
-    frames0: np.ndarray = None     # (4, 4, 4) nominal pre-motion joint frames in S at q = 0
-    G0: np.ndarray = None          # pose of H in S at q = 0
+    twists: np.ndarray = None  # type: ignore[assignment]  # set by the factory; (4, 6) nominal twists in S
+    frames0: np.ndarray = None  # type: ignore[assignment]  # set by the factory; (4, 4, 4) nominal pre-motion joint frames in S at q = 0
+    G0: np.ndarray = None  # type: ignore[assignment]  # set by the factory; pose of H in S at q = 0
     config: dict | None = None
 
     def robot_geometry(self, theta: np.ndarray) -> Geometry:

@@ -27,6 +27,7 @@ def target_errors(geom: Geometry, data: Dataset) -> dict:
     rad (frame targets; NaN otherwise).
     """
     td = data.targets
+    assert td is not None  # called only for measured targets
     names = list(geom.target_names)
     fk = K.tool_poses(geom, data.q, data.legs, raise_on_failure=False)
     out: dict = {"converged": fk.converged, "targets": {}, "predicted": fk.T_M_T}
@@ -117,7 +118,7 @@ def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, 
     frame and the target placements registered in closed form, and the statistics are those
     of :func:`summarize_targets`.
     """
-    if data.has_targets:
+    if data.targets is not None:
         from iwr_calib.calibrate.target_registration import register_targets
         from iwr_calib.measure.dataset import LASER_TRACKER
         from iwr_calib.measure.targets import with_targets

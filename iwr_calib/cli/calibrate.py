@@ -44,6 +44,7 @@ def run(args) -> int:
     if args.method == "mcmc":
         require("bayes", "--method mcmc")
     noise = parse_noise(args.noise, allow_none=False)
+    assert noise is not None   # allow_none=False
     command = " ".join(["iwr-calib"] + list(getattr(args, "argv", sys.argv[1:])))
     with progress_bar("differential evolution", enabled=not (args.no_progress or args.quiet)) as de_bar, \
             progress_bar("mcmc", enabled=not (args.no_progress or args.quiet)) as mcmc_bar:

@@ -25,6 +25,7 @@ def run(args) -> int:
     from iwr_calib.measure.dataset import parse_noise
 
     noise = parse_noise(args.noise, allow_none=False)
+    assert noise is not None   # allow_none=False
     ident, d = identifiability_file(args.data, robot=args.robot, units=args.units, model=args.model,
                                     objective=args.objective, noise=noise,
                                     targets=args.targets, tip=args.tip)

@@ -56,6 +56,7 @@ def run(args) -> int:
     from iwr_calib.plan.job import plan_file
 
     noise = parse_noise(args.noise, allow_none=False)
+    assert noise is not None   # allow_none=False
     parts = [p for p in args.noise.split(",")] if args.noise != "laser-tracker" else []
     leg_noise = float(parts[2]) if len(parts) == 3 else 0.0
     res, paths = plan_file(args.out, args.poses, robot=args.robot, criterion=args.criterion,

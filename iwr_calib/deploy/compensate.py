@@ -59,7 +59,8 @@ def leg_commands(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray, leg_range: tu
         ok &= np.all((legs >= leg_range[0]) & (legs <= leg_range[1]), axis=1)
     if strict and not ok.all():
         bad = np.nonzero(~ok)[0].tolist()
-        raise DataError(f"target poses {bad[:10]} need leg commands outside the stroke {list(leg_range)} m")
+        where = f"outside the stroke {list(leg_range)} m" if leg_range is not None else "that do not exist (unreachable)"
+        raise DataError(f"target poses {bad[:10]} need leg commands {where}")
     fk = K.tool_poses(geom, q, legs, T, raise_on_failure=False)
     res = np.linalg.norm(fk.T_M_T[:, :3, 3] - T[:, :3, 3], axis=1)
     return Compensation(legs=legs, reachable=ok, residual=res)
@@ -160,7 +161,7 @@ def compensate(geom: Geometry, ranges: dict, T_M_T: np.ndarray, q: np.ndarray | 
     # the forward kinematics from the home pose (what the robot and `predict` do) must give the
     # desired pose back: otherwise the legs describe another assembly mode of the hexapod
     other = ok & ~((pos <= ASSEMBLY_TOL) & (rot <= ASSEMBLY_TOL))
-    for i in np.nonzero(other)[0]:
+    for i in np.nonzero(other)[0].tolist():
         ok[i] = False
         reasons[i] = (f"the leg commands close the loops at another pose ({pos[i]:.3g} m away): the desired pose "
                       "is in another assembly mode of the hexapod")
@@ -187,7 +188,9 @@ class CompensationRun:
 
     @property
     def chosen(self) -> tuple[str, ...]:
-        return tuple(c for j, c in enumerate(CARRIAGE) if self.commands.free[j])
+        free = self.commands.free
+        assert free is not None   # always set by compensate()
+        return tuple(c for j, c in enumerate(CARRIAGE) if free[j])
 
 
 def parse_keep(keep) -> tuple[str, ...]:

@@ -61,7 +61,7 @@ def compensation_summary(nominal: Geometry, calibrated: Geometry, q: np.ndarray,
     dp[~fk.converged] = np.nan
     dr[~fk.converged] = np.nan
     corr = legs_cal - legs_nom
-    table = {"n_poses": int(len(q)), "n_closed": int(np.count_nonzero(fk.converged)),
+    table: dict = {"n_poses": int(len(q)), "n_closed": int(np.count_nonzero(fk.converged)),
              "nominal_registered": bool(register and legs is not None)}
     for key, x in (("leg_correction", corr), ("nominal_commands_pos", dp)):
         table[f"{key}_rms_m"], table[f"{key}_max_m"] = _stats(x)

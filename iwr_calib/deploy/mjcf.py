@@ -43,6 +43,22 @@ def root_body(root_link: str) -> str:
     return "M" if root_link == "world" else root_link
 
 
+def _attr(elem: ET.Element, key: str) -> str:
+    """The required attribute ``key`` of ``elem`` (``ValueError`` naming it when absent)."""
+    value = elem.get(key)
+    if value is None:
+        raise ValueError(f"URDF <{elem.tag}> has no {key!r} attribute")
+    return value
+
+
+def _child(elem: ET.Element, tag: str) -> ET.Element:
+    """The required child ``<tag>`` of ``elem`` (``ValueError`` naming it when absent)."""
+    sub = elem.find(tag)
+    if sub is None:
+        raise ValueError(f"URDF <{elem.tag}> has no <{tag}>")
+    return sub
+
+
 def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
     if text is None or not text.strip():
         return np.full(n, default)
@@ -82,10 +98,10 @@ def _geom(parent: ET.Element, src: ET.Element, kind: str, colors: Mapping[str, s
     geom = ET.SubElement(parent, "geom", name=name)
     if g.tag == "cylinder":
         geom.set("type", "cylinder")
-        geom.set("size", _fmt([float(g.get("radius")), 0.5 * float(g.get("length"))]))
+        geom.set("size", _fmt([float(_attr(g, "radius")), 0.5 * float(_attr(g, "length"))]))
     elif g.tag == "sphere":
         geom.set("type", "sphere")
-        geom.set("size", _fmt([float(g.get("radius"))]))
+        geom.set("size", _fmt([float(_attr(g, "radius"))]))
     elif g.tag == "box":
         geom.set("type", "box")
         geom.set("size", _fmt(0.5 * _floats(g.get("size"), 3)))
@@ -115,9 +131,9 @@ def _inertial(body: ET.Element, link: ET.Element) -> None:
     src = link.find("inertial")
     if src is None:
         return
-    mass = float(src.find("mass").get("value"))
-    I = src.find("inertia")
-    v = {k: float(I.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+    mass = float(_attr(_child(src, "mass"), "value"))
+    inertia = _child(src, "inertia")
+    v = {k: float(inertia.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
     origin = src.find("origin")
     rpy = _floats(origin.get("rpy") if origin is not None else None, 3)
     R = pin.rpy.rpyToMatrix(*rpy)
@@ -137,12 +153,12 @@ def urdf_to_mjcf(urdf: str, loops: list[dict], *, keyframes: Mapping[str, Mappin
     tree or a loop frame that is not a link.
     """
     root = ET.fromstring(urdf)
-    links = {link.get("name"): link for link in root.findall("link")}
+    links = {_attr(link, "name"): link for link in root.findall("link")}
     joints = root.findall("joint")
     children: dict[str, list[ET.Element]] = {}
     child_links = set()
     for j in joints:
-        parent, child = j.find("parent").get("link"), j.find("child").get("link")
+        parent, child = _attr(_child(j, "parent"), "link"), _attr(_child(j, "child"), "link")
         if child in child_links:
             raise ValueError(f"URDF link {child!r} has two parents (not a tree)")
         child_links.add(child)
@@ -150,11 +166,12 @@ def urdf_to_mjcf(urdf: str, loops: list[dict], *, keyframes: Mapping[str, Mappin
     roots = [name for name in links if name not in child_links]
     if len(roots) != 1:
         raise ValueError(f"URDF has {len(roots)} root links {roots}, expected one")
-    colors = {}
+    colors: dict[str, str] = {}
     for mat in root.findall("material"):
         color = mat.find("color")
-        if color is not None and color.get("rgba"):
-            colors[mat.get("name")] = color.get("rgba")
+        rgba, name = (color.get("rgba") if color is not None else None), mat.get("name")
+        if rgba and name is not None:   # (a nameless material is never looked up)
+            colors[name] = rgba
     sites = {name for loop in loops for name in (loop["frame1"], loop["frame2"])}
     missing = sorted(sites - set(links))
     if missing:
@@ -182,20 +199,21 @@ def urdf_to_mjcf(urdf: str, loops: list[dict], *, keyframes: Mapping[str, Mappin
             ET.SubElement(anchor, "site", name=site_name(link_name), pos=_fmt(T_anchor[:3, 3]),
                           quat=_fmt([q.w, q.x, q.y, q.z]), size="0.005")
         for j in children.get(link_name, []):
-            child = j.find("child").get("link")
+            child = _attr(_child(j, "child"), "link")
             sub = ET.SubElement(body, "body", name=child)
             _place(sub, j.find("origin"))
             kind = j.get("type")
             if kind in ("revolute", "continuous", "prismatic"):
-                axis = _floats(j.find("axis").get("xyz") if j.find("axis") is not None else None, 3, 0.0)
+                axis_elem = j.find("axis")
+                axis = _floats(axis_elem.get("xyz") if axis_elem is not None else None, 3, 0.0)
                 if not np.any(axis):
                     axis = np.array([1.0, 0.0, 0.0])
-                jt = ET.SubElement(sub, "joint", name=j.get("name"),
+                jt = ET.SubElement(sub, "joint", name=_attr(j, "name"),
                                    type="slide" if kind == "prismatic" else "hinge", axis=_fmt(axis))
                 limit = j.find("limit")
                 if kind != "continuous" and limit is not None and limit.get("lower") is not None:
-                    jt.set("range", _fmt([float(limit.get("lower")), float(limit.get("upper"))]))
-                order.append(j.get("name"))
+                    jt.set("range", _fmt([float(_attr(limit, "lower")), float(_attr(limit, "upper"))]))
+                order.append(_attr(j, "name"))
             elif kind != "fixed":
                 raise ValueError(f"URDF joint {j.get('name')!r} of type {kind!r} is not supported")
             if kind == "fixed":
@@ -232,7 +250,7 @@ def urdf_to_mjcf(urdf: str, loops: list[dict], *, keyframes: Mapping[str, Mappin
 
 def mjcf_joint_order(mjcf: str) -> list[str]:
     """Names of the moving joints of an MJCF text in document (``qpos``) order."""
-    return [j.get("name") for j in ET.fromstring(mjcf).iter("joint")]
+    return [_attr(j, "name") for j in ET.fromstring(mjcf).iter("joint")]
 
 
 __all__ = ["urdf_to_mjcf", "mjcf_joint_order", "site_name", "root_body"]

@@ -164,6 +164,8 @@ def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=(
         raise InputError(f"{src}: the file is empty; expected a header line (x,y,z,qx,qy,qz,qw[,q1..q4]) and rows")
     records = iter(C._records(src, io.StringIO(text, newline=""), C._sniff_delimiter(src, text)))
     first = next(records, None)
+    if first is None:   # only separators
+        raise InputError(f"{src}: the file is empty; expected a header line (x,y,z,qx,qy,qz,qw[,q1..q4]) and rows")
     header_line, header = first
     body = list(records)
     if not body:
@@ -188,9 +190,9 @@ def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=(
     ignored = tuple(n for n in names if n in _IGNORED)
     extra_names = [n for n in names if n and n not in numeric and n not in ignored and n not in cols]
     ncols = len(header)
-    vals = {n: [] for n in numeric}
-    extra_cells = {n: [] for n in extra_names}
-    rows = []
+    vals: dict[str, list[float]] = {n: [] for n in numeric}
+    extra_cells: dict[str, list[str]] = {n: [] for n in extra_names}
+    row_list: list[int] = []
     for line, cells in body:
         row = line - header_line
         if len(cells) < ncols or (len(cells) > ncols and any(c.strip() for c in cells[ncols:])):
@@ -199,8 +201,8 @@ def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=(
             vals[n].append(C._number(src, row, n, cells[seen[n]]))
         for n in extra_names:
             extra_cells[n].append(cells[seen[n]].strip())
-        rows.append(row)
-    rows = np.array(rows, dtype=np.int64)
+        row_list.append(row)
+    rows = np.array(row_list, dtype=np.int64)
     p = np.column_stack([vals[role_col[r]] for r in _POSE[:3]])
     quat = C._normalize_quaternions(src, np.column_stack([vals[role_col[r]] for r in _POSE[3:]]), rows)
     q = np.full((len(rows), 4), np.nan)

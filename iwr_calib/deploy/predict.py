@@ -115,6 +115,7 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     inputs = input_files(rob, input_path, calibration)
     check_output_path(out, inputs=inputs, force=force)
     meas = read_measurements(input_path, units=units, ranges=rob.ranges)
+    assert meas.legs is not None   # read with require_legs=True
     geom = cal.geometry if cal is not None else rob.geometry
     fk = K.tool_poses(geom, meas.q, meas.legs, raise_on_failure=False)
     bad = ~fk.converged

@@ -79,7 +79,7 @@ class _HashingReader(io.RawIOBase):
     def readable(self) -> bool:
         return True
 
-    def readinto(self, b) -> int:  # type: ignore[override]
+    def readinto(self, b) -> int:
         n = self._raw.readinto(b)
         if n:
             self.sha.update(memoryview(b)[:n])
@@ -261,8 +261,8 @@ def _parse(src: str, text: Iterable[str], require_legs: bool, max_rows: int):
     buf = array("d")
     rows = array("q")
     join, match, isfinite = "\x00".join, _ROW.fullmatch, math.isfinite
-    for line, cells in itertools.chain((second,), records):
-        row = line - header_line
+    for line_no, cells in itertools.chain((second,), records):
+        row = line_no - header_line
         if len(cells) != ncols and (len(cells) < ncols or any(c.strip() for c in cells[ncols:])):
             raise InputError(f"{src}: row {row}: {len(cells)} cells, but the header has {ncols} columns")
         if unnamed:
@@ -312,8 +312,10 @@ def _assemble(src, units, cols, row_arr, extra_cells, sha, ranges, range_toleran
     quat = stack(_O)
     if quat is not None:
         quat = _normalize_quaternions(src, quat, row_arr)
+    q = stack(_Q)
+    assert q is not None   # q1..q4 are required columns (_map_header)
     return Measurements(
-        q=stack(_Q),
+        q=q,
         legs=stack(_L),
         position=stack(_P),
         quat=quat,

@@ -9,10 +9,14 @@ frame M, or positions only ``(N, 3)``.  It is built from a CSV file's
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from iwr_calib.model import se3
+
+if TYPE_CHECKING:
+    from iwr_calib.measure.targets import TargetData
 
 
 @dataclass(frozen=True)
@@ -38,12 +42,12 @@ class Dataset:
     legs: np.ndarray
     T_M_T: np.ndarray | None = None
     position: np.ndarray | None = None
-    rows: np.ndarray | None = None
+    rows: np.ndarray = None  # type: ignore[assignment]  # always set by __post_init__ (1..N by default)
     source: str | None = None
     sha256: str | None = None
     extra: dict = field(default_factory=dict)
     wires: np.ndarray | None = None
-    targets: object = None   # TargetData (iwr_calib.measure.targets) when targets are measured
+    targets: TargetData | None = None   # TargetData (iwr_calib.measure.targets) when targets are measured
 
     def __post_init__(self):
         self.q = np.atleast_2d(np.asarray(self.q, dtype=float))

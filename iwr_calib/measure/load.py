@@ -46,6 +46,7 @@ def load_dataset(path: str, robot, units: str = "si", need_pose: bool = False, t
     meas = read_measurements(path, units=units, ranges=robot.ranges)
     td = target_data(path, meas, targets, units)
     if td is not None:
+        assert meas.legs is not None   # read with require_legs=True
         return Dataset(q=meas.q, legs=meas.legs, rows=np.asarray(meas.rows), source=meas.source, sha256=meas.sha256,
                        targets=td)
     try:

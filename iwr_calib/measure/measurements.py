@@ -60,7 +60,7 @@ class Measurements:
     position: np.ndarray | None = None
     quat: np.ndarray | None = None
     wires: np.ndarray | None = None
-    rows: np.ndarray | None = None
+    rows: np.ndarray = None  # type: ignore[assignment]  # always set by __post_init__ (1..N by default)
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     source: str | None = None
     sha256: str | None = None

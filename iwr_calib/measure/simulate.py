@@ -10,6 +10,7 @@ kinematics), and the measured poses carry measurement noise (the thesis' laser t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,9 +18,13 @@ from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.model import kinematics as K
 from iwr_calib.calibrate import presets
 from iwr_calib.model import se3
+from iwr_calib.model.geometry import Geometry
 from iwr_calib.errors import UserError
 from iwr_calib.measure.dataset import LASER_TRACKER, Dataset, Noise
 from iwr_calib.model.workspace import WorkspaceLimits, sample_configurations
+
+if TYPE_CHECKING:
+    from iwr_calib.model.robot import Robot
 
 
 @dataclass
@@ -28,7 +33,7 @@ class Experiment:
 
     model: EM.ErrorModel
     theta_true: np.ndarray
-    true_geometry: object
+    true_geometry: Geometry
     identification: Dataset
     validation: Dataset
     validation_truth: np.ndarray   # true tool poses of the validation set (N, 4, 4)
@@ -88,6 +93,7 @@ def write_dataset(path, data: Dataset, *, force: bool = False, inputs=()):
     """Write a simulated dataset (full poses) as a measurement CSV (SI, quaternions xyzw)."""
     from iwr_calib.measure.csvio import Measurements, write_measurements
 
+    assert data.T_M_T is not None  # simulated datasets carry full poses
     meas = Measurements(q=data.q, legs=data.legs, position=data.T_M_T[:, :3, 3],
                         quat=se3.matrix_to_quat(data.T_M_T[:, :3, :3]))
     return write_measurements(path, meas, force=force, inputs=inputs)
@@ -116,7 +122,7 @@ def truth_dict(robot, ex: Experiment, *, errors: str, seed: int, equivalent: np.
 
 def simulate_to_directory(out_dir, *, robot: str | None = None, model: str | None = None, errors: str = "random",
                           n_identification: int = 50, n_validation: int = 25, noise: Noise | None = None,
-                          leg_noise: float = 0.0, seed: int = 0, force: bool = False) -> tuple[object, Experiment, list]:
+                          leg_noise: float = 0.0, seed: int = 0, force: bool = False) -> tuple[Robot, Experiment, list]:
     """Simulate a robot and write ``identification.csv``, ``validation.csv`` and ``truth.json`` to ``out_dir``.
 
     ``model`` defaults to the thesis' model of the config with ``errors="thesis"`` (``dh54`` for a

@@ -87,8 +87,8 @@ def _target(d, where: str) -> Target:
         raise ConfigError(f"{where}: unknown field(s) {', '.join(sorted(map(str, unknown)))} "
                           "(name, kind, xyz, quat, known, std)")
     name = d.get("name")
-    m = _NAME.fullmatch(str(name)) if isinstance(name, str) else None
-    if m is None:
+    m = _NAME.fullmatch(name) if isinstance(name, str) else None
+    if m is None or not isinstance(name, str):
         raise ConfigError(f"{where}: name {name!r}: targets are named target1, target2, ... (CSV columns x1,y1,z1, ...)")
     kind = d.get("kind", "point")
     if kind not in KINDS:

@@ -63,7 +63,7 @@ def close_loops(robot: Robot, readings: np.ndarray, passive0: np.ndarray | None 
     err = np.max(np.abs(r))
     lam = 0.0
     it = 0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
         if err < tol:
             break
         Jp = J[:, pidx]

@@ -55,14 +55,14 @@ class Geometry:
     base: np.ndarray
     placements: np.ndarray
     axes: np.ndarray
-    kinds: tuple[str, str, str, str]
+    kinds: tuple[str, ...]
     joint_offsets: np.ndarray
     tip: np.ndarray
     A: np.ndarray
     B: np.ndarray
     leg_offsets: np.ndarray
     home: np.ndarray
-    axis_names: tuple[str, str, str, str] = field(default=("x", "z", "y", "x"))
+    axis_names: tuple[str, ...] = field(default=("x", "z", "y", "x"))
     targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
     target_kinds: tuple[str, ...] = ()
     target_names: tuple[str, ...] = ()

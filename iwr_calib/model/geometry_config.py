@@ -26,7 +26,7 @@ def geometry_to_config(geom: Geometry, template: dict, name: str, description: s
     rows = template["carriage"]["joints"] if "joints" in template["carriage"] else template["carriage"]["dh"]
     joints = []
     for k in range(4):
-        j = {"name": f"q{k + 1}", "type": geom.kinds[k], "axis": geom.axis_names[k]}
+        j: dict = {"name": f"q{k + 1}", "type": geom.kinds[k], "axis": geom.axis_names[k]}
         j.update(_xyz_rpy(geom.placements[k]))
         j["offset"] = float(geom.joint_offsets[k])
         j["range"] = [float(x) for x in rows[k]["range"]]

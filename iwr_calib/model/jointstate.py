@@ -26,7 +26,7 @@ from iwr_calib.model.robot import Robot
 def joint_names(robot: Robot) -> tuple[str, ...]:
     """Names of the tree's joints in configuration-vector order (all joints are 1-DOF: nq = nv)."""
     model = robot.model
-    names = [None] * model.nq
+    names: list[str] = [""] * model.nq   # every slot is filled below
     for j in range(1, model.njoints):
         names[model.idx_qs[j]] = model.names[j]
     return tuple(names)

@@ -124,7 +124,7 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
     err = np.max(np.abs(r), axis=-1)
     lam = np.zeros(shape)
     it = 0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
         active = err > tol
         if not np.any(active):
             break

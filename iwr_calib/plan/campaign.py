@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,9 @@ from iwr_calib.model.workspace import Configurations, WorkspaceLimits
 from iwr_calib.plan.design import CRITERIA, plan_design
 from iwr_calib.plan.problem import Problem, build_problem, candidate_configurations, hexapod_condition
 
+if TYPE_CHECKING:
+    from iwr_calib.model.robot import Robot
+
 PLAN_CRITERIA = CRITERIA + ("i",)
 
 
@@ -28,7 +32,7 @@ PLAN_CRITERIA = CRITERIA + ("i",)
 class PlanResult:
     """A planned campaign (SI units; accuracies are RMS tool-position errors in m)."""
 
-    robot: object
+    robot: Robot
     problem: Problem
     configurations: Configurations       # kept (fixed) poses first, then the planned ones
     n_fixed: int
