@@ -1,6 +1,7 @@
 # iwr-calib: the two set-up commands of the README.
 #   make demo   simulate the thesis' POE experiment, calibrate, validate, write out/
-#   make test   run the test suite
+#   make test   lint (ruff + mypy on iwr_calib/), then run the test suite
+#   make lint   ruff check iwr_calib and mypy (configured in pyproject.toml)
 #   make mutants  a sampled mutation-testing run over the core modules (tools/mutants.py, ~30 min)
 #   make notebooks  execute notebooks/*.ipynb (quick settings) and store them with their outputs
 # They bootstrap a local virtual environment (.venv) from pyproject.toml when it is missing
@@ -10,7 +11,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench notebooks mutants clean
+.PHONY: demo lint test bench notebooks mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -21,7 +22,11 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/iwr-calib demo --out out --force
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(PY) -m ruff check iwr_calib
+	$(PY) -m mypy --cache-dir .mypy_cache
+
+test: lint
 	$(PY) -m pytest -n 2 -q
 
 notebooks: $(STAMP)
@@ -36,4 +41,4 @@ mutants: $(STAMP)
 	$(PY) tools/mutants.py -n $${MUTANTS:-90} --json out/mutants.json
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

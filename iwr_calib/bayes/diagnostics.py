@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import math
 import warnings
+from typing import Any
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -46,7 +47,7 @@ def _as_chains(x: ArrayLike) -> np.ndarray:
     return a
 
 
-def _arviz() -> object:
+def _arviz() -> Any:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # arviz announces its 1.0 API on import
         import arviz

@@ -258,7 +258,7 @@ class Posterior:
         from iwr_calib.files import atomic_write_bytes
 
         buf = _bytes_io.BytesIO()
-        np.savez_compressed(buf, **arrays)
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy stubs type **kwds as allow_pickle
         return atomic_write_bytes(path, buf.getvalue(), force=True)
 
     @classmethod

@@ -157,7 +157,8 @@ def adaptive_metropolis(
 
         samples = np.empty((K, kept, d))
         lp_out = np.empty((K, kept))
-        s2_out = np.empty((K, kept)) if estimate else None
+        s2_buf = np.empty((K, kept if estimate else 0))   # the sigma^2 draws (estimated noise only)
+        s2_out = s2_buf if estimate else None
         n_acc = np.zeros(K, dtype=np.int64)
         n_acc1 = 0
         n_dr_try = 0
@@ -254,7 +255,7 @@ def adaptive_metropolis(
                         samples[:, k] = x
                         n_acc += acc
                         if estimate:
-                            s2_out[:, k] = sigma2
+                            s2_buf[:, k] = sigma2
                             lp_out[:, k] = lp_x - (0.5 * m + 0.5 * setup.n0 + 1.0) * np.log(sigma2) - b0 / sigma2
                         else:
                             lp_out[:, k] = lp_x

@@ -228,7 +228,9 @@ def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequenc
 
 
 def _subset(t: Target, idx) -> Target:
-    sub = (lambda a: None if a is None else np.asarray(a, float)[idx])
+    def sub(a):
+        return None if a is None else np.asarray(a, float)[idx]
+
     return Target(t.name, np.asarray(t.measured, float)[idx], sub(t.before), sub(t.after))
 
 

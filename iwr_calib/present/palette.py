@@ -37,16 +37,17 @@ PALETTE = {"axis x": AXIS_COLORS[0], "axis y": AXIS_COLORS[1], "axis z": AXIS_CO
 
 def rgb(color: int | Sequence[float]) -> tuple[float, float, float]:
     """(r, g, b) in 0..1 of a ``0xRRGGBB`` colour (a sequence is passed through)."""
-    if isinstance(color, Integral):
-        return ((color >> 16) & 255) / 255.0, ((color >> 8) & 255) / 255.0, (color & 255) / 255.0
+    if isinstance(color, (int, Integral)):   # (int listed for the type checker: it is an Integral)
+        c = int(color)
+        return ((c >> 16) & 255) / 255.0, ((c >> 8) & 255) / 255.0, (c & 255) / 255.0
     r, g, b = (float(c) for c in color[:3])
     return r, g, b
 
 
 def hex_int(color: int | Sequence[float]) -> int:
     """``0xRRGGBB`` of a colour given as an integer or (r, g, b) in 0..1."""
-    if isinstance(color, Integral):
-        return color
+    if isinstance(color, (int, Integral)):   # (int listed for the type checker: it is an Integral)
+        return int(color)
     r, g, b = (int(round(255 * c)) for c in rgb(color))
     return (r << 16) | (g << 8) | b
 

@@ -73,8 +73,7 @@ def display_unit(param, kinds: Sequence[str] | None = None) -> tuple[float, str]
     translational part of a revolute joint's twist (m) from a prismatic joint's direction (1).
     """
     if isinstance(param, Mapping):
-        element, kind, axis, unit = (param.get("element", ""), param.get("kind", ""), param.get("axis", ""),
-                                     param.get("unit", ""))
+        element, unit = param.get("element", ""), param.get("unit", "")
     else:
         element, unit = param.element, param.unit
     if unit == "m|1":  # twist v: m for revolute joints, a unit direction for prismatic ones
@@ -293,7 +292,7 @@ def plot_parameter_comparison(names: Sequence[str], identified, true=None, std=N
     tru = None if true is None else np.asarray(true, float)
     sd = None if std is None else np.asarray(std, float)
     units = list(units) if units is not None else [""] * n
-    dropped = set(int(i) for i in dropped)
+    held = set(int(i) for i in dropped)
     groups: dict[str, list[int]] = {}
     for i, u in enumerate(units):
         groups.setdefault(u, []).append(i)
@@ -315,9 +314,9 @@ def plot_parameter_comparison(names: Sequence[str], identified, true=None, std=N
         if tru is not None:
             ax.barh(y - h / 2, tru[idx] * f[idx], h, color=TRUE_COLOR, label="true")
         ax.set_yticks(y)
-        ax.set_yticklabels([names[i] + (" (held)" if i in dropped else "") for i in idx], fontsize=7)
+        ax.set_yticklabels([names[i] + (" (held)" if i in held else "") for i in idx], fontsize=7)
         for t, i in zip(ax.get_yticklabels(), idx):
-            if i in dropped:
+            if i in held:
                 t.set_color("#999999")
         ax.axvline(0, color="#888888", lw=0.6)
         ax.set_ylim(-0.7, m - 0.3)
@@ -330,6 +329,7 @@ def plot_parameter_comparison(names: Sequence[str], identified, true=None, std=N
                                    else "identified parameter errors"), fontsize=10)
         if two:
             ax2 = fig.add_subplot(gs[r, 1], sharey=ax)
+            assert z is not None   # two: truth and std given
             zz = np.where(np.isfinite(z[idx]), z[idx], 0.0)
             ax2.barh(y, zz, 0.7, color=np.where(np.abs(zz) > 3, BEFORE_COLOR, "#8c8c8c"))
             for v in (-3, 3):

@@ -338,15 +338,15 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
                                            targets=targets, error_scale=error_scale)
         if scene_html is not None:
             atomic_write_text(view_path, scene_html, force=force, inputs=inputs)
-            body = (H.p(f"Offline meshcat scene ({VIEW_NAME}, next to this report): {view_text} Drag to turn, scroll "
-                       "to zoom; the layers can be switched in the scene's Open Controls panel.")
-                    + f'<iframe src="{VIEW_NAME}" title="3-D view"></iframe>'
-                    + f'<p class="note"><a href="{VIEW_NAME}">Open the 3-D view on its own page</a>.</p>')
+            view_body = (H.p(f"Offline meshcat scene ({VIEW_NAME}, next to this report): {view_text} Drag to turn, "
+                             "scroll to zoom; the layers can be switched in the scene's Open Controls panel.")
+                         + f'<iframe src="{VIEW_NAME}" title="3-D view"></iframe>'
+                         + f'<p class="note"><a href="{VIEW_NAME}">Open the 3-D view on its own page</a>.</p>')
         else:
-            body = H.p(f"No 3-D view: {view_text}.")
+            view_body = H.p(f"No 3-D view: {view_text}.")
     else:
-        body = H.p("3-D view not requested.")
-    section("view", "3-D view", body)
+        view_body = H.p("3-D view not requested.")
+    section("view", "3-D view", view_body)
     section("provenance", "Provenance", S.provenance(d, cal_path, data, data_sha, ident_path))
 
     page = ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"

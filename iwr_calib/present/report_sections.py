@@ -37,7 +37,7 @@ def summary(d: dict, cal_path: Path) -> str:
             ("calibration file", cal_path.name),
             ("error model", d.get("model")), ("method", d.get("method")),
             ("objective", {"inverse": "inverse (leg lengths from measured poses)",
-                           "forward": "forward (tool poses from the ten readings)"}.get(d.get("objective"),
+                           "forward": "forward (tool poses from the ten readings)"}.get(d.get("objective", ""),
                                                                                       d.get("objective"))),
             ("poses used", f"{fit.get('n_used')} of {fit.get('n_poses')}"
              + (f" ({len(d.get('outliers') or [])} outlier(s) excluded)" if d.get("outliers") else "")),
@@ -148,7 +148,8 @@ def truth_values(truth: dict | None, d: dict):
         return None, (f"The truth is given in model {truth.get('model')!r}, the calibration in "
                       f"{d.get('model')!r}: parameters are not comparable one by one.")
     by_name = {p.get("name"): p for p in truth.get("parameters", []) if isinstance(p, dict)}
-    vals, equivalent = [], False
+    vals: list[float] = []
+    equivalent = False
     for p in d.get("parameters", []):
         t = by_name.get(p.get("name"))
         if t is None:
@@ -159,8 +160,8 @@ def truth_values(truth: dict | None, d: dict):
             vals.append(float(t["equivalent"]))
         else:
             vals.append(float(t["value"]) if t.get("value") is not None else np.nan)
-    vals = np.array(vals, float)
-    if not np.any(np.isfinite(vals)):
+    values = np.array(vals, float)
+    if not np.any(np.isfinite(values)):
         return None, "The truth names none of the calibration's parameters."
     note = ("True values are shown moved along the unidentifiable directions so that the parameters held at "
             "nominal are zero: what an exact calibration would find." if equivalent else
@@ -169,7 +170,7 @@ def truth_values(truth: dict | None, d: dict):
     if (d.get("fit") or {}).get("registered_base") and d.get("model") != "full":
         note += (" The calibration registered the base frame first; its parameters are relative to the registered "
                  "frame, so the comparison is indicative only.")
-    return vals, note
+    return values, note
 
 
 def parameters(d: dict, truth: dict | None, kinds) -> str:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -31,7 +32,7 @@ from scipy.optimize import least_squares
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.model.config import PACKAGE_ROOT
-from iwr_calib.calibrate.identify import calibrate
+from iwr_calib.calibrate.identify import Calibration, calibrate
 from iwr_calib.calibrate.objectives import Dataset, Noise
 from iwr_calib.calibrate.registration import register_base
 from iwr_calib.calibrate.validate import pose_errors, summarize
@@ -103,9 +104,10 @@ def noise_floor(geom, data: Dataset, wires: np.ndarray, n: int = 200, seed: int 
 
 def explain_pose(geom, data: Dataset, j: int) -> dict:
     """The single reading of pose ``j`` whose correction best explains its leg residuals."""
+    assert data.T_M_T is not None   # the Solidworks poses are full poses
     T = data.T_M_T[j:j + 1]
     base_rms = float(np.sqrt(np.mean((K.leg_lengths(geom, data.q[j:j + 1], T) - data.legs[j:j + 1]) ** 2)))
-    best = None
+    best: dict[str, Any] | None = None
     for k, name in enumerate(READINGS):
         def f(x, k=k):
             q = data.q[j:j + 1].copy()
@@ -122,6 +124,7 @@ def explain_pose(geom, data: Dataset, j: int) -> dict:
             angle = name in ("q3", "q4")
             best = {"reading": name, "correction": float(s.x[0]), "unit": "rad" if angle else "m",
                     "rms_before_m": base_rms, "rms_after_m": rms}
+    assert best is not None   # READINGS is not empty
     c = best["correction"]
     shown = f"{np.degrees(c):+.3f} deg" if best["unit"] == "rad" else f"{c * 1e3:+.3f} mm"
     pose = int(data.extra["pose"][j]) if "pose" in data.extra else j + 1
@@ -183,7 +186,7 @@ class SolidworksResult:
 
     noise_floor: dict
     identifiability: dict
-    calibration: object
+    calibration: Calibration
     base_xyz_m: list
     base_rotation_rad: float
     outliers: list
@@ -214,6 +217,7 @@ def reproduce(robot=None, data: Dataset | None = None, *, model: str = "full", p
     sets = data.extra["set"]
     ident = np.nonzero(sets == "identification")[0]
     ver = np.nonzero(sets == "verification")[0]
+    assert data.position is not None   # the Solidworks poses are full poses
     base0 = register_base(robot.geometry, data.q[ident], data.legs[ident], data.position[ident])
     floor = noise_floor(robot.geometry.copy(base=base0), data, data.wires, n=mc_samples) \
         if data.wires is not None else {}
@@ -232,6 +236,7 @@ def reproduce(robot=None, data: Dataset | None = None, *, model: str = "full", p
             o = dict(o, pose=int(sub.extra["pose"][j]), explanation=explain_pose(cal.geometry, sub, j))
             outliers.append(o)
     keep = np.array([int(r) not in outlier_rows for r in sub.rows])
+    assert sub.position is not None
     base_before = register_base(robot.geometry, sub.q[keep], sub.legs[keep], sub.position[keep])
     dv = data.subset(ver)
     e_before = pose_errors(robot.geometry.copy(base=base_before), dv)

@@ -70,8 +70,9 @@ def _run(robot, errors: str, seed: int, n_id: int, n_val: int) -> dict:
                   noise=LASER_TRACKER, seed=seed)
     cal = calibrate(robot, ex.identification, model="poe60", method="lm", noise=LASER_TRACKER, register=False)
     va, ref = ex.validation, ex.validation_truth
+    assert va.position is not None   # simulated: full poses
     g_reg = robot.geometry.copy(base=register_base(robot.geometry, va.q, va.legs, va.position))
-    out = {}
+    out: dict = {}
     for name, geom in (("before_nominal", robot.geometry), ("before_registered", g_reg), ("after", cal.geometry)):
         e = pose_errors(geom, va, ref)
         if not e["converged"].all():

@@ -166,7 +166,7 @@ def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool 
     rows = _box_rows() + _table9_rows(t9) + _solidworks_rows(sw)
     rows += [_row(t, item, None, None, "", why) for t, item, why in _STATUS]
     rows.sort(key=lambda r: [int(x) for x in r["table"].split("/")[0:1]])
-    out = {"rows": rows, "table9": t9, "numbers": quoted_numbers(t9, sw), "seed": seed, "quick": quick,
+    out: dict = {"rows": rows, "table9": t9, "numbers": quoted_numbers(t9, sw), "seed": seed, "quick": quick,
            "figures": []}
     if not quick and out_dir is not None:
         from iwr_calib.thesis.figures import write_figures
