@@ -16,11 +16,15 @@ import csv
 import io as _stdio
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from iwr_calib.errors import DataError
 from iwr_calib.messages import warn_rows
+
+if TYPE_CHECKING:
+    from iwr_calib.serial.jobs import SerialPrediction
 
 READINGS = ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
 TOOL_POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
@@ -90,7 +94,7 @@ class Prediction:
 
 def predict_file(input_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
                  units: str = "si", force: bool = False, joints: bool = False,
-                 tip: str | None = None) -> Prediction:
+                 tip: str | None = None) -> Prediction | SerialPrediction:
     """Predict the tool poses of the readings in ``input_path`` (nominal robot, or a calibration).
 
     ``joints`` adds the passive joint columns (module docstring) of the model ``iwr-calib export``

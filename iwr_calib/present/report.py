@@ -72,7 +72,6 @@ def _target_views(robot, loaded, dataset, extra):
     """For a calibration with targets: a dataset of target 1 (the drawn "tool"), the before/after
     statistics per target, the nominal (registered) and calibrated geometries with their tool frame
     on target 1, and :class:`~iwr_calib.present.animation.Target` series for the other targets."""
-    from iwr_calib.calibrate.pipeline import calibration_targets
     from iwr_calib.calibrate.target_registration import register_targets, reexpress_tool
     from iwr_calib.calibrate.validate import before_after
     from iwr_calib.measure.dataset import LASER_TRACKER, Dataset

@@ -237,6 +237,7 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     if base is not None:
         B0 = np.asarray(base, dtype=float)
     else:
+        assert obj.p_targets is not None   # set by SerialObjective.__post_init__
         B0 = register_serial_base(robot, q, obj.p_targets) if register else np.eye(4)
     obj.base = B0
     theta = robot.zero()

@@ -139,10 +139,10 @@ def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: b
         if not all(c in g for c in _POS):
             raise InputError(f"{src}: header: target {k} needs all of x{k},y{k},z{k} "
                              f"(has {', '.join(names[i] for i in g.values())})")
-        r = [c in g for c in _ROT]
-        if any(r) and not all(r):
+        has_rot = [c in g for c in _ROT]
+        if any(has_rot) and not all(has_rot):
             raise InputError(f"{src}: header: target {k} needs all of qx{k},qy{k},qz{k},qw{k} or none")
-        kinds.append("frame" if all(r) else "point")
+        kinds.append("frame" if all(has_rot) else "point")
     if need_targets and not numbers:
         raise InputError(f"{src}: header: no measured target columns (x1,y1,z1 or x,y,z; see the serial CSV format)")
     body = records[1:]
@@ -155,7 +155,7 @@ def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: b
     p = np.full((N, K, 3), np.nan)
     quat = np.full((N, K, 4), np.nan)
     extra_cells: dict[str, list[str]] = {nm: [] for nm in extra_cols}
-    for r, (line, cells) in enumerate(body, start=1):
+    for r, (_line, cells) in enumerate(body, start=1):
         if len(cells) != len(names):
             raise InputError(f"{src}: row {r}: {len(cells)} cells, the header has {len(names)} columns")
         for k, jn in enumerate(robot.joint_names):
@@ -221,6 +221,7 @@ def write_serial_csv(path, robot: SerialRobot, q, p: np.ndarray | None = None, R
         for k in range(K):
             vals.append(p[:, k])
             if kinds[k] == "frame":
+                assert R is not None   # a frame target has rotations
                 quat = np.full((len(q), 4), np.nan)
                 ok = np.all(np.isfinite(R[:, k]), axis=(1, 2)) & np.all(np.isfinite(p[:, k]), axis=1)
                 quat[ok] = se3.matrix_to_quat(R[ok, k])

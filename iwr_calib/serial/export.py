@@ -71,8 +71,8 @@ def calibrated_urdf(cal) -> str:
         raise ConfigError(f"{src}: cannot read the URDF to export ({err})") from None
     root = tree.getroot()
     joints = {j.get("name"): j for j in root.findall("joint")}
-    children = {j.find("child").get("link") for j in joints.values() if j.find("child") is not None}
-    links = [link.get("name") for link in root.findall("link")]
+    children = {c.get("link") for c in (j.find("child") for j in joints.values()) if c is not None}
+    links = [nm for link in root.findall("link") if (nm := link.get("name")) is not None]
     roots = [nm for nm in links if nm not in children]
     if len(roots) != 1:
         raise ConfigError(f"{src}: the URDF has {len(roots)} root links; export needs one")
@@ -90,7 +90,10 @@ def calibrated_urdf(cal) -> str:
         nm = rob.joint_names[k]
         if nm not in joints:
             raise ConfigError(f"{src}: joint {nm!r} is not in the URDF")
-        parent_link = joints[nm].find("parent").get("link")
+        parent = joints[nm].find("parent")
+        parent_link = parent.get("link") if parent is not None else None
+        if parent_link is None:
+            raise ConfigError(f"{src}: joint {nm!r} has no <parent link=...>")
         F = _body_frame(m, parent_link)
         M = rob.joint_placements[k] * pin.exp6(pin.Motion(theta[rob.s_joint[k]])) * \
             pin.exp6(pin.Motion(theta[rob.i_offset[k]] * rob.motion[j]))

@@ -15,7 +15,7 @@ HYBRID_NAMES = ("iwr", "thesis_dh")
 ERD_PREFIX = "example-robot-data:"
 
 
-def robot_family(robot: str | None, calibration: str | None = None) -> str:
+def robot_family(robot: str | Path | None, calibration: str | Path | None = None) -> str:
     """``"hybrid"`` (IWR configs, YAML robot configs, None) or ``"serial"`` (URDF, example-robot-data).
 
     Without ``robot``, a calibration file whose ``robot`` key is ``"serial"`` makes it serial.

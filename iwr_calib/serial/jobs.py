@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,10 @@ from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
 from iwr_calib.errors import ConfigError, DataError, UserError
 from iwr_calib.serial.csvdata import SerialData, read_serial_csv, target_columns
 from iwr_calib.serial.load import load_serial
+
+if TYPE_CHECKING:
+    from iwr_calib.serial.calibration import SerialCalibration
+    from iwr_calib.serial.robot import SerialRobot
 
 #: A fitted joint error beyond these (m, rad) is a diverged fit, not a manufacturing error.
 MAX_ERROR = {"m": 0.1, "rad": 0.5}
@@ -47,7 +52,7 @@ def robot_for(robot: str | None, tip: str | None, cal=None, n_targets: int = 1):
     return load_serial(robot, tip, n_targets=n_targets)
 
 
-def load_calibration(path: str | None):
+def load_calibration(path: str | Path | None):
     """A serial CAL.json (:class:`~iwr_calib.serial.calfile.LoadedSerialCalibration`) or None."""
     if path is None:
         return None
@@ -111,9 +116,9 @@ def _with_targets(robot_arg, tip, data: SerialData, targets: str | None):
 class SerialRun:
     """What :func:`calibrate_file` did."""
 
-    calibration: object
+    calibration: SerialCalibration
     data: SerialData
-    robot: object
+    robot: SerialRobot
     path: Path
     prior: dict | None
 
@@ -194,6 +199,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None, tip: str | No
         if np.isfinite(target_std).any():
             prior_std = np.minimum(target_std, np.inf if prior_std is None else prior_std)
         if prior_info is not None and scale is not None:
+            assert prior_std is not None   # default_prior_std when scale is given
             prior_info["std"] = {p.name: float(s) for p, s in zip(rob.parameters, prior_std) if np.isfinite(s)}
         cal = calibrate_serial(rob, data.q, p_targets=data.p, R_targets=data.R, prior_std=prior_std, **kw)
     except UserError as err:
@@ -225,8 +231,11 @@ def validate_file(data_path: str, calibration: str | None = None, *, robot: str 
     cal = load_calibration(calibration)
     probe = robot_for(robot, tip, cal)
     data = read_serial_csv(data_path, probe, units)
-    rob = probe if cal is not None or data.n_targets == probe.n_targets else \
-        load_serial(robot, tip, n_targets=data.n_targets)
+    if cal is not None or data.n_targets == probe.n_targets:
+        rob = probe
+    else:
+        assert robot is not None   # robot_for refuses a missing --robot without a calibration
+        rob = load_serial(robot, tip, n_targets=data.n_targets)
     data = _data(data_path, rob, units)
     try:
         B = register_serial_base(rob, data.q, data.p)
@@ -323,7 +332,7 @@ def identifiability_file(data_path: str, *, robot: str | None, tip: str | None =
 
 
 # ----------------------------------------------------------------------------- export
-def export_file(calibration: str, out_dir: str, *, name: str | None = None, force: bool = False) -> list[Path]:
+def export_file(calibration: str | Path, out_dir: str | Path, *, name: str | None = None, force: bool = False) -> list[Path]:
     """Write ``<out_dir>/<name>.urdf``: the calibrated serial robot for plain Pinocchio."""
     from iwr_calib.serial.export import export_serial
 

@@ -103,6 +103,7 @@ class SerialObjective:
     def subset(self, idx) -> SerialObjective:
         idx = np.asarray(idx)
         R = None if self.R_targets is None else self.R_targets[idx]
+        assert self.p_targets is not None   # set by __post_init__
         return SerialObjective(self.robot, self.q[idx], noise=self.noise, base=self.base,
                                p_targets=self.p_targets[idx], R_targets=R)
 

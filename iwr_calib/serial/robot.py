@@ -75,7 +75,7 @@ class SerialRobot:
     name: str = "serial"
     source_model: pin.Model | None = None
     source_q_index: np.ndarray | None = None     # idx_q in the source model of each of our joints
-    target_placements: np.ndarray | None = None
+    target_placements: np.ndarray = None  # type: ignore[assignment]  # (K, 4, 4); __post_init__ sets it (default: one, identity)
     q_locked: np.ndarray | None = None           # source-model configuration of the locked joints
     source: str = ""                             # "example-robot-data:<name>" or a URDF path
 
@@ -153,6 +153,7 @@ class SerialRobot:
         if not ok:
             raise ConfigError(f"joint {nm!r} of {self.name!r} ({jm.shortname()}) is neither a revolute nor a "
                               "prismatic joint about a fixed axis through its frame")
+        assert S is not None
         return np.where(np.abs(S) < 1e-12, 0.0, S)
 
     # ----------------------------------------------------------------- constructors (serial.load)
@@ -223,6 +224,7 @@ class SerialRobot:
             raise DataError(f"joint readings must be an (N, {self.n_joints}) array, got shape {q.shape}")
         if q.shape[1] != self.n_joints:
             if self.source_model is not None and q.shape[1] == self.source_model.nq:
+                assert self.source_q_index is not None   # set together with source_model
                 cols = [q[:, i] if nq == 1 else np.arctan2(q[:, i + 1], q[:, i])
                         for i, nq in zip(self.source_q_index, self.joint_nq)]
                 q = np.stack(cols, axis=1)

@@ -55,7 +55,7 @@ def validate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_m
     p = np.asarray(T_meas)[:, :3, 3] if T_meas is not None else np.asarray(p_meas)
     B = register_serial_base(robot, q, p) if register else np.eye(4)
     before = robot.perturbed_model(robot.zero(), B)
-    out = {"before": summarize_serial(serial_pose_errors(robot, before, q, T_meas, p_meas)), "after": None}
+    out: dict = {"before": summarize_serial(serial_pose_errors(robot, before, q, T_meas, p_meas)), "after": None}
     if calibration is not None:
         out["after"] = summarize_serial(serial_pose_errors(robot, calibration.model, q, T_meas, p_meas))
         if calibration.position_only:           # the tool orientation was neither measured nor fitted
@@ -86,7 +86,7 @@ def summarize_targets(err: dict, names: list[str] | None = None) -> dict:
     from iwr_calib.calibrate.validate import finite_rms as rms
 
     pos, rot = err["position"], err["rotation"]
-    out = {"pos_rms_m": rms(pos.ravel()), "pos_max_m": mx(pos.ravel()), "rot_rms_rad": rms(rot.ravel()),
+    out: dict = {"pos_rms_m": rms(pos.ravel()), "pos_max_m": mx(pos.ravel()), "rot_rms_rad": rms(rot.ravel()),
            "rot_max_rad": mx(rot.ravel()), "n_poses": len(pos),
            "n_observations": int(np.count_nonzero(np.isfinite(pos)))}
     if pos.shape[1] > 1:        # keyed like calibrate.validate.summarize_targets (present.tables.format_targets)
@@ -102,7 +102,7 @@ def validate_targets(robot: SerialRobot, q, p_targets: np.ndarray, R_targets: np
     q = robot.check_q(q)
     B = register_serial_base(robot, q, p_targets) if register else np.eye(4)
     before = robot.perturbed_model(robot.zero(), B)
-    out = {"before": summarize_targets(target_errors(robot, before, q, p_targets, R_targets)), "after": None}
+    out: dict = {"before": summarize_targets(target_errors(robot, before, q, p_targets, R_targets)), "after": None}
     if calibration is not None:
         out["after"] = summarize_targets(target_errors(robot, calibration.model, q, p_targets, R_targets))
         if calibration.position_only:
