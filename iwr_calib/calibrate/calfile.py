@@ -109,12 +109,9 @@ class LoadedCalibration:
         return self.geometry.base
 
 
-def load_calibration(path: str | Path, expect_robot: str | None = None) -> LoadedCalibration:
-    """Read CAL.json; :class:`ConfigError` if malformed, of another version or another robot.
-
-    Every field is checked against :data:`iwr_calib.calibrate.calschema.CALIBRATION_SCHEMA` (types,
-    shapes, finiteness, units): a violation names the file and the field.
-    """
+def read_json(path: str | Path) -> dict:
+    """The JSON object of a calibration file (any robot family); :class:`ConfigError` when it is
+    missing, unreadable or not an iwr-calib calibration."""
     path = Path(path)
     try:
         d = json.loads(path.read_text())
@@ -123,7 +120,19 @@ def load_calibration(path: str | Path, expect_robot: str | None = None) -> Loade
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ConfigError(f"{path}: not a readable calibration file ({err})") from None
     if not isinstance(d, dict) or d.get("format") != FORMAT:
-        raise ConfigError(f"{path}: not an iwr-calib calibration file (format {d.get('format') if isinstance(d, dict) else None!r})")
+        raise ConfigError(f"{path}: not an iwr-calib calibration file "
+                          f"(format {d.get('format') if isinstance(d, dict) else None!r})")
+    return d
+
+
+def load_calibration(path: str | Path, expect_robot: str | None = None) -> LoadedCalibration:
+    """Read CAL.json; :class:`ConfigError` if malformed, of another version or another robot.
+
+    Every field is checked against :data:`iwr_calib.calibrate.calschema.CALIBRATION_SCHEMA` (types,
+    shapes, finiteness, units): a violation names the file and the field.
+    """
+    path = Path(path)
+    d = read_json(path)
     if d.get("version") != VERSION:
         raise ConfigError(f"{path}: calibration file version {d.get('version')!r} is not supported (this is version {VERSION})")
     if d.get("robot") != ROBOT_FAMILY:

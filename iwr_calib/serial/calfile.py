@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, versions
+from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, read_json, versions
 from iwr_calib.errors import ConfigError
 from iwr_calib.files import atomic_write_text, file_sha256
 from iwr_calib.model import se3
@@ -112,20 +112,6 @@ class LoadedSerialCalibration:
     @property
     def position_only(self) -> bool:
         return "frame" not in self.target_kinds
-
-
-def read_json(path) -> dict:
-    """The JSON object of a calibration file (:class:`ConfigError` when unreadable)."""
-    path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: calibration file not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ConfigError(f"{path}: not a readable calibration file ({err})") from None
-    if not isinstance(d, dict) or d.get("format") != FORMAT:
-        raise ConfigError(f"{path}: not an iwr-calib calibration file")
-    return d
 
 
 def load_serial_calibration(path) -> LoadedSerialCalibration:
