@@ -209,7 +209,7 @@ def target_columns(numbers: list[int], kinds: list[str]) -> list[str]:
 def write_serial_csv(path, robot: SerialRobot, q, p: np.ndarray | None = None, R: np.ndarray | None = None, *,
                      numbers: list[int] | None = None, force: bool = False, inputs=()):
     """Write readings ``q (N, n_joints)`` and targets ``p (N, K, 3)`` [``R (N, K, 3, 3)``] (NaN = unseen), SI."""
-    from iwr_calib.deploy.predict import write_table
+    from iwr_calib.measure.csv_table import write_table
 
     q = robot.check_q(q)
     cols, vals = list(robot.joint_names), [q]

@@ -279,7 +279,7 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     targets ``qxk..qwk``; the nominal robot has one frame target, the tip), then the tip pose
     ``tip_x..tip_qw``, then the input's extra columns.
     """
-    from iwr_calib.deploy.predict import write_table
+    from iwr_calib.measure.csv_table import write_table
     from iwr_calib.files import check_output_path
     from iwr_calib.model import se3
 
