@@ -133,10 +133,10 @@ def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, 
         return out
     g0 = nominal
     if register and (data.has_position or data.has_pose):
-        from iwr_calib.calibrate.target_registration import registered_nominal
-        from iwr_calib.measure.dataset import LASER_TRACKER
+        # the measured frame is the tool: "before" registers the measurement frame only
+        from iwr_calib.calibrate.registration import register_base
 
-        g0 = registered_nominal(nominal, data, LASER_TRACKER)
+        g0 = nominal.copy(base=register_base(nominal, data.q, data.legs, data.position))
     out = {"before": summarize(pose_errors(g0, data, reference)), "after": None}
     if calibrated is not None:
         out["after"] = summarize(pose_errors(calibrated, data, reference))
