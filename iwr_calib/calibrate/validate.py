@@ -136,6 +136,7 @@ def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, 
         # the measured frame is the tool: "before" registers the measurement frame only
         from iwr_calib.calibrate.registration import register_base
 
+        assert data.position is not None
         g0 = nominal.copy(base=register_base(nominal, data.q, data.legs, data.position))
     out = {"before": summarize(pose_errors(g0, data, reference)), "after": None}
     if calibrated is not None:
