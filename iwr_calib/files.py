@@ -195,3 +195,29 @@ def file_sha256(path: PathLike) -> str:
     except OSError as exc:
         raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
     return h.hexdigest()
+
+
+def read_input_text(src: str, *, limit: int | None = None, what: str = "a CSV file") -> str:
+    """The text of a small input file (UTF-8 with an optional BOM, or UTF-16 with a BOM).
+
+    Every problem is an :class:`InputError` naming the file: missing, a directory, unreadable,
+    larger than ``limit`` bytes, not text.
+    """
+    try:
+        with open(src, "rb") as fh:
+            data = fh.read() if limit is None else fh.read(limit + 1)
+    except FileNotFoundError:
+        raise InputError(f"{src}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{src}: is a directory, not {what}") from None
+    except OSError as exc:
+        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
+    if limit is not None and len(data) > limit:
+        raise InputError(f"{src}: larger than {limit >> 20} MiB, the limit for this input; split the file")
+    try:
+        if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+            return data.decode("utf-16")
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{src}: not UTF-8 text (undecodable byte at offset {exc.start}); save the file as "
+                         "UTF-8 CSV") from None

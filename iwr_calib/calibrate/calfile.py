@@ -61,16 +61,22 @@ def versions() -> dict:
             "scipy": scipy.__version__, "python": platform.python_version()}
 
 
+def parameters_json(parameters, theta: np.ndarray, std: np.ndarray, identifiable) -> list[dict]:
+    """The ``parameters`` list of CAL.json: identity, value and std (SI; None when not finite), identifiable."""
+    ids = {int(i) for i in identifiable}
+    out = []
+    for j, p in enumerate(parameters):
+        d = p.to_dict()
+        d.update({"value": float(theta[j]), "std": float(std[j]) if np.isfinite(std[j]) else None,
+                  "identifiable": j in ids})
+        out.append(d)
+    return out
+
+
 def calibration_to_dict(cal, extra_provenance: dict | None = None) -> dict:
     """The CAL.json object of a :class:`~iwr_calib.calibrate.identify.Calibration`."""
     ident = cal.identifiability
-    id_set = set(ident.identifiable)
-    params = []
-    for j, p in enumerate(cal.parameters):
-        d = p.to_dict()
-        d.update({"value": float(cal.theta[j]), "std": float(cal.std[j]) if np.isfinite(cal.std[j]) else None,
-                  "identifiable": j in id_set})
-        params.append(d)
+    params = parameters_json(cal.parameters, cal.theta, cal.std, ident.identifiable)
     geometry_cfg = geometry_to_config(cal.geometry, cal.robot_config, f"{cal.robot_name}_calibrated",
                                       f"{cal.robot_name} calibrated with model {cal.model} ({cal.method})")
     prov = dict(cal.provenance)

@@ -263,20 +263,16 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     # the test needs redundancy: at least two poses' worth of residuals beyond the parameters
     testable = data.n > 3 and obj.m - len(idx) >= 2 * obj.per_pose
     sigma = None
-    if testable and data.n > LARGE:
-        ok, theta_t = _find_outliers_large(obj, em, idx, theta, outlier_threshold, prior_std)
-        z, r, sigma = _scores_large(obj, em, theta_t, ok)
-        if reject_outliers:
-            keep, theta = ok, theta_t
-        phys = _pose_residuals_physical(obj, r)
-        for j in np.nonzero(~ok)[0]:
-            outliers.append({"row": int(data.rows[j]), "score": float(z[j]), "rejected": bool(reject_outliers),
-                             "residuals": [float(x) for x in phys[j]], "units": units})
-    elif testable:
-        ok, theta_t = _find_outliers(obj, em, idx, theta, outlier_threshold, prior_std)
+    if testable:
         # scores and residuals of the fit without the outliers; with reject_outliers=False the
-        # poses it leaves out are only flagged and the result keeps every pose
-        z, r, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
+        # poses it leaves out are only flagged and the result keeps every pose (many poses: the
+        # robust scale of the residuals, whose leverage is negligible)
+        if data.n > LARGE:
+            ok, theta_t = _find_outliers_large(obj, em, idx, theta, outlier_threshold, prior_std)
+            z, r, sigma = _scores_large(obj, em, theta_t, ok)
+        else:
+            ok, theta_t = _find_outliers(obj, em, idx, theta, outlier_threshold, prior_std)
+            z, r, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
         if reject_outliers:
             keep, theta = ok, theta_t
         phys = _pose_residuals_physical(obj, r)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from iwr_calib.errors import InputError
+from iwr_calib.files import read_input_text
 from iwr_calib.measure import csvio as C
 from iwr_calib.model import se3
 
@@ -71,28 +72,6 @@ def tool_pose_of_target(X_M_target: np.ndarray, placement: np.ndarray) -> np.nda
     ``placement (4, 4)``: the pose of the target in the tool frame T (targets API).
     """
     return np.asarray(X_M_target, dtype=float) @ se3.inv(np.asarray(placement, dtype=float))
-
-
-def _read_text(src: str) -> str:
-    """The file's text (UTF-8, optional BOM; UTF-16 with a BOM); :class:`InputError` otherwise."""
-    try:
-        with open(src, "rb") as fh:
-            data = fh.read(MAX_BYTES + 1)
-    except FileNotFoundError:
-        raise InputError(f"{src}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{src}: is a directory, not a CSV file") from None
-    except OSError as exc:
-        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
-    if len(data) > MAX_BYTES:
-        raise InputError(f"{src}: larger than {MAX_BYTES >> 20} MiB, the limit for a pose file; split the file")
-    try:
-        if data.startswith((b"\xff\xfe", b"\xfe\xff")):
-            return data.decode("utf-16")
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{src}: not UTF-8 text (undecodable byte at offset {exc.start}); save the file as "
-                         "UTF-8 CSV") from None
 
 
 def _pose_columns(src: str, names: list[str], targets) -> tuple[int, dict[str, str], np.ndarray, str]:
@@ -159,7 +138,7 @@ def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=(
     if units not in C.UNITS:
         raise ValueError(f"units must be one of {C.UNITS}, got {units!r}")
     src = os.fsdecode(os.fspath(path))
-    text = _read_text(src)
+    text = read_input_text(src, limit=MAX_BYTES)
     if not text.strip():
         raise InputError(f"{src}: the file is empty; expected a header line (x,y,z,qx,qy,qz,qw[,q1..q4]) and rows")
     records = iter(C._records(src, io.StringIO(text, newline=""), C._sniff_delimiter(src, text)))

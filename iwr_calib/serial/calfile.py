@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, read_json, versions
+from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, parameters_json, read_json, versions
 from iwr_calib.errors import ConfigError
 from iwr_calib.files import atomic_write_text, file_sha256
 from iwr_calib.model import se3
@@ -49,13 +49,7 @@ def serial_calibration_dict(cal: SerialCalibration, *, kinds: list[str], numbers
     from iwr_calib.serial.load import source_urdf
 
     rob, ident = cal.robot, cal.identifiability
-    ids = set(int(i) for i in cal.identified)
-    params = []
-    for j, p in enumerate(cal.parameters):
-        d = p.to_dict()
-        d.update({"value": float(cal.theta[j]), "std": float(cal.std[j]) if np.isfinite(cal.std[j]) else None,
-                  "identifiable": j in ids})
-        params.append(d)
+    params = parameters_json(cal.parameters, cal.theta, cal.std, cal.identified)
     try:
         urdf = source_urdf(rob)
         sha = file_sha256(urdf) if urdf.is_file() else None

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from iwr_calib.errors import InputError
+from iwr_calib.files import read_input_text
 from iwr_calib.measure.csv_cells import _extra_column, _normalize_quaternions, _number
 from iwr_calib.model import se3
 from iwr_calib.serial.robot import SerialRobot
@@ -62,23 +63,6 @@ class SerialData:
                           self.path)
 
 
-def _read_text(src: str) -> str:
-    try:
-        with open(src, "rb") as fh:
-            data = fh.read()
-    except FileNotFoundError:
-        raise InputError(f"{src}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{src}: is a directory, not a CSV file") from None
-    except OSError as exc:
-        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{src}: not UTF-8 text (undecodable byte at offset {exc.start}); save the file as "
-                         "UTF-8 CSV") from None
-
-
 def _records(src: str, text: str, delimiter: str) -> list[tuple[int, list[str]]]:
     """``(line number, cells)`` of the non-blank records of ``text``."""
     out = []
@@ -100,7 +84,7 @@ def _delimiter(text: str) -> str:
 def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: bool = True) -> SerialData:
     """Read a serial-robot measurement CSV for ``robot`` (see the module docstring)."""
     src = str(path)
-    text = _read_text(src)
+    text = read_input_text(src)
     records = list(_records(src, text, _delimiter(text)))
     if not records:
         raise InputError(f"{src}: empty file (expected a header line)")
