@@ -21,8 +21,12 @@ FORMAT = "iwr-calib/robot"
 VERSION = 1
 ROBOT_FAMILY = "iwr"
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[2]
-ROBOTS_DIR = PACKAGE_ROOT / "robots"
+#: The package's own folder.  The robot description (``robots/`` at the top of the repository)
+#: and the thesis' data files are reached through ``iwr_calib/_robots`` and ``iwr_calib/_data``
+#: (symbolic links in the repository, copies in a wheel), so a plain ``pip install .`` finds them.
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+ROBOTS_DIR = PACKAGE_DIR / "_robots"
+DATA_DIR = PACKAGE_DIR / "_data"
 CONFIG_DIR = ROBOTS_DIR / "config"
 XACRO_PATH = ROBOTS_DIR / "iwr.urdf.xacro"
 LOOPS_PATH = ROBOTS_DIR / "iwr_loops.yaml"

@@ -31,14 +31,14 @@ from scipy.optimize import least_squares
 
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
-from iwr_calib.model.config import PACKAGE_ROOT
+from iwr_calib.model.config import DATA_DIR
 from iwr_calib.calibrate.identify import Calibration, calibrate
 from iwr_calib.calibrate.objectives import Dataset, Noise
 from iwr_calib.calibrate.registration import register_base
 from iwr_calib.calibrate.validate import pose_errors, summarize
 
-DATA_PATH = PACKAGE_ROOT / "data" / "solidworks_ch5.csv"
-THESIS_TABLES_PATH = PACKAGE_ROOT / "data" / "thesis_tables_14_15.csv"
+DATA_PATH = DATA_DIR / "solidworks_ch5.csv"
+THESIS_TABLES_PATH = DATA_DIR / "thesis_tables_14_15.csv"
 WIRE_ROUNDING = 5e-6  # half of the 0.01 mm print resolution (m)
 READINGS = ("q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6")
 
