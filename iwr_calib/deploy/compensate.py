@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from iwr_calib.errors import DataError, UserError
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.model.geometry import Geometry
+
+if TYPE_CHECKING:
+    from iwr_calib.serial.compensate import SerialCompensationRun
 
 #: Extra output column: the 1-based row of POSES.csv a command row belongs to.
 ROW_COLUMN = "poses_row"
@@ -192,6 +196,12 @@ class CompensationRun:
         assert free is not None   # always set by compensate()
         return tuple(c for j, c in enumerate(CARRIAGE) if free[j])
 
+    def line(self) -> str:
+        """The command line's summary."""
+        how = f"carriage {','.join(self.chosen)} chosen" if self.chosen else "carriage as given"
+        return (f"compensated {self.n - self.n_unreachable} of {self.n} {self.target} poses ({how}; readings SI: "
+                f"m, rad) -> {self.path}")
+
 
 def parse_keep(keep) -> tuple[str, ...]:
     """``"q1,q3"`` (or a sequence) -> ``("q1", "q3")``; :class:`UserError` for other names."""
@@ -207,8 +217,13 @@ def parse_keep(keep) -> tuple[str, ...]:
 
 
 def compensate_file(poses_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
-                    units: str = "si", keep=None, force: bool = False) -> CompensationRun:
+                    units: str = "si", keep=None, force: bool = False,
+                    tip: str | None = None) -> CompensationRun | SerialCompensationRun:
     """Write COMMANDS.csv for the desired poses of POSES.csv (format: :mod:`iwr_calib.deploy.poses`).
+
+    Serial robots (``robot`` a URDF or example-robot-data name, or a serial calibration) go to
+    :func:`iwr_calib.serial.compensate.compensate_file` (joint commands by inverse kinematics;
+    ``tip`` is theirs, ``keep`` is refused).
 
     Geometry: the calibration's (``calibration``: CAL.json), else the nominal robot (M = S).
     Carriage: all four given in the file -> used; none -> chosen; ``keep`` (``"q1,q3"``) -> those
@@ -221,7 +236,17 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     from iwr_calib.deploy.predict import READINGS, write_table
     from iwr_calib.files import check_output_path
     from iwr_calib.messages import MAX_ROW_WARNINGS, logger, warn, warn_rows
+    from iwr_calib.serial.family import refuse_serial_options, robot_family
 
+    if robot_family(robot, calibration) == "serial":
+        if keep is not None:
+            raise UserError("--keep: only for the IWR's carriage joints q1..q4; a serial robot's joints all come "
+                            "from the inverse kinematics")
+        from iwr_calib.serial.compensate import compensate_file as serial_compensate
+
+        return serial_compensate(poses_path, out, calibration=calibration, robot=robot, tip=tip, units=units,
+                                 force=force)
+    refuse_serial_options(tip=tip)
     keep = parse_keep(keep)
     cal = load_calibration_file(calibration)
     rob = robot_for(robot, cal)
