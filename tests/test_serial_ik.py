@@ -6,7 +6,9 @@
   error; all commands within the joint limits; the calibrated model's forward kinematics of
   the commands returns the desired poses to 1e-9 m / 1e-9 rad;
 * started next to known readings, the solver gives those readings back (a 6-DoF arm has
-  isolated solutions); position targets; an unreachable pose is reported, the others solved.
+  isolated solutions); position targets; an unreachable pose is reported, the others solved;
+* continuous joints (kinova) and a target frame off the tip: plain Pinocchio forward kinematics
+  of the commands (cos/sin configuration built here) gives the desired positions back.
 """
 
 from __future__ import annotations
@@ -79,3 +81,32 @@ def test_position_targets_and_an_unreachable_pose(ur5):
     assert cmd.position_error[2] > 3.0 and np.all(np.isnan(cmd.rotation_error))
     lo, hi = joint_limits(robot, model)
     assert np.all((cmd.q >= lo) & (cmd.q <= hi))
+
+
+def test_continuous_joints_and_a_target_frame():
+    """kinova (3 continuous joints, cos/sin in Pinocchio): positions of a second target off the tip, on a
+    perturbed model; plain Pinocchio forward kinematics of the commands gives them back."""
+    import pinocchio as pin
+
+    from iwr_calib.serial.load import load_serial
+    from iwr_calib.serial.simulate import random_errors
+
+    P = np.repeat(np.eye(4)[None], 2, axis=0)
+    P[1, :3, 3] = [0.05, -0.03, 0.04]
+    robot = load_serial("kinova", target_placements=P)
+    model = robot.perturbed_model(random_errors(robot, np.random.default_rng(2)))
+    frame = robot.target_frame_names()[1]
+    q = robot.random_configurations(5, np.random.default_rng(6), margin=0.2)
+    p = robot.target_poses(q, model=model)[:, 1, :3, 3]
+    cmd = serial_ik(robot, model, p_desired=p, frame=frame)
+    assert cmd.converged.all()
+    lo, hi = joint_limits(robot, model)
+    cont = np.array([k == "continuous" for k in robot.kinds])
+    assert np.all((cmd.q >= lo) & (cmd.q <= hi)) and np.all(np.abs(cmd.q[:, cont]) <= np.pi)
+    data, fid = model.createData(), model.getFrameId(frame)
+    for qi, pi in zip(cmd.q, p):
+        c = pin.neutral(model)
+        for k, (i, nq) in enumerate(zip(robot.idx_q, robot.joint_nq)):
+            c[i:i + nq] = [qi[k]] if nq == 1 else [np.cos(qi[k]), np.sin(qi[k])]
+        pin.framesForwardKinematics(model, data, c)
+        assert np.abs(data.oMf[fid].translation - pi).max() < 1e-9
