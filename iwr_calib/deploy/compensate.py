@@ -29,7 +29,7 @@ from iwr_calib.model import se3
 from iwr_calib.model.geometry import Geometry
 
 if TYPE_CHECKING:
-    from iwr_calib.serial.compensate import SerialCompensationRun
+    from iwr_calib.deploy.serial_compensate import SerialCompensationRun
 
 #: Extra output column: the 1-based row of POSES.csv a command row belongs to.
 ROW_COLUMN = "poses_row"
@@ -222,7 +222,7 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     """Write COMMANDS.csv for the desired poses of POSES.csv (format: :mod:`iwr_calib.deploy.poses`).
 
     Serial robots (``robot`` a URDF or example-robot-data name, or a serial calibration) go to
-    :func:`iwr_calib.serial.compensate.compensate_file` (joint commands by inverse kinematics;
+    :func:`iwr_calib.deploy.serial_compensate.compensate_file` (joint commands by inverse kinematics;
     ``tip`` is theirs, ``keep`` is refused).
 
     Geometry: the calibration's (``calibration``: CAL.json), else the nominal robot (M = S).
@@ -242,7 +242,7 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
         if keep is not None:
             raise UserError("--keep: only for the IWR's carriage joints q1..q4; a serial robot's joints all come "
                             "from the inverse kinematics")
-        from iwr_calib.serial.compensate import compensate_file as serial_compensate
+        from iwr_calib.deploy.serial_compensate import compensate_file as serial_compensate
 
         return serial_compensate(poses_path, out, calibration=calibration, robot=robot, tip=tip, units=units,
                                  force=force)

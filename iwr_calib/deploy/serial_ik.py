@@ -20,7 +20,9 @@ Method: damped least squares (Levenberg-Marquardt) with the joint limits, per po
   so every command is within range; no joint moves more than :data:`MAX_STEP` per step;
 * warm start: the row's own ``q0`` if given, else the previous converged row's solution, else
   the middle of the limits; if that does not converge, up to ``restarts`` seeded random
-  starts within the limits.  A pose that still does not converge (outside the workspace or
+  starts within the limits (a local method: on a UR5 about half of the random starts reach a
+  given pose).  A start that fails within the limits is also solved without them, revolute
+  joints then moved by whole turns into their limits (the same pose).  A pose that still does not converge (outside the workspace or
   only reachable beyond the limits) is reported in ``converged``, never silently approximated;
   :func:`why_unreachable` says which.
 """
@@ -164,13 +166,23 @@ def _unbounded(chain, robot, model, start, tgt, position_only, tol):
     return q, conv, bool(np.all((q >= lim_lo) & (q <= lim_hi)))
 
 
+def _attempt(chain, robot, model, start, tgt, lo, hi, position_only, tol, max_iter):
+    """One start: within the limits; failing there at a limit, without them and whole turns folded back in."""
+    q, conv = _solve(chain, start, tgt, lo, hi, position_only, tol, max_iter)
+    if not conv and np.any((q <= lo) | (q >= hi)):
+        qu, conv_u, inside = _unbounded(chain, robot, model, start, tgt, position_only, tol)
+        if conv_u and inside:
+            return qu, True
+    return q, conv
+
+
 def _target(t: np.ndarray, position_only: bool):
     return t.copy() if position_only else pin.SE3(t[:3, :3].copy(), t[:3, 3].copy())
 
 
 def serial_ik(robot, model: pin.Model, T_desired: np.ndarray | None = None, p_desired: np.ndarray | None = None,
               *, frame: str | None = None, q0: np.ndarray | None = None, tol: float = TOL, max_iter: int = 200,
-              restarts: int = 8, seed: int = 0) -> SerialCommands:
+              restarts: int = 16, seed: int = 0) -> SerialCommands:
     """Joint readings that put ``frame`` (default the tip) at ``T_desired (N, 4, 4)`` or ``p_desired (N, 3)``.
 
     ``model``: the (calibrated) Pinocchio model, world frame = M (e.g. ``SerialCalibration.model``);
@@ -198,16 +210,13 @@ def serial_ik(robot, model: pin.Model, T_desired: np.ndarray | None = None, p_de
     for i in range(n):
         tgt = _target(targets[i], position_only)
         start = previous if starts is None or not np.all(np.isfinite(starts[i])) else starts[i]
-        q, conv = _solve(chain, start, tgt, lo, hi, position_only, tol, max_iter)
+        q, conv = _attempt(chain, robot, model, start, tgt, lo, hi, position_only, tol, max_iter)
         for _ in range(restarts if not conv else 0):
-            q, conv = _solve(chain, rng.uniform(lim_lo, lim_hi), tgt, lo, hi, position_only, tol, max_iter)
+            q, conv = _attempt(chain, robot, model, rng.uniform(lim_lo, lim_hi), tgt, lo, hi, position_only, tol,
+                               max_iter)
             if conv:
                 break
         q = _wrap(q, cont)
-        if not conv:                             # a last try: no limits while solving, whole turns folded in
-            qu, conv_u, inside = _unbounded(chain, robot, model, start, tgt, position_only, tol)
-            if conv_u and inside:
-                q, conv = qu, True
         q_out[i], ok[i] = q, conv
         if conv:
             previous = q

@@ -1,8 +1,8 @@
 """``iwr-calib compensate`` for serial robots: desired poses in, joint commands out.
 
 Called from :func:`iwr_calib.deploy.compensate.compensate_file` when ``--robot`` (or the
-calibration) names a serial robot.  Per row of POSES.csv (:mod:`iwr_calib.serial.poses`) the
-joint readings come from the inverse kinematics of the calibrated model
+calibration) names a serial robot.  Per row of POSES.csv (:mod:`iwr_calib.deploy.serial_poses`)
+the joint readings come from the inverse kinematics of the calibrated model
 (:func:`iwr_calib.deploy.serial_ik.serial_ik`: damped least squares within the joint limits,
 warm-started row to row); the nominal robot (world frame = M) without a calibration.  A row is
 written only when the forward kinematics of its readings (what ``predict`` computes) gives the
@@ -65,12 +65,14 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     from iwr_calib.files import check_output_path
     from iwr_calib.measure.csv_table import write_table
     from iwr_calib.messages import MAX_ROW_WARNINGS, warn, warn_rows
-    from iwr_calib.serial.jobs import _inputs, load_calibration, robot_for
-    from iwr_calib.serial.poses import read_serial_poses
+    from iwr_calib.serial.jobs import load_calibration, robot_for
+    from iwr_calib.deploy.serial_poses import read_serial_poses
 
     cal = load_calibration(calibration)
     rob = robot_for(robot, tip, cal)
-    inputs = _inputs(rob, poses_path, calibration)
+    inputs = [p for p in (poses_path, calibration) if p]            # never written over, even with --force
+    if rob.source and not rob.source.startswith("example-robot-data:"):
+        inputs.append(rob.source)
     check_output_path(out, inputs=inputs, force=force)
     model = cal.model if cal is not None else rob.perturbed_model(rob.zero())
     kinds = cal.target_kinds if cal is not None else ["frame"]
