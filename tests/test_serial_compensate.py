@@ -8,7 +8,7 @@ What is checked, and against what:
   the held-out accuracy that ``validate`` reports, and nominal commands miss by about its
   "before" error; every command is within the URDF's limits (read from the URDF here);
 * round trip: ``predict`` of the written commands gives the desired poses back to 1e-9 m / rad,
-  for tip poses and for target positions;
+  for tip poses and for target positions (target 1 at the tip; target 2 of a two-target calibration);
 * the optional joint columns are starting readings (readings of a nominal pose come back);
 * an unreachable row (outside the workspace, or beyond a joint limit) is reported with exit 3,
   the other rows are written, nothing is clipped; bad input is exit 2 with one line.
@@ -260,3 +260,29 @@ def test_bad_input_is_one_line_exit_2(ur5, cal, tmp_path, capsys):
         assert rc == 2 and len(lines) == 1 and lines[0].startswith("iwr-calib: error: "), (argv, err)
         assert needle in lines[0], (argv, lines[0])
         assert not out.exists()
+
+
+def test_position_of_a_second_target_round_trip(tmp_path, capsys):
+    """A calibration with two point targets (3 cm and 5 cm off the flange): commands for target 2's
+    desired positions, ``predict`` gives them back in its x2,y2,z2 columns."""
+    urdf = str(example_robot_urdf("ur5"))
+    P = np.repeat(np.eye(4)[None], 2, axis=0)
+    P[0, :3, 3], P[1, :3, 3] = [0.03, 0.0, 0.01], [0.0, -0.05, 0.02]
+    truth = load_serial(urdf, "tool0", target_placements=P)
+    ex = simulate_serial(truth, n_identification=30, n_validation=4, noise=None, seed=3)
+    T = truth.target_poses(np.concatenate([ex.q_id, ex.q_va]), model=ex.model_true)
+    write_serial_csv(tmp_path / "id.csv", truth, ex.q_id, T[:30, :, :3, 3])
+    rc, _, err = run(capsys, "calibrate", tmp_path / "id.csv", "--robot", urdf, "--tip", "tool0", "--out",
+                     tmp_path / "cal.json")
+    assert rc == 0, err
+    p = T[30:, 1, :3, 3]
+    rc, out, err = run(capsys, "compensate", write_poses(tmp_path / "pos.csv", p=p, columns=["x2", "y2", "z2"]),
+                       "--calibration", tmp_path / "cal.json", "--out", tmp_path / "cmd.csv")
+    assert rc == 0 and "compensated 4 of 4 target 2 positions" in out, err
+    rc, _, err = run(capsys, "predict", tmp_path / "cmd.csv", "--calibration", tmp_path / "cal.json", "--out",
+                     tmp_path / "p.csv")
+    rows = read_csv(tmp_path / "p.csv")
+    back = np.array([[float(r[c]) for c in ("x2", "y2", "z2")] for r in rows])
+    other = np.array([[float(r[c]) for c in ("x1", "y1", "z1")] for r in rows])
+    assert rc == 0 and np.abs(back - p).max() < 1e-9
+    assert np.linalg.norm(other - p, axis=1).min() > 0.01          # target 1 is elsewhere: the right frame moved
