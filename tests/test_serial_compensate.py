@@ -80,13 +80,14 @@ def commands(path, names) -> np.ndarray:
 @pytest.fixture(scope="module")
 def ur5(tmp_path_factory):
     d = tmp_path_factory.mktemp("serial_comp")
-    robot = load_serial("ur5")
+    urdf = str(example_robot_urdf("ur5"))      # the URDF path: loads faster than the example-robot-data name
+    robot = load_serial(urdf, "tool0")
     noise = Noise(position=20e-6, rotation=40e-6)
     ex = simulate_serial(robot, n_identification=60, n_validation=30, noise=noise, translation_error=0.5e-3,
                          rotation_error=1e-3, seed=21)
     write_serial_csv(d / "id.csv", robot, ex.q_id, ex.T_id[:, None, :3, 3], ex.T_id[:, None, :3, :3])
     write_serial_csv(d / "va.csv", robot, ex.q_va, ex.truth_va[:, None, :3, 3], ex.truth_va[:, None, :3, :3])
-    return {"dir": d, "robot": robot, "ex": ex}
+    return {"dir": d, "robot": robot, "ex": ex, "urdf": urdf}
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +97,7 @@ def cal(ur5):
 
     d = ur5["dir"]
     with contextlib.redirect_stdout(io.StringIO()):
-        assert main(["calibrate", str(d / "id.csv"), "--robot", "ur5", "--out", str(d / "cal.json"),
+        assert main(["calibrate", str(d / "id.csv"), "--robot", ur5["urdf"], "--tip", "tool0", "--out", str(d / "cal.json"),
                      "--noise", "20e-6,40e-6"]) == 0
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
@@ -139,7 +140,7 @@ def test_calibrated_commands_reach_the_true_robots_poses_nominal_ones_miss(ur5, 
     c = json.loads(cal_path.read_text())["base_registered"]
     B = se3.pose_from_position_quat(np.array(c["xyz"]), np.array(c["quat"]))
     rc, _, err = run(capsys, "compensate", write_poses(tmp_path / "nominal.csv", se3.inv(B) @ desired),
-                     "--robot", "ur5", "--out", tmp_path / "nom.csv")
+                     "--robot", ur5["urdf"], "--tip", "tool0", "--out", tmp_path / "nom.csv")
     assert rc == 0, err
     q_nom = commands(tmp_path / "nom.csv", robot.joint_names)
     assert np.all((q_nom >= lo) & (q_nom <= hi))
@@ -240,7 +241,7 @@ def test_bad_input_is_one_line_exit_2(ur5, cal, tmp_path, capsys):
         paths[name] = tmp_path / f"{name}.csv"
         paths[name].write_text(text)
     out = tmp_path / "c.csv"
-    ur5_ = ["--robot", str(example_robot_urdf("ur5")), "--tip", "tool0"]     # the URDF: quicker to load
+    ur5_ = ["--robot", ur5["urdf"], "--tip", "tool0"]
     cases = [
         (["compensate", paths["no_pose"], *ur5_], "desired pose columns x,y,z[,qx,qy,qz,qw]"),
         (["compensate", paths["some_joints"], *ur5_], "joint columns shoulder_lift_joint"),
@@ -250,7 +251,7 @@ def test_bad_input_is_one_line_exit_2(ur5, cal, tmp_path, capsys):
         (["compensate", paths["target2"], "--calibration", cal_path], "columns of target 2"),
         (["compensate", paths["two_frames"], *ur5_], "one frame per file"),
         (["compensate", paths["short_row"], *ur5_], "row 1: 8 cells, but the header has 9 columns"),
-        (["compensate", paths["nan"], "--calibration", cal_path, "--robot", "ur10"], "not 'ur10'"),
+        (["compensate", paths["nan"], "--calibration", cal_path, "--robot", "ur10"], "not 'ur10'"),       # a name
         (["compensate", paths["nan"], *ur5_, "--keep", "q1"], "--keep: only for the IWR"),
         (["compensate", paths["nan"], "--tip", "tool0"], "--tip: only for serial robots"),
     ]
