@@ -26,7 +26,7 @@ def run(args) -> int:
     else:
         print(f"validation on {res['n_poses']} poses of {args.data} (before: nominal '{res['robot']}' with the "
               "base registered)")
-        print(format_before_after(res))
+        print(format_before_after(res, family=res.get("family", "hybrid")))
         per = (res["after"] or res["before"]).get("targets")
         if per:
             print(format_targets(res))

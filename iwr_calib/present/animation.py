@@ -189,8 +189,30 @@ def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequenc
     groups = [[f"calibrated/{labels[i]}"] + ([f"nominal/{labels[i]}"] if ghost is not None else []) for i in drawn]
     for j, t in enumerate(tgts):
         if t.name == "tool":
-            t = tgts[j] = replace(t, before=T_nom[:, :3, 3] if t.before is None and ghost is not None else t.before,
-                                  after=T_cal[:, :3, 3] if t.after is None else t.after)
+            tgts[j] = replace(t, before=T_nom[:, :3, 3] if t.before is None and ghost is not None else t.before,
+                              after=T_cal[:, :3, 3] if t.after is None else t.after)
+    finish_pose_scene(scene, numbers, drawn, groups, tgts, measured=measured, rot_before=rot_before,
+                      rot_after=rot_after, error_scale=error_scale, animate=animate, dwell=dwell,
+                      nothing="no pose could be drawn (loops not closable)")
+    return scene
+
+
+def finish_pose_scene(scene: RobotScene, numbers: Sequence[int], drawn: Sequence[int], groups: list[list[str]],
+                      tgts: Sequence[Target], *, measured=None, rot_before=None, rot_after=None,
+                      error_scale: float = DEFAULT_ERROR_SCALE, animate: bool = True, dwell: float = DWELL_S,
+                      nothing: str = "no pose could be drawn") -> None:
+    """The part of a pose-by-pose view that does not depend on how robots are drawn.
+
+    ``numbers``: the N poses' numbers; ``drawn``: indices of the poses whose robots were drawn,
+    ``groups[k]`` the scene paths of pose ``drawn[k]`` (shown together by the animation).  Adds the
+    measured targets ``tgts`` (``measured``: the tool's (N,3) or (N,4,4), for a triad) and their
+    error vectors before/after (drawn ``error_scale`` times), the per-pose labels and the animation
+    (one pose at a time, ``dwell`` s each) or, without ``animate``, every pose at once.
+    """
+    n = len(numbers)
+    labels = pose_labels(numbers)
+    tgts = list(tgts)
+    for t in tgts:
         meas = np.asarray(measured, float) if t.name == "tool" and measured is not None else t.measured
         keep = np.zeros(n, bool)
         keep[drawn] = True
@@ -215,7 +237,7 @@ def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequenc
                        None if rot_before is None else np.asarray(rot_before, float)[drawn],
                        None if rot_after is None else np.asarray(rot_after, float)[drawn], scale=error_scale)
     if not drawn:
-        scene.recorder.label = "no pose could be drawn (loops not closable)"
+        scene.recorder.label = nothing
     elif animate and len(drawn) > 1:
         _animate(scene, [numbers[i] for i in drawn], groups, texts, dwell)
         scene.add_legend(f"one pose at a time, {dwell:g} s each (Open Controls > Animations to pause); "
@@ -224,7 +246,6 @@ def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequenc
     else:
         scene.recorder.label = texts[0] if len(drawn) == 1 else \
             f"all {len(drawn)} poses at once; error vectors drawn x{error_scale:g}: teal before, black after"
-    return scene
 
 
 def _subset(t: Target, idx) -> Target:
@@ -234,4 +255,4 @@ def _subset(t: Target, idx) -> Target:
     return Target(t.name, np.asarray(t.measured, float)[idx], sub(t.before), sub(t.after))
 
 
-__all__ = ["Target", "tool_target", "pose_scene", "pose_texts", "DWELL_S"]
+__all__ = ["Target", "tool_target", "pose_scene", "pose_texts", "finish_pose_scene", "DWELL_S"]

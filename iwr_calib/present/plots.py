@@ -178,17 +178,20 @@ def plot_pose_errors(before: Mapping | None, after: Mapping | None = None, *, qu
 def plot_error_histograms(before: Mapping | None, after: Mapping | None = None, *, bins: int = 20,
                           title: str | None = None, path=None, force: bool = False) -> Figure:
     """Histograms of position error norms (mm), orientation error angles (deg) and leg errors
-    (mm): one row for ``before``, one for ``after`` (each on its own scale)."""
+    (mm): one row for ``before``, one for ``after`` (each on its own scale).  Errors without
+    ``legs`` (serial robots) get the first two columns only."""
     rows = [(e, t) for e, t in ((before, "before"), (after, "after")) if e is not None]
     if not rows:
         raise DataError("plot_error_histograms needs 'before' and/or 'after' errors")
-    fig = _figure(10.0, 2.6 * len(rows))
-    axes = fig.subplots(len(rows), 3, squeeze=False)
+    legs = all(e.get("legs") is not None for e, _ in rows)
+    fig = _figure(10.0 if legs else 7.0, 2.6 * len(rows))
+    axes = fig.subplots(len(rows), 3 if legs else 2, squeeze=False)
     for r, (err, what) in enumerate(rows):
         color = BEFORE_COLOR if what == "before" else AFTER_COLOR
         series = [(np.asarray(err["position"], float) * MM, "position error (mm)"),
-                  (np.asarray(err["rotation"], float) * DEG, "orientation error (deg)"),
-                  (np.asarray(err["legs"], float).ravel() * MM, "leg error (mm)")]
+                  (np.asarray(err["rotation"], float) * DEG, "orientation error (deg)")]
+        if legs:
+            series.append((np.asarray(err["legs"], float).ravel() * MM, "leg error (mm)"))
         for c, (v, label) in enumerate(series):
             ax = axes[r, c]
             v = v[np.isfinite(v)]

@@ -45,7 +45,8 @@ from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
 
-__all__ = ["write_report", "REPORT_NAME", "VIEW_NAME", "SECTIONS", "MAX_VIEW_POSES"]
+__all__ = ["write_report", "REPORT_NAME", "VIEW_NAME", "SECTIONS", "MAX_VIEW_POSES", "prepare_outputs",
+           "identification_data", "view_section", "heading"]
 
 REPORT_NAME = "report.html"
 VIEW_NAME = "view.html"
@@ -135,22 +136,65 @@ def _declared(loaded):
     return calibration_targets(loaded)
 
 
-def _identification_data(cal_path: Path, prov: dict, robot, targets=None):
-    """The identification data named in the provenance, if still there with the same hash."""
+def identification_data(cal_path: Path, prov: dict, read):
+    """The identification data named in the provenance, if still there with the same SHA-256:
+    ``(read(path, units), path)`` for the first of :data:`UNITS` (the recorded ``units`` first)
+    that ``read`` accepts, else ``(None, None)``."""
     src, sha = prov.get("source"), prov.get("sha256")
     if not src or not sha:
         return None, None
+    order = sorted(UNITS, key=lambda u: u != prov.get("units"))
     for cand in (Path(src), cal_path.parent / Path(src).name, cal_path.parent / src):
         try:
             if cand.is_file() and file_sha256(cand) == sha:
-                for units in UNITS:
+                for units in order:
                     try:
-                        return _read_data(cand, units, robot, targets), cand
+                        return read(cand, units), cand
                     except UserError:
                         continue
         except (OSError, UserError):
             continue
     return None, None
+
+
+def prepare_outputs(calibration_path, *, data, out_dir, force: bool, units: str, truth, view: bool, extra_inputs=()):
+    """Check the options and the outputs of a report before anything is computed.
+
+    Returns ``(cal_path, truth dict or None, inputs, report path, view path or None)``; raises
+    :class:`~iwr_calib.errors.UserError` subclasses (an output that exists without ``force``, or is an input).
+    """
+    if units not in UNITS:
+        raise UserError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    cal_path = Path(calibration_path)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputError(f"{out_dir}: the report's output must be a directory, and this is a file")
+    truth_d, truth_path = _load_truth(truth)
+    inputs = [cal_path] + ([data] if data is not None else []) + ([truth_path] if truth_path else []) \
+        + [p for p in extra_inputs if p]
+    report_path = out_dir / REPORT_NAME
+    view_path = out_dir / VIEW_NAME if view else None
+    for o in [report_path] + ([view_path] if view_path else []):
+        check_output_path(o, inputs=inputs, force=force)
+    return cal_path, truth_d, inputs, report_path, view_path
+
+
+def view_section(view_html: str | None, text: str, view_path: Path | None, *, force: bool, inputs) -> str:
+    """Write the 3-D view page (when there is one) and return the body of the ``view`` section."""
+    if view_path is None:
+        return H.p("3-D view not requested.")
+    if view_html is None:
+        return H.p(f"No 3-D view: {text}")
+    atomic_write_text(view_path, view_html, force=force, inputs=inputs)
+    return (H.p(f"Offline meshcat scene ({VIEW_NAME}, next to this report): {text} Drag to turn, "
+                "scroll to zoom; the layers can be switched in the scene's Open Controls panel.")
+            + f'<iframe src="{VIEW_NAME}" title="3-D view"></iframe>'
+            + f'<p class="note"><a href="{VIEW_NAME}">Open the 3-D view on its own page</a>.</p>')
+
+
+def _identification_data(cal_path: Path, prov: dict, robot, targets=None):
+    """The identification data named in the provenance, if still there with the same hash."""
+    return identification_data(cal_path, prov, lambda path, units: _read_data(path, units, robot, targets))
 
 
 def _load_truth(truth):
@@ -221,22 +265,16 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
     from iwr_calib.model.robot import load_robot_from_dict
     from iwr_calib.calibrate.validate import before_after, pose_errors
     from iwr_calib.calibrate.registration import register_base
+    from iwr_calib.serial.family import robot_family
 
-    if units not in UNITS:
-        raise UserError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
-    cal_path = Path(calibration_path)
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise OutputError(f"{out_dir}: the report's output must be a directory, and this is a file")
-    truth_d, truth_path = _load_truth(truth)
-    chain = S.chain_path(cal_path)
-    inputs = [cal_path] + ([data] if data is not None else []) + ([truth_path] if truth_path else []) \
-        + ([chain] if chain else [])
-    report_path = out_dir / REPORT_NAME
-    view_path = out_dir / VIEW_NAME
-    outputs = [report_path] + ([view_path] if view else [])
-    for o in outputs:
-        check_output_path(o, inputs=inputs, force=force)
+    if robot_family(None, calibration_path) == "serial":      # a plain serial robot: present.serial_report
+        from iwr_calib.present.serial_report import write_serial_report
+
+        return write_serial_report(calibration_path, data=data, out_dir=out_dir, force=force, units=units,
+                                   truth=truth, view=view, error_scale=error_scale)
+    cal_path, truth_d, inputs, report_path, view_path = prepare_outputs(
+        calibration_path, data=data, out_dir=out_dir, force=force, units=units, truth=truth, view=view,
+        extra_inputs=[S.chain_path(Path(calibration_path))])
     loaded = load_calibration(cal_path)
     d = loaded.data
     nominal_robot = load_robot_from_dict(loaded.robot_config, f"{cal_path}: robot_config")
@@ -258,13 +296,10 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
             what = f"fit on the {dataset.n} identification poses of {ident_path.name} (not a validation)"
             data_label = "identification data"
 
-    parts = [f"<h1>Calibration report: {H.esc(d.get('robot_name'))}, model {H.esc(d.get('model'))}</h1>",
-             H.p(f"{cal_path.name}, made {(d.get('provenance') or {}).get('created', '?')}; report by iwr-calib "
-                f"{__version__}. SI inside; mm and degrees here."),
-             "<nav>" + "".join(f'<a href="#{s}">{s}</a>' for s in SECTIONS) + "</nav>"]
+    parts = heading(d, cal_path, SECTIONS)
 
     def section(sid: str, title: str, body: str) -> None:
-        parts.append(f'<section id="{sid}">\n<h2>{H.esc(title)}</h2>\n{body}\n</section>')
+        parts.append(H.section(sid, title, body))
 
     section("summary", "Summary", S.summary(d, cal_path))
 
@@ -330,28 +365,23 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
     post_html, _ = S.posterior(d, cal_path, kinds)
     section("posterior", "Posterior (MCMC)", post_html)
 
-    view_text = None
-    if view:
+    scene_html, view_text = None, ""
+    if view_path is not None:
         scene_html, view_text = _view_html(nominal_robot, cal_robot, g0, dataset, before, after,
                                            f"iwr-calib: {d.get('robot_name')} calibrated ({d.get('model')})",
                                            targets=targets, error_scale=error_scale)
-        if scene_html is not None:
-            atomic_write_text(view_path, scene_html, force=force, inputs=inputs)
-            view_body = (H.p(f"Offline meshcat scene ({VIEW_NAME}, next to this report): {view_text} Drag to turn, "
-                             "scroll to zoom; the layers can be switched in the scene's Open Controls panel.")
-                         + f'<iframe src="{VIEW_NAME}" title="3-D view"></iframe>'
-                         + f'<p class="note"><a href="{VIEW_NAME}">Open the 3-D view on its own page</a>.</p>')
-        else:
-            view_body = H.p(f"No 3-D view: {view_text}.")
-    else:
-        view_body = H.p("3-D view not requested.")
-    section("view", "3-D view", view_body)
+    section("view", "3-D view", view_section(scene_html, view_text, view_path, force=force, inputs=inputs))
     section("provenance", "Provenance", S.provenance(d, cal_path, data, data_sha, ident_path))
+    return atomic_write_text(report_path, H.document(f"iwr-calib report: {cal_path.name}", parts), force=force,
+                             inputs=inputs)
 
-    page = ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-            f"<title>iwr-calib report: {H.esc(cal_path.name)}</title>\n<style>{H.CSS}</style>\n</head>\n<body>\n"
-            + "\n".join(parts) + "\n</body>\n</html>\n")
-    return atomic_write_text(report_path, page, force=force, inputs=inputs)
+
+def heading(d: dict, cal_path: Path, sections: Sequence[str]) -> list[str]:
+    """The report's title, its one-line origin and the navigation bar over ``sections``."""
+    return [f"<h1>Calibration report: {H.esc(d.get('robot_name'))}, model {H.esc(d.get('model'))}</h1>",
+            H.p(f"{cal_path.name}, made {(d.get('provenance') or {}).get('created', '?')}; report by iwr-calib "
+                f"{__version__}. SI inside; mm and degrees here."),
+            "<nav>" + "".join(f'<a href="#{s}">{s}</a>' for s in sections) + "</nav>"]
 
 
 def _pose_matrix(p: dict) -> np.ndarray:

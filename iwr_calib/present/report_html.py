@@ -113,4 +113,16 @@ def deg(x) -> str:
     return num(x, ".5f", 180.0 / math.pi)
 
 
-__all__ = ["CSS", "esc", "table", "img", "pose_linked_img", "p", "num", "mm", "deg"]
+def section(sid: str, title: str, body: str) -> str:
+    """A report section ``<section id=sid>`` with its ``<h2>`` title."""
+    return f'<section id="{esc(sid)}">\n<h2>{esc(title)}</h2>\n{body}\n</section>'
+
+
+def document(title: str, parts: Sequence[str]) -> str:
+    """The standalone page: the blocks ``parts`` with the inline CSS (no script, no URL)."""
+    return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+            f"<title>{esc(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n"
+            + "\n".join(parts) + "\n</body>\n</html>\n")
+
+
+__all__ = ["CSS", "esc", "table", "img", "pose_linked_img", "p", "num", "mm", "deg", "section", "document"]

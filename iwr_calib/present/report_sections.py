@@ -44,38 +44,58 @@ def summary(d: dict, cal_path: Path) -> str:
             ("parameters", f"{ident.get('rank')} identifiable of {ident.get('n_parameters')}"),
             ("stated noise", f"leg {H.num(noise.get('leg_m'), '.4g', 1e3)} mm, position "
                              f"{H.num(noise.get('position_m'), '.4g', 1e3)} mm, rotation "
-                             f"{H.num(noise.get('rotation_rad'), '.4g', 1e6)} urad"),
-            ("residuals", f"{fit.get('n_residuals')} (dof {fit.get('dof')})"),
+                             f"{H.num(noise.get('rotation_rad'), '.4g', 1e6)} urad")]
+    rows += fit_rows(fit)
+    rows += base_rows(d, "base S in M", "registered in closed form, then identified")
+    return H.table(("item", "value"), rows, left=(0, 1)) + chi2_note(fit)
+
+
+def fit_rows(fit: dict) -> list[tuple[str, str]]:
+    """Fit statistics of CAL.json's ``fit`` (both families): residual counts, chi2, residuals in mm/deg, time."""
+    rows = [("residuals", f"{fit.get('n_residuals')} (dof {fit.get('dof')})"),
             ("chi2 / reduced chi2", f"{H.num(fit.get('chi2'), '.6g')} / {H.num(fit.get('reduced_chi2'), '.4g')}"),
             ("rms of normalised residuals", H.num(fit.get("rms_weighted"), ".4g"))]
     if "legs_rms_m" in fit:
         rows.append(("leg residuals", f"rms {H.mm(fit['legs_rms_m'])} mm, max {H.mm(fit.get('legs_max_m'))} mm"))
     if "pos_rms_m" in fit:
-        rows.append(("position residuals", f"rms {H.mm(fit['pos_rms_m'])} mm"))
+        rows.append(("position residuals", f"rms {H.mm(fit['pos_rms_m'])} mm"
+                     + (f", max {H.mm(fit['pos_max_m'])} mm" if "pos_max_m" in fit else "")))
     if "rot_rms_rad" in fit:
-        rows.append(("orientation residuals", f"rms {H.deg(fit['rot_rms_rad'])} deg"))
+        rows.append(("orientation residuals", f"rms {H.deg(fit['rot_rms_rad'])} deg"
+                     + (f", max {H.deg(fit['rot_max_rad'])} deg" if "rot_max_rad" in fit else "")))
+    if "function_evaluations" in fit:
+        rows.append(("function evaluations", str(fit["function_evaluations"])))
     rows.append(("fit time", f"{H.num(fit.get('seconds'), '.3f')} s"))
+    return rows
+
+
+def base_rows(d: dict, label: str, registered: str) -> list[tuple[str, str]]:
+    """The calibrated base pose (``base`` {xyz, quat}) in mm and degrees, or no row."""
     base = d.get("base") or {}
-    if base:
-        from iwr_calib.model import se3
+    if not base:
+        return []
+    from iwr_calib.model import se3
 
-        ang = np.linalg.norm(se3.log3(se3.quat_to_matrix(np.array(base["quat"], float))))
-        rows.append(("base S in M", f"xyz {', '.join(H.mm(v) for v in base['xyz'])} mm, rotation "
-                                    f"{math.degrees(ang):.5f} deg"
-                     + (" (registered in closed form, then identified)" if fit.get("registered_base") else "")))
-    note = ""
+    ang = np.linalg.norm(se3.log3(se3.quat_to_matrix(np.array(base["quat"], float))))
+    return [(label, f"xyz {', '.join(H.mm(v) for v in base['xyz'])} mm, rotation {math.degrees(ang):.5f} deg"
+             + (f" ({registered})" if (d.get("fit") or {}).get("registered_base") else ""))]
+
+
+def chi2_note(fit: dict) -> str:
+    """A warning when the reduced chi2 says the residuals exceed the stated noise."""
     if fit.get("reduced_chi2") is not None and fit["reduced_chi2"] > 4:
-        note = H.p(f"The reduced chi2 is {fit['reduced_chi2']:.3g}: the residuals are larger than the stated "
-                  "noise (model errors the model cannot express, or the noise is understated).", "note warn")
-    return H.table(("item", "value"), rows, left=(0, 1)) + note
+        return H.p(f"The reduced chi2 is {fit['reduced_chi2']:.3g}: the residuals are larger than the stated "
+                   "noise (model errors the model cannot express, or the noise is understated).", "note warn")
+    return ""
 
 
-def ba_table(ba: dict) -> str:
-    rows = [("RMS position (mm)", "pos_rms_m", H.mm), ("Max. position (mm)", "pos_max_m", H.mm),
-            ("RMS orientation (deg)", "rot_rms_rad", H.deg), ("Max. orientation (deg)", "rot_max_rad", H.deg),
-            ("RMS leg error (mm)", "legs_rms_m", H.mm), ("Max. leg error (mm)", "legs_max_m", H.mm)]
+def ba_table(ba: dict, family: str = "hybrid") -> str:
+    """The before/after table (thesis Table 9 layout) of the rows that apply to ``family``."""
+    from iwr_calib.present.tables import before_after_rows
+
     out = []
-    for label, key, fmt in rows:
+    for label, key, unit in before_after_rows(ba, family):
+        fmt = H.mm if unit == "m" else H.deg
         b = (ba.get("before") or {}).get(key)
         a = (ba.get("after") or {}).get(key)
         ratio = f"{b / a:.3g}x" if b is not None and a not in (None, 0) else "-"
@@ -84,10 +104,11 @@ def ba_table(ba: dict) -> str:
 
 
 def pose_error_plots(before: dict, after: dict, labels, has_pose: bool, what: str,
-                     href: str = "#pose-{}") -> str:
+                     href: str = "#pose-{}", legs: bool | None = None) -> str:
     """Per-pose bar charts (position, orientation, legs) and histograms; every bar group of the
     per-pose charts links to ``href.format(pose number)`` (the 3-D view at that pose, or its row
-    of :func:`pose_table`)."""
+    of :func:`pose_table`).  ``legs`` (default: ``has_pose``) draws the leg chart (the IWR's)."""
+    legs = has_pose if legs is None else legs
     from iwr_calib.present.plots import plot_error_histograms, plot_pose_errors
 
     def chart(quantity: str, alt: str) -> str:
@@ -97,8 +118,9 @@ def pose_error_plots(before: dict, after: dict, labels, has_pose: bool, what: st
     parts = [f"<h3>Position errors per pose ({H.esc(what)})</h3>", chart("position", "position errors per pose")]
     if has_pose:
         parts += [f"<h3>Orientation errors per pose ({H.esc(what)})</h3>",
-                  chart("orientation", "orientation errors per pose"),
-                  f"<h3>Leg errors per pose ({H.esc(what)})</h3>",
+                  chart("orientation", "orientation errors per pose")]
+    if legs:
+        parts += [f"<h3>Leg errors per pose ({H.esc(what)})</h3>",
                   H.p("Leg length predicted from the measured tool pose (inverse kinematics) minus the leg reading."),
                   chart("legs", "leg errors per pose")]
     parts += ["<h3>Histograms</h3>", H.img(plot_error_histograms(before, after), "error histograms")]

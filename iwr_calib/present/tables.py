@@ -13,15 +13,36 @@ def _deg(x) -> str:
     return "-" if x is None else f"{np.degrees(x):.5f}"
 
 
-def format_before_after(ba: dict, thesis: dict | None = None) -> str:
+#: The rows of a before/after table: (label, statistics key, unit of the statistic: "m" or "rad").
+BEFORE_AFTER_ROWS = (("RMS position (mm)", "pos_rms_m", "m"), ("Max. position (mm)", "pos_max_m", "m"),
+                     ("RMS orientation (deg)", "rot_rms_rad", "rad"), ("Max. orientation (deg)", "rot_max_rad", "rad"),
+                     ("RMS leg error (mm)", "legs_rms_m", "m"), ("Max. leg error (mm)", "legs_max_m", "m"))
+#: Statistics a robot family has: the hybrid IWR all of them, serial robots no legs.
+FAMILY_KEYS = {"hybrid": tuple(k for _, k, _ in BEFORE_AFTER_ROWS),
+               "serial": ("pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")}
+
+
+def before_after_rows(ba: dict, family: str = "hybrid") -> list[tuple[str, str, str]]:
+    """The rows of :data:`BEFORE_AFTER_ROWS` that apply to ``family`` (``hybrid`` | ``serial``).
+
+    The hybrid family keeps every row (a missing value prints as ``-``); a serial robot has no leg
+    rows, and no orientation rows when neither before nor after has an orientation (points only).
+    """
+    keys = FAMILY_KEYS.get(family, FAMILY_KEYS["hybrid"])
+    rows = [r for r in BEFORE_AFTER_ROWS if r[1] in keys]
+    if family == "serial":
+        rows = [r for r in rows if any((ba.get(s) or {}).get(r[1]) is not None for s in ("before", "after"))]
+    return rows
+
+
+def format_before_after(ba: dict, thesis: dict | None = None, family: str = "hybrid") -> str:
     """A Table 9-style text table (mm and degrees) of ``{"before": stats, "after": stats}``.
 
     ``stats`` are :func:`iwr_calib.calibrate.validate.summarize` dicts (SI); ``thesis`` maps the
-    same keys to printed ``(before, after)`` strings.
+    same keys to printed ``(before, after)`` strings; ``family`` selects the rows
+    (:func:`before_after_rows`).
     """
-    rows = [("RMS position (mm)", "pos_rms_m", _mm), ("Max. position (mm)", "pos_max_m", _mm),
-            ("RMS orientation (deg)", "rot_rms_rad", _deg), ("Max. orientation (deg)", "rot_max_rad", _deg),
-            ("RMS leg error (mm)", "legs_rms_m", _mm), ("Max. leg error (mm)", "legs_max_m", _mm)]
+    rows = [(label, key, _mm if unit == "m" else _deg) for label, key, unit in before_after_rows(ba, family)]
     head = f"{'':24s} {'before':>12s} {'after':>12s}"
     if thesis:
         head += f" {'thesis before':>14s} {'thesis after':>13s}"

@@ -133,7 +133,8 @@ class SerialRun:
             out.append(f"  rotation residuals: rms {np.rad2deg(fit['rot_rms_rad']):.5f} deg")
         if self.prior is not None:
             cv = self.prior.get("cross_validation")
-            txt = f"  prior: scale {self.prior['scale']:g} x default std"
+            scale = self.prior["scale"]
+            txt = "  prior: none (plain least squares)" if scale is None else f"  prior: scale {scale:g} x default std"
             if cv:
                 txt += f" (chosen by {cv['folds']}-fold cross-validation, held-out rms " \
                        f"{min(cv['rms_m'].values()) * 1e3:.4f} mm)"
@@ -168,7 +169,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None, tip: str | No
                    keep_outliers: bool = False, prior: str | None = None, seed: int = 0, force: bool = False,
                    provenance: dict | None = None, targets: str | None = None) -> SerialRun:
     """Calibrate a serial robot from a measurement CSV and write CAL.json."""
-    from iwr_calib.files import check_output_path
+    from iwr_calib.files import check_output_path, file_sha256
     from iwr_calib.serial.calfile import save_serial_calibration, serial_calibration_dict
     from iwr_calib.serial.calibration import SERIAL_MODELS, calibrate_serial
     from iwr_calib.serial.priors import cross_validate_prior, default_prior_std
@@ -215,8 +216,10 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None, tip: str | No
                             "nominal; check the data for gross errors, the units (--units), the joint columns and "
                             "the robot (--robot/--tip)")
     d = serial_calibration_dict(cal, kinds=data.kinds, numbers=data.target_numbers, data_rows=data.rows,
-                                prior=prior_info, known=known, extra_provenance=dict(provenance or {}, seed=seed,
-                                                                         data=str(data_path)))
+                                prior=prior_info, known=known,
+                                extra_provenance=dict(provenance or {}, seed=seed, data=str(data_path),
+                                                      source=str(data_path), sha256=file_sha256(data_path),
+                                                      units=units))
     saved = save_serial_calibration(d, path, force=force, inputs=inputs)
     return SerialRun(calibration=cal, data=data, robot=rob, path=Path(saved), prior=prior_info)
 
@@ -248,7 +251,7 @@ def validate_file(data_path: str, calibration: str | None = None, *, robot: str 
         if cal.position_only:
             after["rot_rms_rad"] = after["rot_max_rad"] = None
     return {"before": before, "after": after, "unclosed_rows": {"before": [], "after": [] if cal else None},
-            "n_poses": data.n, "robot": rob.name}
+            "n_poses": data.n, "robot": rob.name, "family": "serial"}
 
 
 # ----------------------------------------------------------------------------- predict

@@ -96,15 +96,29 @@ def summarize_targets(err: dict, names: list[str] | None = None) -> dict:
     return out
 
 
+def target_before_after(robot: SerialRobot, q, p_targets: np.ndarray, R_targets: np.ndarray | None = None, *,
+                        calibration=None, register: bool = True, names: list[str] | None = None) -> tuple[dict, dict]:
+    """Before/after statistics and the per-pose errors behind them: ``(stats, errors)``.
+
+    ``stats`` is ``{"before", "after"}`` of :func:`summarize_targets` (``after`` None without a
+    ``calibration``: a :class:`SerialCalibration` or a loaded CAL.json, anything with ``model``
+    and ``position_only``); ``errors`` is ``{"before", "after", "base"}`` of :func:`target_errors`
+    dicts (m, rad, in M) and the registered base ``T_M_W`` of the nominal model.
+    """
+    q = robot.check_q(q)
+    B = register_serial_base(robot, q, p_targets) if register else np.eye(4)
+    eb = target_errors(robot, robot.perturbed_model(robot.zero(), B), q, p_targets, R_targets)
+    stats: dict = {"before": summarize_targets(eb, names), "after": None}
+    errors: dict = {"before": eb, "after": None, "base": B}
+    if calibration is not None:
+        errors["after"] = ea = target_errors(robot, calibration.model, q, p_targets, R_targets)
+        stats["after"] = summarize_targets(ea, names)
+        if calibration.position_only:           # the tool orientation was neither measured nor fitted
+            stats["after"]["rot_rms_rad"] = stats["after"]["rot_max_rad"] = None
+    return stats, errors
+
+
 def validate_targets(robot: SerialRobot, q, p_targets: np.ndarray, R_targets: np.ndarray | None = None, *,
                      calibration: SerialCalibration | None = None, register: bool = True) -> dict:
     """:func:`validate_serial` for several targets (NaN where unseen): ``{"before", "after"}``."""
-    q = robot.check_q(q)
-    B = register_serial_base(robot, q, p_targets) if register else np.eye(4)
-    before = robot.perturbed_model(robot.zero(), B)
-    out: dict = {"before": summarize_targets(target_errors(robot, before, q, p_targets, R_targets)), "after": None}
-    if calibration is not None:
-        out["after"] = summarize_targets(target_errors(robot, calibration.model, q, p_targets, R_targets))
-        if calibration.position_only:
-            out["after"]["rot_rms_rad"] = out["after"]["rot_max_rad"] = None
-    return out
+    return target_before_after(robot, q, p_targets, R_targets, calibration=calibration, register=register)[0]
