@@ -20,7 +20,7 @@ from iwr_calib.present import palette as C
 from iwr_calib.present.drawing import pose_labels, safe_name, segment_pose
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
 
-__all__ = ["skeleton_points", "serial_view_html", "MAX_VIEW_POSES"]
+__all__ = ["skeleton_points", "serial_pose_scene", "serial_view_html", "MAX_VIEW_POSES"]
 
 MAX_VIEW_POSES = 60   # poses of the view (evenly spread when the data have more)
 JOINT_RADIUS = 0.025  # m
@@ -68,7 +68,14 @@ def _draw_skeleton(scene: RobotScene, path: str, points: np.ndarray, tip: np.nda
 
 def serial_view_html(cal, data, errors: dict | None, *, error_scale: float = DEFAULT_ERROR_SCALE,
                      max_poses: int = MAX_VIEW_POSES) -> tuple[str, str]:
-    """(HTML of the view, a sentence describing it) for a loaded serial calibration ``cal``.
+    """(HTML of the view, a sentence describing it): :func:`serial_pose_scene` as one offline page."""
+    scene, text = serial_pose_scene(cal, data, errors, error_scale=error_scale, max_poses=max_poses)
+    return scene.static_html(), text
+
+
+def serial_pose_scene(cal, data, errors: dict | None, *, error_scale: float = DEFAULT_ERROR_SCALE,
+                      max_poses: int = MAX_VIEW_POSES) -> tuple[RobotScene, str]:
+    """(the scene, a sentence describing it) for a loaded serial calibration ``cal``.
 
     ``data``: the :class:`~iwr_calib.serial.csvdata.SerialData` shown (None: the calibrated robot
     at its zero readings); ``errors``: the ``{"before", "after", "base"}`` of
@@ -87,7 +94,7 @@ def serial_view_html(cal, data, errors: dict | None, *, error_scale: float = DEF
         _draw_skeleton(scene, "calibrated/pose_00", pts[0], tips[0], C.ROBOT, 1.0)
         scene.add_legend(f"calibrated: {rob.name} skeleton (joint origins and tip), zero readings", C.ROBOT)
         scene.recorder.label = "zero readings (no data)"
-        return scene.static_html(), "the calibrated robot's skeleton at zero readings (no data)."
+        return scene, "the calibrated robot's skeleton at zero readings (no data)."
     idx = np.arange(data.n)
     if data.n > max_poses:
         idx = np.unique(np.linspace(0, data.n - 1, max_poses).round().astype(int))
@@ -117,4 +124,4 @@ def serial_view_html(cal, data, errors: dict | None, *, error_scale: float = DEF
             "nominal one (grey ghost), the measured targets (magenta) and the position errors predicted -> "
             f"measured, drawn x{error_scale:g}, of the nominal robot (teal) and of the calibrated one (black); "
             "the label gives the pose number and its errors")
-    return scene.static_html(), text + "."
+    return scene, text + "."
