@@ -198,11 +198,13 @@ def write_serial_report(calibration_path, *, data=None, out_dir, force: bool = F
     errors = None
     if dataset is not None:
         ba, errors = target_before_after(cal.robot, dataset.q, dataset.p, dataset.R, calibration=cal, names=names)
+        rot = ""
+        if "frame" in dataset.kinds:
+            rot = (" Orientation error = angle between predicted and measured frames of frame targets"
+                   + (" (after: not fitted, the calibration measured points only)." if cal.position_only else "."))
         body = H.p(f"{what.capitalize()}. Before: the nominal robot with its base registered to these data in "
                    "closed form; after: the calibrated robot. Position error = |predicted - measured| of every "
-                   "seen target (pooled); orientation error = angle between predicted and measured frames of "
-                   "frame targets" + (" (not fitted: the calibration measured points only)."
-                                      if cal.position_only else ".")) + S.ba_table(ba, "serial")
+                   "seen target (pooled)." + rot) + S.ba_table(ba, "serial")
         parts.append(H.section("validation", f"Before / after calibration ({label})", body))
         before, after = _tool_errors(errors["before"], dataset), _tool_errors(errors["after"], dataset)
         if cal.position_only:
