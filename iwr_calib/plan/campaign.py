@@ -10,27 +10,28 @@ Seeded: the same arguments give the same plan.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from iwr_calib.errors import DataError, UserError
+from iwr_calib.errors import UserError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise
 from iwr_calib.model.workspace import Configurations, WorkspaceLimits
-from iwr_calib.plan.design import CRITERIA, plan_design
+from iwr_calib.plan.engine import PLAN_CRITERIA, finite as _finite, run_campaign, summary_lines
 from iwr_calib.plan.problem import Problem, build_problem, candidate_configurations, hexapod_condition
 
 if TYPE_CHECKING:
     from iwr_calib.model.robot import Robot
 
-PLAN_CRITERIA = CRITERIA + ("i",)
+__all__ = ["PLAN_CRITERIA", "PlanResult", "plan_poses"]
 
 
 @dataclass
 class PlanResult:
-    """A planned campaign (SI units; accuracies are RMS tool-position errors in m)."""
+    """A planned campaign of the IWR (SI units; accuracies are RMS tool-position errors in m)."""
+
+    family = "hybrid"                    # the robot family (class attribute; serial plans: "serial")
 
     robot: Robot
     problem: Problem
@@ -74,53 +75,11 @@ class PlanResult:
     def lines(self) -> list[str]:
         """The console summary (micrometres for accuracies)."""
         pb = self.problem
-        um = 1e6
         kept = f" + {self.n_fixed} kept = {self.configurations.n}" if self.n_fixed else ""
-        out = [f"planned {len(self.chosen)} new poses{kept} for '{self.robot.name}', model "
-               f"{pb.model.name} ({len(pb.idx)} identifiable parameters, {pb.objective} objective, "
-               f"{'positions' if pb.position_only else 'full poses'}), criterion {self.criterion}",
-               f"  predicted held-out position error (rms): plan {self.predicted_rms_m * um:.3g} um, random sets of "
-               f"the same size {self.random_median_m * um:.3g} um (median of {len(self.random_rms_m)}; ratio "
-               f"{self.predicted_rms_m / self.random_median_m:.2f})"]
-        if self.curve:
-            out.append("  poses  plan (um)  random (um)")
-            out += [f"  {c['n_poses']:5d}  {_um(c['plan_rms_m']):>9}  {_um(c['random_median_rms_m']):>11}"
-                    for c in self.curve]
-        return out
-
-
-def _finite(x) -> float | None:
-    return float(x) if x is not None and np.isfinite(x) else None
-
-
-def _um(x) -> str:
-    return "-" if x is None or not np.isfinite(x) else f"{x * 1e6:.3g}"
-
-
-def minimum_poses(problem: Problem) -> int:
-    """Fewest new poses that can identify the identifiable parameters (rows >= parameters)."""
-    p, k = len(problem.idx), problem.per_pose
-    return max(1, math.ceil((p - problem.fixed.n * k) / k))
-
-
-def _choose(problem: Problem, n: int, criterion: str) -> tuple[np.ndarray, float]:
-    fixed_info = problem.fixed_information()
-    crit, weight = ("a", problem.prediction_weight()) if criterion == "i" else (criterion, None)
-    d = plan_design(problem.white, n, criterion=crit, fixed_information=fixed_info, weight=weight)
-    return d.chosen, d.value
-
-
-def _random_sets(problem: Problem, n: int, count: int, rng: np.random.Generator) -> list[float]:
-    m = problem.candidates.n
-    return [problem.predicted_rms(rng.choice(m, n, replace=False)) for _ in range(count)]
-
-
-def _curve_sizes(n_min: int, n: int, points: int) -> list[int]:
-    top = max(2 * n, n_min + 2)
-    sizes = np.unique(np.round(np.geomspace(n_min, top, points)).astype(int)) if points > 1 else np.array([n])
-    if points == 0:
-        return [n]
-    return sorted(set(int(s) for s in sizes) | {n})
+        head = (f"planned {len(self.chosen)} new poses{kept} for '{self.robot.name}', model "
+                f"{pb.model.name} ({len(pb.idx)} identifiable parameters, {pb.objective} objective, "
+                f"{'positions' if pb.position_only else 'full poses'}), criterion {self.criterion}")
+        return summary_lines(head, self)
 
 
 def plan_poses(robot, n: int, *, criterion: str = "d", model: str = "full", objective: str = "auto",
@@ -162,33 +121,16 @@ def plan_poses(robot, n: int, *, criterion: str = "d", model: str = "full", obje
     pb = build_problem(robot, cand, held, fixed=fixed, model=model, objective=objective, position_only=position_only,
                        noise=noise, leg_noise=leg_noise, targets=targets)
     tick("jacobians")
-    n_min = minimum_poses(pb)
-    if n < n_min:
-        raise DataError(f"{n} new pose(s) are too few: model {model!r} has {len(pb.idx)} identifiable parameters "
-                        f"here and each pose gives {pb.per_pose} residuals; plan at least {n_min} "
-                        f"(preferably {3 * n_min} or more)")
-    if n > cand.n:
-        raise UserError(f"cannot plan {n} poses from {cand.n} candidates; raise --candidates")
-    chosen, value = _choose(pb, n, criterion)
-    rng = np.random.default_rng(s_rand)
-    random_rms = _random_sets(pb, n, n_random, rng)
-    tick("plan")
-    curve = []
-    for size in _curve_sizes(n_min, n, curve_points):
-        if size > cand.n:
-            continue
-        c_idx = chosen if size == n else _choose(pb, size, criterion)[0]
-        rnd = random_rms if size == n else _random_sets(pb, size, n_random, rng)
-        curve.append({"n_poses": size + pb.fixed.n, "n_new": size, "plan_rms_m": _finite(pb.predicted_rms(c_idx)),
-                      "random_median_rms_m": _finite(float(np.median(rnd)) if rnd else None)})
-        tick("curve")
+    camp = run_campaign(pb, n, criterion, np.random.default_rng(s_rand), model=model, n_random=n_random,
+                        curve_points=curve_points, progress=progress)
     fx = pb.fixed
-    configs = Configurations(q=np.concatenate([fx.q, cand.q[chosen]]), legs=np.concatenate([fx.legs, cand.legs[chosen]]),
-                             T_M_T=np.concatenate([fx.T_M_T, cand.T_M_T[chosen]]))
+    ch = camp.chosen
+    configs = Configurations(q=np.concatenate([fx.q, cand.q[ch]]), legs=np.concatenate([fx.legs, cand.legs[ch]]),
+                             T_M_T=np.concatenate([fx.T_M_T, cand.T_M_T[ch]]))
     settings = {"seed": seed, "candidates": candidates, "heldout": heldout, "max_condition": max_condition,
                 "region": {k: list(v) for k, v in (region or {}).items()}, "n_random": n_random,
                 "limits": {"xy_m": limits.xy, "z_m": list(limits.z), "rotation_rad": limits.rotation},
                 "targets": [t.to_dict() for t in targets] if targets else None}
-    return PlanResult(robot=robot, problem=pb, configurations=configs, n_fixed=fx.n, chosen=chosen,
-                      criterion=criterion, criterion_value=value, predicted_rms_m=pb.predicted_rms(chosen),
-                      random_rms_m=random_rms, curve=curve, settings=settings)
+    return PlanResult(robot=robot, problem=pb, configurations=configs, n_fixed=fx.n, chosen=camp.chosen,
+                      criterion=criterion, criterion_value=camp.value, predicted_rms_m=camp.predicted_rms_m,
+                      random_rms_m=camp.random_rms_m, curve=camp.curve, settings=settings)

@@ -26,13 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from iwr_calib.calibrate import errormodels as EM
-from iwr_calib.calibrate.identifiability import Identifiability, analyse
+from iwr_calib.calibrate.identifiability import analyse
 from iwr_calib.calibrate.objectives import Objective
 from iwr_calib.errors import DataError, UserError
 from iwr_calib.measure.dataset import Dataset, Noise
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.model.workspace import Configurations, WorkspaceLimits, sample_configurations
+from iwr_calib.plan.engine import DesignProblem, scaled_blocks
 
 CARRIAGE = ("q1", "q2", "q3", "q4")
 LEGS = ("l1", "l2", "l3", "l4", "l5", "l6")
@@ -120,81 +121,19 @@ def _dataset(c: Configurations, targets=None) -> Dataset:
 
 
 @dataclass
-class Problem:
-    """Per-pose blocks of candidates, kept and held-out poses (see :func:`build_problem`)."""
+class Problem(DesignProblem):
+    """The IWR's planning problem: :class:`~iwr_calib.plan.engine.DesignProblem` blocks of
+    candidate, kept (``fixed``) and held-out configurations (see :func:`build_problem`)."""
 
     objective: str                 # "inverse" or "forward"
     position_only: bool
     noise: Noise
     leg_noise: float
     model: EM.ErrorModel
-    identifiability: Identifiability
-    idx: np.ndarray                # identifiable parameters (indices into model.parameters)
-    scale: np.ndarray              # column scales of the identifiable parameters
     candidates: Configurations
     fixed: Configurations
     heldout: Configurations
-    F: np.ndarray                  # (m, k, p) weighted identification blocks of the candidates
-    C: np.ndarray | None           # (m, k, k) residual covariances (None: identity)
-    Ff: np.ndarray                 # fixed poses' blocks
-    Cf: np.ndarray | None
-    G: np.ndarray                  # (h, r, p) held-out tool (or target) positions (m) per scaled parameter
-    prior: np.ndarray              # (p, p) prior information of the scaled parameters (targets' std)
     targets: tuple | None = None
-
-    @property
-    def white(self) -> np.ndarray:
-        """Whitened candidate blocks ``C_i^-1/2 F_i`` (the design's blocks)."""
-        return _whiten(self.F, self.C)
-
-    @property
-    def white_fixed(self) -> np.ndarray:
-        return _whiten(self.Ff, self.Cf)
-
-    @property
-    def per_pose(self) -> int:
-        return self.F.shape[1]
-
-    def fixed_information(self) -> np.ndarray:
-        """Information of the kept poses and the prior (what every plan has anyway)."""
-        Ff = self.white_fixed.reshape(-1, len(self.idx))
-        return Ff.T @ Ff + self.prior
-
-    def covariance(self, chosen: np.ndarray) -> np.ndarray | None:
-        """Covariance of the scaled identifiable parameters fitted on the fixed poses and the
-        candidates ``chosen``; None when they do not identify them all."""
-        F = np.concatenate([self.Ff, self.F[np.asarray(chosen, dtype=int)]])
-        A = F.reshape(-1, F.shape[-1])
-        A = A.T @ A + self.prior
-        if np.linalg.matrix_rank(A, tol=1e-10 * max(np.abs(A).max(), 1e-300)) < len(A):
-            return None
-        Ai = np.linalg.inv(A)
-        C = None if self.C is None else np.concatenate([self.Cf, self.C[np.asarray(chosen, dtype=int)]])
-        if C is None:
-            return Ai
-        B = np.einsum("nki,nkl,nlj->ij", F, C, F) + self.prior
-        return Ai @ B @ Ai
-
-    def predicted_rms(self, chosen: np.ndarray) -> float:
-        """Predicted RMS position error (m) of the held-out tool (or target) positions (inf if not identified)."""
-        cov = self.covariance(chosen)
-        if cov is None:
-            return float("inf")
-        n_points = self.G.shape[0] * self.G.shape[1] // 3
-        return float(np.sqrt(np.einsum("hki,ij,hkj->", self.G, cov, self.G) / n_points))
-
-    def prediction_weight(self) -> np.ndarray:
-        """``sum_h G_h^T G_h / h``: the A-criterion weight that makes it the predicted mean squared error."""
-        Gf = self.G.reshape(-1, self.G.shape[-1])
-        return Gf.T @ Gf / (len(Gf) // 3)
-
-
-def _whiten(F: np.ndarray, C: np.ndarray | None) -> np.ndarray:
-    if C is None:
-        return F
-    w, U = np.linalg.eigh(C)
-    Cm = np.einsum("nij,nj,nkj->nik", U, 1.0 / np.sqrt(np.clip(w, 1e-300, None)), U)
-    return Cm @ F
 
 
 def _residual_covariance(problem_kind: str, position_only: bool, geometry, c: Configurations, noise: Noise,
@@ -270,8 +209,7 @@ def build_problem(robot, candidates: Configurations, heldout: Configurations, *,
                     std[j] = t.std[1] if p.unit == "rad" else t.std[0]
     ident = analyse(np.concatenate([Fc, Ff]).reshape(-1, em.n), em.parameters, rtol=rtol, fixed=known)
     idx = np.array(ident.identifiable, dtype=int)
-    scale = np.linalg.norm(Fc[:, :, idx].reshape(-1, len(idx)), axis=0) / np.sqrt(candidates.n)
-    scale = np.where(scale > 0, scale, 1.0)
+    scale = scaled_blocks(Fc[:, :, idx], candidates.n)
     prior = np.diag(1.0 / (std[idx] * scale) ** 2)            # scaled parameters; 0 where no prior
     Gh = _blocks("forward", True, noise, em, heldout, targets)[:, _position_rows(targets)]
     G = Gh[:, :, idx] * noise.position / scale
