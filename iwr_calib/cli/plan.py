@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from iwr_calib.cli.common import add_common, count, out_path
+from iwr_calib.cli.common import MODELS, add_common, count, out_path
 
 
 def _positive(text: str) -> float:
@@ -21,12 +21,14 @@ def add(sub) -> None:
     from iwr_calib.plan.problem import REGION_HELP
 
     s = sub.add_parser("plan", help="choose the configurations to measure (optimal experimental design)",
-                       description="Choose N configurations (q1..q4, l1..l6) to measure for a calibration, "
-                                   "and predict the held-out accuracy of the plan and of random sets; writes "
-                                   "OUT, OUT's .json, <stem>_curve.csv and <stem>_curve.png (and <stem>_view.html with --view).")
-    add_common(s)
+                       description="Choose N configurations (q1..q4, l1..l6 of the IWR, or the moving joints of a "
+                                   "serial robot) to measure for a calibration, and predict the held-out accuracy of "
+                                   "the plan and of random sets; writes OUT, OUT's .json, <stem>_curve.csv and "
+                                   "<stem>_curve.png (and <stem>_view.html with --view, <stem>_report.html with "
+                                   "--report).")
+    add_common(s, tip=True)
     s.add_argument("--poses", type=count(1, "number of poses"), required=True, help="number of new poses N")
-    s.add_argument("--out", type=out_path, required=True, help="the plan CSV (q1..q4, l1..l6; SI)")
+    s.add_argument("--out", type=out_path, required=True, help="the plan CSV (q1..q4, l1..l6, or the serial robot's joint names; SI)")
     s.add_argument("--criterion", choices=("d", "a", "e", "o1", "i"), default="d",
                    help="d: D-optimal (default), a: A-optimal, e: E-optimal, o1: observability index O1, "
                         "i: the predicted held-out error itself")
@@ -35,19 +37,24 @@ def add(sub) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--fixed", default=None, help="measurement CSV whose configurations stay in the plan")
     s.add_argument("--exclude", default=None, help=f"limit the planned readings: {REGION_HELP}")
-    s.add_argument("--model", choices=("full", "dh54", "dh36", "poe60"), default="full")
+    s.add_argument("--model", choices=MODELS, default="full",
+                   help="error model: full, dh54, dh36, poe60 (IWR); full or offsets (serial robots)")
     s.add_argument("--position-only", action="store_true", help="plan for measured positions (no orientation)")
     s.add_argument("--noise", default="laser-tracker",
                    help="measurement noise: laser-tracker, or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] (m, rad, m); "
-                        "legs are noise-free unless SIGMA_LEG is given")
+                        "legs (IWR) are noise-free unless SIGMA_LEG is given")
     s.add_argument("--targets", default=None,
-                   help="targets YAML: plan for measuring these reflectors/probes on the platform (as calibrate --targets)")
-    s.add_argument("--max-condition", type=_positive, default=20.0,
-                   help="largest condition number of the hexapod leg Jacobian (default 20)")
+                   help="targets YAML: plan for measuring these reflectors/probes on the platform (serial robots: "
+                        "on the tip frame), as calibrate --targets")
+    s.add_argument("--max-condition", type=_positive, default=None,
+                   help="IWR: largest condition number of the hexapod leg Jacobian (default 20)")
     s.add_argument("--curve-points", type=count(0, "number of points"), default=8,
                    help="plan sizes on the accuracy curve (default 8; 0: the plan's size only)")
     s.add_argument("--view", action="store_true",
                    help="also write <stem>_view.html: planned and random tool poses in 3-D (meshcat, offline)")
+    s.add_argument("--report", nargs="?", const=True, default=None, metavar="HTML",
+                   help="also write a self-contained HTML report of the plan (summary, accuracy curve, 3-D scene "
+                        "of planned vs random poses): HTML, default <stem>_report.html")
     s.set_defaults(func=run)
 
 
@@ -63,7 +70,8 @@ def run(args) -> int:
                            candidates=args.candidates, seed=args.seed, fixed=args.fixed, exclude=args.exclude,
                            model=args.model, position_only=args.position_only, noise=noise, leg_noise=leg_noise,
                            targets=args.targets, units=args.units, curve_points=args.curve_points,
-                           max_condition=args.max_condition, view=args.view, force=args.force)
+                           max_condition=args.max_condition, view=args.view, report=args.report, tip=args.tip,
+                           force=args.force)
     for line in res.lines():
         print(line)
     for p in paths.values():

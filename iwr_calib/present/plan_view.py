@@ -1,4 +1,9 @@
-"""The 3-D view of a measurement plan: planned against random tool poses (meshcat, offline HTML)."""
+"""The 3-D view of a measurement plan: planned against random tool poses (meshcat, offline HTML).
+
+IWR plans draw the robot's meshes; serial plans (:class:`~iwr_calib.plan.serial_campaign.SerialPlanResult`)
+draw the chain as a stick figure (joint origins joined by cylinders, from the base at M to the
+tip), since a URDF's meshes need not be at hand.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +24,8 @@ def plan_scene(result, *, random_count: int | None = None, seed: int = 0, robots
     """
     from iwr_calib.present.scene import RobotScene
 
+    if getattr(result, "family", "hybrid") == "serial":
+        return serial_plan_scene(result, random_count=random_count, seed=seed, robots=robots)
     c = result.configurations
     n = c.n
     cand = result.problem.candidates
@@ -35,6 +42,63 @@ def plan_scene(result, *, random_count: int | None = None, seed: int = 0, robots
     scene.add_measured(cand.T_M_T[idx][:, :3, 3], labels=[f"random {i + 1}" for i in range(len(idx))], name="random",
                        radius=0.02, color=palette.GHOST, legend=False)
     scene.add_legend(f"random: {len(idx)} random tool positions from the same candidates (for comparison)",
+                     palette.GHOST)
+    return scene
+
+
+def chain_points(robot, q: np.ndarray) -> np.ndarray:
+    """Positions ``(n_joints + 2, 3)`` in M of a serial robot's base (M's origin), joint origins and tip
+    at readings ``q`` (nominal robot, base at M)."""
+    import pinocchio as pin
+
+    m = robot.perturbed_model(robot.zero())
+    d = m.createData()
+    pin.framesForwardKinematics(m, d, robot.configuration(np.asarray(q, float)[None])[0])
+    pts = [np.zeros(3)] + [d.oMi[j].translation.copy() for j in robot.joint_ids]
+    pts.append(d.oMf[robot.tool_id].translation.copy())
+    return np.array(pts)
+
+
+def add_chain(scene, points: np.ndarray, *, name: str, radius: float = 0.02, color: int = palette.ROBOT) -> None:
+    """A stick figure: spheres at ``points (K, 3)`` (m, in M) joined by cylinders, under ``/meshcat/<name>``."""
+    import meshcat.geometry as mg
+
+    from iwr_calib.present.drawing import safe_name, segment_pose
+
+    scene.add_measured(points, labels=[f"joint{i}" for i in range(len(points))], name=name, radius=1.4 * radius,
+                       color=color, legend=False)
+    for i in range(len(points) - 1):
+        T, length = segment_pose(points[i], points[i + 1])
+        if length > 0:
+            node = scene.vis[f"{safe_name(name)}/link{i}"]
+            node.set_object(mg.Cylinder(length, radius), mg.MeshLambertMaterial(color=color))
+            node.set_transform(T)
+
+
+def serial_plan_scene(result, *, random_count: int | None = None, seed: int = 0, robots: int = 1):
+    """:func:`plan_scene` of a serial plan: the chain (stick figure, orange) at the first ``robots``
+    planned configurations, the planned tip poses (magenta spheres with their frames) and as many
+    random tip positions from the same candidates (grey), in M (the nominal base at M)."""
+    from iwr_calib.present.scene import RobotScene
+
+    rob = result.robot
+    n = result.n
+    cand = result.problem.candidates
+    k = n if random_count is None else int(random_count)
+    idx = np.random.default_rng(seed).choice(len(cand), min(k, len(cand)), replace=False)
+    scene = RobotScene(f"iwr-calib: {rob.name}, {n} planned vs {len(idx)} random poses")
+    scene.add_frames(None)
+    for i in range(min(robots, n)):
+        add_chain(scene, chain_points(rob, result.q[i]), name=f"robot/planned_{i + 1}")
+    scene.add_legend(f"robot {rob.name} at planned pose 1 (stick figure: base, joint origins, tip "
+                     f"{rob.tool_frame})", palette.ROBOT)
+    scene.add_measured(result.tip_poses(), labels=[f"planned {i + 1}" for i in range(n)], name="planned", triad=0.06,
+                       radius=0.02, legend=False)
+    kept = f" ({result.n_fixed} kept)" if result.n_fixed else ""
+    scene.add_legend(f"planned: {n} tip poses to measure{kept}", palette.TARGET)
+    scene.add_measured(result.tip_poses(cand[idx])[:, :3, 3], labels=[f"random {i + 1}" for i in range(len(idx))],
+                       name="random", radius=0.02, color=palette.GHOST, legend=False)
+    scene.add_legend(f"random: {len(idx)} random tip positions from the same candidates (for comparison)",
                      palette.GHOST)
     return scene
 
