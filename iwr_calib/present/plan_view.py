@@ -59,20 +59,27 @@ def chain_points(robot, q: np.ndarray) -> np.ndarray:
     return np.array(pts)
 
 
-def add_chain(scene, points: np.ndarray, *, name: str, radius: float = 0.02, color: int = palette.ROBOT) -> None:
-    """A stick figure: spheres at ``points (K, 3)`` (m, in M) joined by cylinders, under ``/meshcat/<name>``."""
+def add_chain(scene, points: np.ndarray, *, name: str = "robot", label: str = "home", radius: float = 0.02,
+              color: int = palette.ROBOT) -> None:
+    """A stick figure under ``/meshcat/<name>/<label>``: spheres ``joint<i>`` at ``points (K, 3)`` (m, in
+    M) joined by cylinders ``link<i>`` (the layout of :meth:`~iwr_calib.present.scene.RobotScene.add_robot`)."""
     import meshcat.geometry as mg
 
     from iwr_calib.present.drawing import safe_name, segment_pose
 
-    scene.add_measured(points, labels=[f"joint{i}" for i in range(len(points))], name=name, radius=1.4 * radius,
-                       color=color, legend=False)
+    root = scene.vis[f"{safe_name(name)}/{safe_name(label)}"]
+    material = mg.MeshLambertMaterial(color=color)
+    for i, p in enumerate(points):
+        T = np.eye(4)
+        T[:3, 3] = p
+        root[f"joint{i}"].set_object(mg.Sphere(1.4 * radius), material)
+        root[f"joint{i}"].set_transform(T)
     for i in range(len(points) - 1):
         T, length = segment_pose(points[i], points[i + 1])
         if length > 0:
-            node = scene.vis[f"{safe_name(name)}/link{i}"]
-            node.set_object(mg.Cylinder(length, radius), mg.MeshLambertMaterial(color=color))
-            node.set_transform(T)
+            root[f"link{i}"].set_object(mg.Cylinder(length, radius), material)
+            root[f"link{i}"].set_transform(T)
+    scene._bounds.add(np.asarray(points, dtype=float))     # the default camera frames the chain too
 
 
 def serial_plan_scene(result, *, random_count: int | None = None, seed: int = 0, robots: int = 1):
@@ -89,7 +96,7 @@ def serial_plan_scene(result, *, random_count: int | None = None, seed: int = 0,
     scene = RobotScene(f"iwr-calib: {rob.name}, {n} planned vs {len(idx)} random poses")
     scene.add_frames(None)
     for i in range(min(robots, n)):
-        add_chain(scene, chain_points(rob, result.q[i]), name=f"robot/planned_{i + 1}")
+        add_chain(scene, chain_points(rob, result.q[i]), name="robot", label=f"planned {i + 1}")
     scene.add_legend(f"robot {rob.name} at planned pose 1 (stick figure: base, joint origins, tip "
                      f"{rob.tool_frame})", palette.ROBOT)
     scene.add_measured(result.tip_poses(), labels=[f"planned {i + 1}" for i in range(n)], name="planned", triad=0.06,
