@@ -156,7 +156,7 @@ def test_plan_command_for_a_serial_robot_with_report(tmp_path, capsys):
 
     scene = html.unescape(scene)
     assert scene.startswith("<") and "planned: 10 tip poses to measure" in scene and "random: 10 random tip" in scene
-    assert "robot ur5 at planned pose 1 (stick figure" in scene
+    assert "robot ur5 at planned pose 1 (skeleton" in scene
     for section in ("summary", "accuracy", "view", "poses", "identifiability", "settings"):
         assert f'<section id="{section}">' in page
     # the plan read back as --fixed (a serial CSV without target columns)
@@ -206,11 +206,13 @@ def test_plan_report_of_an_iwr_plan(tmp_path):
 
 
 def test_serial_plan_scene_draws_the_chain(ur10):
-    from iwr_calib.present.plan_view import chain_points, plan_scene
+    from iwr_calib.present.plan_view import plan_scene
+    from iwr_calib.present.serial_view import skeleton_points
 
     res = plan_serial_poses(ur10, 6, candidates=100, heldout=20, seed=0, curve_points=0, n_random=2)
-    pts = chain_points(ur10, res.q[0])
-    assert np.allclose(pts[0], 0) and np.allclose(pts[-1], res.tip_poses()[0, :3, 3], atol=1e-12)
+    pts, tips = skeleton_points(ur10, ur10.perturbed_model(ur10.zero()), res.q[:1], np.eye(4))
+    assert np.allclose(pts[0, 0], 0) and np.allclose(tips[0], res.tip_poses()[0], atol=1e-12)
     paths = plan_scene(res, seed=0).object_paths()
-    assert sum("/meshcat/robot/planned_1/link" in p for p in paths) == len(pts) - 1
+    assert sum(p.startswith("/meshcat/robot/planned_1/link") for p in paths) == ur10.n_joints + 1
+    assert sum(p.startswith("/meshcat/planned/") and p.endswith("/point") for p in paths) == 6
     assert sum(p.startswith("/meshcat/random/") and p.endswith("/point") for p in paths) == 6

@@ -1,8 +1,9 @@
 """The 3-D view of a measurement plan: planned against random tool poses (meshcat, offline HTML).
 
 IWR plans draw the robot's meshes; serial plans (:class:`~iwr_calib.plan.serial_campaign.SerialPlanResult`)
-draw the chain as a stick figure (joint origins joined by cylinders, from the base at M to the
-tip), since a URDF's meshes need not be at hand.
+draw the chain as the skeleton of their report's view (:mod:`iwr_calib.present.serial_view`:
+spheres at the base and joint origins, cylinders to the tip), since a URDF's meshes need not be
+at hand.
 """
 
 from __future__ import annotations
@@ -46,47 +47,14 @@ def plan_scene(result, *, random_count: int | None = None, seed: int = 0, robots
     return scene
 
 
-def chain_points(robot, q: np.ndarray) -> np.ndarray:
-    """Positions ``(n_joints + 2, 3)`` in M of a serial robot's base (M's origin), joint origins and tip
-    at readings ``q`` (nominal robot, base at M)."""
-    import pinocchio as pin
-
-    m = robot.perturbed_model(robot.zero())
-    d = m.createData()
-    pin.framesForwardKinematics(m, d, robot.configuration(np.asarray(q, float)[None])[0])
-    pts = [np.zeros(3)] + [d.oMi[j].translation.copy() for j in robot.joint_ids]
-    pts.append(d.oMf[robot.tool_id].translation.copy())
-    return np.array(pts)
-
-
-def add_chain(scene, points: np.ndarray, *, name: str = "robot", label: str = "home", radius: float = 0.02,
-              color: int = palette.ROBOT) -> None:
-    """A stick figure under ``/meshcat/<name>/<label>``: spheres ``joint<i>`` at ``points (K, 3)`` (m, in
-    M) joined by cylinders ``link<i>`` (the layout of :meth:`~iwr_calib.present.scene.RobotScene.add_robot`)."""
-    import meshcat.geometry as mg
-
-    from iwr_calib.present.drawing import safe_name, segment_pose
-
-    root = scene.vis[f"{safe_name(name)}/{safe_name(label)}"]
-    material = mg.MeshLambertMaterial(color=color)
-    for i, p in enumerate(points):
-        T = np.eye(4)
-        T[:3, 3] = p
-        root[f"joint{i}"].set_object(mg.Sphere(1.4 * radius), material)
-        root[f"joint{i}"].set_transform(T)
-    for i in range(len(points) - 1):
-        T, length = segment_pose(points[i], points[i + 1])
-        if length > 0:
-            root[f"link{i}"].set_object(mg.Cylinder(length, radius), material)
-            root[f"link{i}"].set_transform(T)
-    scene._bounds.add(np.asarray(points, dtype=float))     # the default camera frames the chain too
-
-
 def serial_plan_scene(result, *, random_count: int | None = None, seed: int = 0, robots: int = 1):
-    """:func:`plan_scene` of a serial plan: the chain (stick figure, orange) at the first ``robots``
-    planned configurations, the planned tip poses (magenta spheres with their frames) and as many
-    random tip positions from the same candidates (grey), in M (the nominal base at M)."""
+    """:func:`plan_scene` of a serial plan: the nominal robot's skeleton (orange, ``/meshcat/robot/planned_1``)
+    at the first ``robots`` planned configurations, the planned tip poses (magenta spheres with
+    their frames) and as many random tip positions from the same candidates (grey), in M (the
+    nominal base at M)."""
+    from iwr_calib.present.drawing import safe_name
     from iwr_calib.present.scene import RobotScene
+    from iwr_calib.present.serial_view import _draw_skeleton, skeleton_points
 
     rob = result.robot
     n = result.n
@@ -95,9 +63,11 @@ def serial_plan_scene(result, *, random_count: int | None = None, seed: int = 0,
     idx = np.random.default_rng(seed).choice(len(cand), min(k, len(cand)), replace=False)
     scene = RobotScene(f"iwr-calib: {rob.name}, {n} planned vs {len(idx)} random poses")
     scene.add_frames(None)
-    for i in range(min(robots, n)):
-        add_chain(scene, chain_points(rob, result.q[i]), name="robot", label=f"planned {i + 1}")
-    scene.add_legend(f"robot {rob.name} at planned pose 1 (stick figure: base, joint origins, tip "
+    k_rob = min(robots, n)
+    pts, tips = skeleton_points(rob, rob.perturbed_model(rob.zero()), result.q[:k_rob], np.eye(4))
+    for i in range(k_rob):
+        _draw_skeleton(scene, f"robot/{safe_name(f'planned {i + 1}')}", pts[i], tips[i], palette.ROBOT, 1.0)
+    scene.add_legend(f"robot {rob.name} at planned pose 1 (skeleton: base, joint origins, tip "
                      f"{rob.tool_frame})", palette.ROBOT)
     scene.add_measured(result.tip_poses(), labels=[f"planned {i + 1}" for i in range(n)], name="planned", triad=0.06,
                        radius=0.02, legend=False)
