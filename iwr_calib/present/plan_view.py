@@ -62,7 +62,9 @@ def serial_plan_scene(result, *, random_count: int | None = None, seed: int = 0,
     k = n if random_count is None else int(random_count)
     idx = np.random.default_rng(seed).choice(len(cand), min(k, len(cand)), replace=False)
     scene = RobotScene(f"iwr-calib: {rob.name}, {n} planned vs {len(idx)} random poses")
-    scene.add_frames(None)
+    scene.add_triad("frames/M", np.eye(4), length=0.25)
+    scene.add_legend("frame M (measurement; the nominal robot's base): axes x/y/z red/green/blue, 0.25 m; the tip "
+                     "frames: smaller triads", palette.AXIS_COLORS[0])
     k_rob = min(robots, n)
     pts, tips = skeleton_points(rob, rob.perturbed_model(rob.zero()), result.q[:k_rob], np.eye(4))
     for i in range(k_rob):
