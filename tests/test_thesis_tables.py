@@ -122,3 +122,67 @@ def test_figure11_subsets_from_different_regions_reach_the_rounding_floor(tmp_pa
         assert s["de_ss_mm2"][-1] <= s["de_ss_mm2"][0]             # DE keeps its best
     _plot11(f, tmp_path / "f11.png")
     assert (tmp_path / "f11.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_table13_side_by_side_names_the_identifiable_directions(result):
+    """Table 13: 60 rows, statuses from the data (q1, q3 never move) and the thesis' own box (+/-0.5)."""
+    from iwr_calib.thesis.solidworks import load_solidworks
+    from iwr_calib.thesis.table13 import THESIS_TABLE13
+
+    t13 = result["table13"]
+    rows = t13["rows"]
+    assert [r["no"] for r in rows] == list(range(1, 61)) and t13["n_parameters"] == 60
+    data = load_solidworks()
+    ident = data.extra["set"] == "identification"
+    still = [k + 1 for k in range(4) if np.ptp(data.q[ident, k]) == 0]
+    assert still == [1, 3]                      # the Solidworks readings never move q1 and q3
+    by_no = {r["no"]: r for r in rows}
+    # every component of v1 (rows 1-3) and of the q3 twist (7-12) is unidentifiable; plus the three
+    # normalisation directions v2z (6), w4x (13, with v4y/v4z) and v4x (16): 12 lost, rank 48
+    assert sorted(n for n, r in by_no.items() if r["status"] == "unidentifiable") == [1, 2, 3, 6, 7, 8, 9, 10, 11, 12,
+                                                                                       13, 16]
+    assert t13["rank"] == 60 - 12
+    # at the thesis' DE box: exactly the printed rows whose |identified - nominal| is 0.5
+    boxed = sorted(no for no, _, nom, idv in THESIS_TABLE13 if abs(abs(idv - nom) - 0.5) < 1e-9 and no not in (13,))
+    assert sorted(n for n, r in by_no.items() if r["status"] == "at box") == boxed and len(boxed) == 16
+    assert sum(t13["counts"].values()) == 60
+    # leg numbering: Table 8's a53 is our A1 (CAD (85, 320.23) mm), a51 our A5, bt1 our B5, dd3 our l1
+    assert (by_no[25]["ours_parameter"], by_no[19]["ours_parameter"], by_no[37]["ours_parameter"],
+            by_no[57]["ours_parameter"]) == ("A1.point.x", "A5.point.x", "B5.point.x", "l1.offset")
+    assert by_no[25]["cad_nominal"] == pytest.approx(85.0) and by_no[26]["cad_nominal"] == pytest.approx(320.23)
+    assert t13["thesis_axis_norms"]["v1"] == pytest.approx(math.sqrt(0.6043**2 + 0.3021**2 + 0.333**2))
+    for r in rows:
+        assert r["difference"] == pytest.approx(r["ours"] - r["thesis_compared"])
+        if r["status"] == "unidentifiable":           # held at the nominal
+            assert r["ours"] == pytest.approx(r["cad_nominal"], abs=1e-9)
+
+
+def test_thesis_nominal_frame_reproduces_its_before(result):
+    """The frame fitted to Table 14's 'before' legs reproduces them at the wire-rounding floor, and the nominal
+    robot in it gives the thesis' own 'before' (Table 14: 0.8778 mm leg RMS, Table 15: 1.508 mm position RMS)."""
+    f = result["solidworks_thesis_frame"]
+    assert f["d_b_rms_m"] < 2 * 1.55e-5                      # 2x the noise floor of the 0.01 mm wire rounding
+    assert f["before"]["legs_rms_m"] == pytest.approx(0.8778e-3, rel=0.01)
+    assert f["before"]["pos_rms_m"] == pytest.approx(1.5077e-3, rel=0.03)
+    reg = result["numbers"]["solidworks_before_registered_legs_rms_m"]
+    assert reg < f["before"]["legs_rms_m"] / 50              # registered: the frame offset is not a robot error
+
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "thesis.md"
+
+
+def test_docs_quote_the_numbers_the_code_prints(result):
+    """docs/thesis.md's Solidworks and Table 13 figures, formatted from the code's numbers, appear verbatim."""
+    n = result["numbers"]
+    text = " ".join(DOCS.read_text().split())
+    mm = [("solidworks_thesis_frame_d_b_rms_m", ".4f"), ("solidworks_before_thesis_frame_legs_rms_m", ".4f"),
+          ("solidworks_before_thesis_frame_pos_rms_m", ".3f"), ("solidworks_before_registered_legs_rms_m", ".4f"),
+          ("solidworks_before_registered_pos_rms_m", ".4f")]
+    for key, fmt in mm:
+        assert format(n[key] * 1e3, fmt) in text, key
+    frame = "(" + ", ".join(f"{v * 1e3:.3f}" for v in n["solidworks_thesis_frame_xyz_m"]) + ") mm"
+    assert frame in text
+    ident, outside, box, lost = n["table13_counts"]
+    for phrase in (f"unidentifiable ({lost})", f"at box ({box})", f"outside box ({outside})",
+                   f"identifiable ({ident})", f"rank {n['table13_rank']} of 60"):
+        assert phrase in text, phrase

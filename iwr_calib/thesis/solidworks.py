@@ -154,6 +154,7 @@ def thesis_errors(data: Dataset, path: Path = THESIS_TABLES_PATH) -> dict:
     out = {}
     for tag in ("b", "a"):
         d = np.column_stack([raw[f"d{i}_{tag}"] for i in range(1, 7)])
+        out[f"legs_{tag}_m"] = (d * 1e-3).tolist()   # as printed (Table 14), in Table 11's leg order
         leg_err = d - legs_meas
         if tag == "a":
             leg_err_fixed = leg_err.copy()

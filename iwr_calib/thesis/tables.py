@@ -85,7 +85,7 @@ def _solidworks_rows(sw) -> list[dict]:
                 why = "the thesis' 'before' orientations are Table 12's (zero by construction)"
             elif col == "before":
                 why = ("ours: nominal model with the measurement frame registered (the frame offset is not a robot "
-                       "error); the thesis' 'before' (its nominal frame) is not reproduced")
+                       "error); in the thesis' own frame see the row 'thesis' nominal frame'")
             else:
                 fk = {"legs_rms_m": "legs_rms_m", "pos_rms_m": "pos_rms_m", "rot_rms_rad": "rot_rms_rad"}.get(key)
                 why = (f"ours at the wire-rounding noise floor ({floor[fk] * f:.4g} {u})" if fk else
@@ -106,6 +106,37 @@ def _solidworks_rows(sw) -> list[dict]:
     return rows
 
 
+def _thesis_frame_rows(sw, frame: dict) -> list[dict]:
+    """Tables 14-15 'before' in the thesis' definition: the nominal robot in its fixed frame (recovered from d_b)."""
+    xyz = np.array(frame["xyz_m"]) * MM
+    rows = [_row("14", "thesis' nominal frame {w} in S, fitted to its d_b", None, [round(float(v), 3) for v in xyz], "mm",
+                 f"the frame the thesis' 'before' used (printed nowhere): with it the nominal CAD robot reproduces "
+                 f"Table 14's 'before' legs to {frame['d_b_rms_m'] * MM:.4f} mm rms ({frame['d_b_max_m'] * MM:.4f} max; "
+                 f"noise floor {sw.noise_floor['legs_rms_m'] * MM:.4f}); rotation "
+                 f"{frame['rotation_rad'] * DEG:.4f} deg; our registered frame differs by "
+                 f"{np.linalg.norm(xyz - np.array(sw.base_xyz_m) * MM):.3f} mm")]
+    b = frame["before"]
+    for table, key, label in (("14", "legs_rms_m", "leg RMS"), ("14", "legs_max_m", "leg max"),
+                              ("15", "pos_rms_m", "position RMS"), ("15", "pos_max_m", "position max")):
+        u, f = _UNIT[key.rsplit("_", 1)[1]]
+        rows.append(_row(table, f"poses 26-45, {label} before, thesis' nominal frame", sw.thesis["before"][key] * f,
+                         b[key] * f, u, "the thesis' definition (nominal robot, fixed frame): reproduced; the "
+                         f"registered 'before' is {sw.before[key] * f:.4g} {u}: the difference is the frame offset"))
+    return rows
+
+
+def _table13_rows(t13: dict) -> list[dict]:
+    rows = [_row("13", "poe60 on poses 1-25: identifiable / outside box / at box / unidentifiable", None,
+                 [t13["counts"][k] for k in ("identifiable", "outside box", "at box", "unidentifiable")], "count",
+                 f"rank {t13['rank']} of {t13['n_parameters']}; the thesis' axes are not unit vectors: |v1| = "
+                 f"{t13['thesis_axis_norms']['v1']:.4f}, |w3| = {t13['thesis_axis_norms']['w3']:.4f} (q1, q3 never "
+                 "move: any value fits)")]
+    for r in t13["rows"]:
+        rows.append(_row("13", f"{r['no']} {r['symbol']} = our {r['ours_parameter']}", r["thesis_compared"], r["ours"],
+                         r["unit"], f"{r['status']}: {r['reason']}"))
+    return rows
+
+
 _STATUS = [  # tables without a number computed here: what they are and where they are used
     ("1", "nominal DH parameters", "input: robots/config (not recomputed)"),
     ("2", "the 100 simulated poses", "our limitation: not transcribed; we draw seeded random poses in the same ranges"),
@@ -118,7 +149,7 @@ _STATUS = [  # tables without a number computed here: what they are and where th
 ]
 
 
-def quoted_numbers(t9: dict, sw) -> dict:
+def quoted_numbers(t9: dict, sw, frame: dict, t13: dict) -> dict:
     """The SI numbers the README/docs quote (``docs/thesis_numbers.json``); each key names its source."""
     pre, rnd = t9["settings"]["preset"], t9["settings"]["random"]
     return {
@@ -136,6 +167,14 @@ def quoted_numbers(t9: dict, sw) -> dict:
         "solidworks_noise_floor_legs_rms_m": sw.noise_floor["legs_rms_m"],
         "solidworks_thesis_after_legs_rms_m": sw.thesis["after"]["legs_rms_m"],
         "solidworks_thesis_after_legs_max_m": sw.thesis["after"]["legs_max_m"],
+        "solidworks_thesis_frame_xyz_m": list(frame["xyz_m"]),
+        "solidworks_thesis_frame_d_b_rms_m": frame["d_b_rms_m"],
+        "solidworks_before_thesis_frame_legs_rms_m": frame["before"]["legs_rms_m"],
+        "solidworks_before_thesis_frame_pos_rms_m": frame["before"]["pos_rms_m"],
+        "solidworks_before_registered_legs_rms_m": sw.before["legs_rms_m"],
+        "solidworks_before_registered_pos_rms_m": sw.before["pos_rms_m"],
+        "table13_rank": t13["rank"],
+        "table13_counts": [t13["counts"][k] for k in ("identifiable", "outside box", "at box", "unidentifiable")],
     }
 
 
@@ -156,18 +195,26 @@ def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool 
     Figures 11 and 18 as PNGs in ``out_dir`` (and Figure 11's rows); ``quick`` changes no number."""
     from iwr_calib.model.robot import load_robot
     from iwr_calib.thesis.demo import limit_blas_threads
-    from iwr_calib.thesis.solidworks import reproduce
+    from iwr_calib.calibrate.objectives import Noise
+    from iwr_calib.thesis.solidworks import load_solidworks, reproduce
+    from iwr_calib.thesis.table13 import nominal_frame_before, table13, thesis_frame
     from iwr_calib.thesis.table9 import table9
 
     robot = load_robot("iwr")
     t9 = table9(robot, seed=seed)
     with limit_blas_threads(1):
         sw = reproduce(robot)
-    rows = _box_rows() + _table9_rows(t9) + _solidworks_rows(sw)
+        data = load_solidworks(robot=robot)
+        frame = thesis_frame(robot, data, sw.thesis)
+        frame["before"] = nominal_frame_before(robot, data, frame.pop("base"))
+        fl = sw.noise_floor
+        t13 = table13(robot, data, Noise(leg=fl["legs_rms_m"], position=fl["pos_rms_m"],
+                                         rotation=max(fl["rot_rms_rad"], 1e-6)))
+    rows = _box_rows() + _table9_rows(t9) + _solidworks_rows(sw) + _thesis_frame_rows(sw, frame) + _table13_rows(t13)
     rows += [_row(t, item, None, None, "", why) for t, item, why in _STATUS]
     rows.sort(key=lambda r: [int(x) for x in r["table"].split("/")[0:1]])
-    out: dict = {"rows": rows, "table9": t9, "numbers": quoted_numbers(t9, sw), "seed": seed, "quick": quick,
-           "figures": []}
+    out: dict = {"rows": rows, "table9": t9, "table13": t13, "solidworks_thesis_frame": frame,
+                 "numbers": quoted_numbers(t9, sw, frame, t13), "seed": seed, "quick": quick, "figures": []}
     if not quick and out_dir is not None:
         from iwr_calib.thesis.figures import write_figures
 
@@ -206,6 +253,18 @@ def format_tables(res: dict) -> str:
             d = t9["settings"][name][col]
             lines.append(f"{name:8s} {col:18s} {d['pos_rms_m'] * MM:10.4g} {d['pos_thesis_m'] * MM:10.4g} "
                          f"{d['pos_max_m'] * MM:10.4g}")
+    t13 = res.get("table13")
+    if t13:
+        lines += ["", "Table 13 side by side (poe60 on Solidworks poses 1-25; mm, axis components unitless; Table 8's "
+                  "leg numbering, ours = Table 11's leg i-2)",
+                  f"{'No.':>3s} {'symbol':6s} {'ours':14s} {'th. nominal':>11s} {'th. ident.':>10s} {'CAD':>10s} "
+                  f"{'ours':>10s} {'diff':>9s}  status"]
+        for r in t13["rows"]:
+            lines.append(f"{r['no']:3d} {r['symbol']:6s} {r['ours_parameter']:14s} {r['thesis_nominal']:11.4f} "
+                         f"{r['thesis_identified']:10.4f} {r['cad_nominal']:10.4f} {r['ours']:10.4f} "
+                         f"{r['difference']:9.4f}  {r['status']}")
+        lines += [f"rank {t13['rank']} of {t13['n_parameters']}; the directions the 25 poses do not determine:"]
+        lines += ["  " + u for u in t13["unidentifiable"]]
     for f in res.get("figures", []):
         lines.append(f"wrote {f}")
     return "\n".join(lines)
