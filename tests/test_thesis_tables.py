@@ -182,7 +182,35 @@ def test_docs_quote_the_numbers_the_code_prints(result):
         assert format(n[key] * 1e3, fmt) in text, key
     frame = "(" + ", ".join(f"{v * 1e3:.3f}" for v in n["solidworks_thesis_frame_xyz_m"]) + ") mm"
     assert frame in text
+    for key, scale, fmt in (("table2_legs_max_m", 1e3, ".0f"), ("table2_legs_in_stroke", 1, "d"),
+                            ("table5_std_length_ratio", 1, ".1f"), ("table8_std_length_ratio", 1, ".1f"),
+                            ("table5_err_length_table2_poses_m", 1e3, ".4f"), ("table5_err_length_ours_m", 1e3, ".3f"),
+                            ("table8_err_hexapod_table2_poses_m", 1e3, ".4f"), ("table8_err_hexapod_ours_m", 1e3, ".3f"),
+                            ("thesis_std_scale_length", 1, ".4f"), ("thesis_std_scale_angle", 1, ".4f"),
+                            ("table5_std_angle_ratio", 1, ".1f"), ("table5_thesis_err_length_m", 1e3, ".4f"),
+                            ("table8_thesis_err_hexapod_m", 1e3, ".4f")):
+        assert format(n[key] * scale if scale != 1 else n[key], fmt) in text, key
+    lo, hi = n["table5_ours_legs_range_m"]
+    assert f"legs {lo * 1e3:.0f}-{hi * 1e3:.0f} mm" in text
     ident, outside, box, lost = n["table13_counts"]
     for phrase in (f"unidentifiable ({lost})", f"at box ({box})", f"outside box ({outside})",
                    f"identifiable ({ident})", f"rank {n['table13_rank']} of 60"):
         assert phrase in text, phrase
+
+
+def test_explanations_tables_2_3_5_8(result):
+    """Table 2's printed poses are unreachable and spread widely; on them the length errors of Tables 5 and 8 drop
+    to the thesis' level; the thesis' std share one scale factor for lengths and angles (no unit slip)."""
+    ex = result["explanations"]
+    t2 = ex["table2_legs"]
+    assert (t2["n_poses"], t2["n_legs"]) == (38, 228) and t2["poses_all_in_stroke"] == 0
+    assert t2["max_m"] > 1.5 and t2["in_stroke"] < 30            # legs far outside the 0.35-0.6 m stroke
+    # Table 5's own RMS length error (posterior mean - assumed), as notebook 03 computes it
+    assert ex["table5_thesis"]["err_length_m"] == pytest.approx(2.5126e-6, rel=1e-3)   # notebook 03: 2.51e-03 mm
+    for t in (ex["table5"], ex["table8"]):
+        assert t["std_length_ratio"] > 5                        # Table 2's poses determine lengths much better
+        assert t["table2"]["err_length_m"] < t["ours"]["err_length_m"] / 3
+    assert ex["table8"]["table2"]["err_hexapod_m"] < 2 * ex["table8_thesis_err_hexapod_m"]
+    sc = ex["sd_scale"]
+    assert sc["m_median"] == pytest.approx(sc["rad_median"], rel=0.1) and sc["rad_median"] < 0.02
+    assert sc["table5_over_table3_median"] == pytest.approx(1.0, abs=0.1)

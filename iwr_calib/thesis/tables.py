@@ -137,11 +137,42 @@ def _table13_rows(t13: dict) -> list[dict]:
     return rows
 
 
+def _explanation_rows(ex: dict) -> list[dict]:
+    """Tables 2, 3, 5, 8: the computations of :mod:`iwr_calib.thesis.explain`."""
+    t2, t5, t8, sc = ex["table2_legs"], ex["table5"], ex["table8"], ex["sd_scale"]
+    lo, hi = (x * MM for x in t2["stroke_m"])
+    rows = [_row("2", f"printed poses (38 of 100): legs in the {lo:.0f}-{hi:.0f} mm stroke", None,
+                 t2["in_stroke"], "count",
+                 f"of {t2['n_legs']} legs ({t2['poses_all_in_stroke']} poses with all six): the legs of the printed poses "
+                 f"run {t2['min_m'] * MM:.0f}-{t2['max_m'] * MM:.0f} mm (inverse kinematics, preset errors): the poses were "
+                 "drawn independently of the readings and are not reachable; we draw reachable poses")]
+    for label, key, th in (("length", "err_length_m", ex["table5_thesis"]["err_length_m"]),
+                           ("angle", "err_angle_rad", ex["table5_thesis"]["err_angle_rad"])):
+        u, f = _UNIT[key.rsplit("_", 1)[1]]
+        rows.append(_row("5", f"dh36 with noise, RMS {label} error, {t5['n_poses']} poses (thesis 100)", th * f,
+                         t5["ours"][key] * f, u,
+                         f"the poses: on Table 2's printed poses (same noise) ours is {t5['table2'][key] * f:.3g} {u}; "
+                         f"their spread (legs up to {t5['table2']['legs_max_m'] * MM:.0f} mm) makes the length "
+                         f"std {t5['std_length_ratio']:.1f}x smaller than on our reachable poses (legs up to "
+                         f"{t5['ours']['legs_max_m'] * MM:.0f} mm)", table2_poses=t5["table2"][key] * f))
+    rows.append(_row("8", f"poe60 with noise, RMS hexapod error, {t8['n_poses']} poses (thesis 100)",
+                     ex["table8_thesis_err_hexapod_m"] * MM, t8["ours"]["err_hexapod_m"] * MM, "mm",
+                     f"the poses: on Table 2's printed poses ours is {t8['table2']['err_hexapod_m'] * MM:.3g} mm "
+                     f"(std {t8['std_length_ratio']:.1f}x smaller than on ours)",
+                     table2_poses=t8["table2"]["err_hexapod_m"] * MM))
+    rows.append(_row("3/5", "thesis std / linearised std on its own poses (lengths mm, angles rad)", None,
+                     [round(sc["m_median"], 5), round(sc["rad_median"], 5)], "",
+                     f"the same factor for lengths ({sc['m_min']:.3g}-{sc['m_max']:.3g}) and angles "
+                     f"({sc['rad_min']:.3g}-{sc['rad_max']:.3g}): no unit slip; the thesis' std are those of a noise "
+                     f"~{1 / sc['rad_median']:.0f}x smaller than its stated 0.003 mm / 3e-6 rad; Table 5 (noise) / "
+                     f"Table 3 (no noise) std = {sc['table5_over_table3_median']:.2f} (median): they do not depend on "
+                     "the data's noise; the cause of the factor is not found"))
+    return rows
+
+
 _STATUS = [  # tables without a number computed here: what they are and where they are used
     ("1", "nominal DH parameters", "input: robots/config (not recomputed)"),
-    ("2", "the 100 simulated poses", "our limitation: not transcribed; we draw seeded random poses in the same ranges"),
-    ("4/5/6", "DH identification (DE, MCMC)", "notebooks 02-03 (Table 5: our length errors 9x the thesis', "
-     "angles match; its standard deviations are exceeded by its own errors)"),
+    ("4/5/6", "DH identification (DE, MCMC)", "notebooks 02-03; Tables 2, 3, 5, 8: see the rows 2, 3/5, 5 and 8"),
     ("8", "b_t6z nominal 231.6", "erratum: a copy error for 0 (data README); errors unaffected"),
     ("10", "P_e2 = (-130.92, -60) mm", "erratum: (-103.92, -60) mm (data README)"),
     ("11", "leg numbering", "erratum: Table 11's leg i is Table 8's leg i+2 (data README)"),
@@ -149,7 +180,7 @@ _STATUS = [  # tables without a number computed here: what they are and where th
 ]
 
 
-def quoted_numbers(t9: dict, sw, frame: dict, t13: dict) -> dict:
+def quoted_numbers(t9: dict, sw, frame: dict, t13: dict, ex: dict) -> dict:
     """The SI numbers the README/docs quote (``docs/thesis_numbers.json``); each key names its source."""
     pre, rnd = t9["settings"]["preset"], t9["settings"]["random"]
     return {
@@ -175,6 +206,20 @@ def quoted_numbers(t9: dict, sw, frame: dict, t13: dict) -> dict:
         "solidworks_before_registered_pos_rms_m": sw.before["pos_rms_m"],
         "table13_rank": t13["rank"],
         "table13_counts": [t13["counts"][k] for k in ("identifiable", "outside box", "at box", "unidentifiable")],
+        "table2_legs_in_stroke": ex["table2_legs"]["in_stroke"],
+        "table2_legs_max_m": ex["table2_legs"]["max_m"],
+        "table5_err_length_ours_m": ex["table5"]["ours"]["err_length_m"],
+        "table5_err_length_table2_poses_m": ex["table5"]["table2"]["err_length_m"],
+        "table5_std_length_ratio": ex["table5"]["std_length_ratio"],
+        "table5_std_angle_ratio": ex["table5"]["ours"]["std_angle_rad"] / ex["table5"]["table2"]["std_angle_rad"],
+        "table5_ours_legs_range_m": [ex["table5"]["ours"]["legs_min_m"], ex["table5"]["ours"]["legs_max_m"]],
+        "table5_thesis_err_length_m": ex["table5_thesis"]["err_length_m"],
+        "table8_thesis_err_hexapod_m": ex["table8_thesis_err_hexapod_m"],
+        "table8_err_hexapod_ours_m": ex["table8"]["ours"]["err_hexapod_m"],
+        "table8_err_hexapod_table2_poses_m": ex["table8"]["table2"]["err_hexapod_m"],
+        "table8_std_length_ratio": ex["table8"]["std_length_ratio"],
+        "thesis_std_scale_length": ex["sd_scale"]["m_median"],
+        "thesis_std_scale_angle": ex["sd_scale"]["rad_median"],
     }
 
 
@@ -196,6 +241,7 @@ def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool 
     from iwr_calib.model.robot import load_robot
     from iwr_calib.thesis.demo import limit_blas_threads
     from iwr_calib.calibrate.objectives import Noise
+    from iwr_calib.thesis.explain import explanations
     from iwr_calib.thesis.solidworks import load_solidworks, reproduce
     from iwr_calib.thesis.table13 import nominal_frame_before, table13, thesis_frame
     from iwr_calib.thesis.table9 import table9
@@ -210,11 +256,14 @@ def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool 
         fl = sw.noise_floor
         t13 = table13(robot, data, Noise(leg=fl["legs_rms_m"], position=fl["pos_rms_m"],
                                          rotation=max(fl["rot_rms_rad"], 1e-6)))
+        ex = explanations(seed)
     rows = _box_rows() + _table9_rows(t9) + _solidworks_rows(sw) + _thesis_frame_rows(sw, frame) + _table13_rows(t13)
+    rows += _explanation_rows(ex)
     rows += [_row(t, item, None, None, "", why) for t, item, why in _STATUS]
     rows.sort(key=lambda r: [int(x) for x in r["table"].split("/")[0:1]])
     out: dict = {"rows": rows, "table9": t9, "table13": t13, "solidworks_thesis_frame": frame,
-                 "numbers": quoted_numbers(t9, sw, frame, t13), "seed": seed, "quick": quick, "figures": []}
+                 "explanations": ex,
+                 "numbers": quoted_numbers(t9, sw, frame, t13, ex), "seed": seed, "quick": quick, "figures": []}
     if not quick and out_dir is not None:
         from iwr_calib.thesis.figures import write_figures
 
