@@ -817,7 +817,7 @@ def _note(row: Row, res: dict) -> str:
         return s
     if k.startswith("de_") and k != "de_workers":
         s = (f"{res['value_kind']}; {res['generations']} gen. x {res['sec_per_generation'] * 1e3:.1f} ms "
-             f"(NP={res['population']}, {res['strategy']}, bound {res['bound']:g}); ")
+             f"(NP={res['population']}, {res['strategy']}, bound {_bound(res['bound'])}); ")
         if k.endswith("_delm") and res.get("target_thesis") is None:
             s += f"cost after DE/LM opt. {res['f_de_over_lm']:.3g}, final/LM opt. {res['f_final'] / res['f_lm']:.6f}"
         elif k.endswith("_delm"):
@@ -872,6 +872,11 @@ def _scaling_tables(results) -> list[tuple[str, list[str], list[list[str]]]]:
                     [[P, f"{v['sec_per_generation']:.4f}", f"{v['us_per_member_pose']:.2f}"]
                      for P, v in de["by_population"].items()]))
     return out
+
+
+def _bound(b) -> str:
+    """A DE box as printed: a number (scale units) or the name of a box (``DEOptions.thesis()``: 'thesis')."""
+    return b if isinstance(b, str) else f"{b:g}"
 
 
 def render(rows, results, meta) -> tuple[str, str]:

@@ -149,7 +149,7 @@ def thesis_sd_scale(cal_table2, em) -> dict:
             j = names.index(name)
             unit = em.parameters[j].unit
             ratios[unit].append(sd / (cal_table2.std[j] * (1e3 if unit == "m" else 1.0)))
-    t53 = [THESIS_TABLE5[k][2] / v for k, v in THESIS_TABLE3_SD.items()]
+    t53 = [float(THESIS_TABLE5[k][2] or np.nan) / v for k, v in THESIS_TABLE3_SD.items()]
     return {**{f"{u}_{f.__name__}": float(f(v)) for u, v in ratios.items() for f in (np.median, np.min, np.max)},
             "table5_over_table3_median": float(np.median(t53)), "table5_over_table3": [float(x) for x in t53]}
 
