@@ -1,0 +1,43 @@
+"""benchmarks/README.md quotes the committed benchmark results (benchmarks/results/results.json) verbatim.
+
+The findings block is rendered by ``benchmarks/run.py --findings`` from the committed JSON; this test renders
+it again and fails when the README's block, the JSON or results.md no longer agree (the benchmark itself is
+too slow to run in the tests: its numbers are what the committed run measured).
+"""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def _run_module():
+    spec = importlib.util.spec_from_file_location("bench_run", ROOT / "benchmarks" / "run.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(spec.name, mod)      # run.py's dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_findings_block_is_the_committed_results():
+    run = _run_module()
+    payload = json.loads((RESULTS / "results.json").read_text())
+    block = run.findings(payload)
+    readme = (ROOT / "benchmarks" / "README.md").read_text()
+    assert block in readme, "regenerate the block with `python benchmarks/run.py --findings`"
+    assert readme.count(run.FINDINGS_BEGIN) == 1
+
+
+def test_results_md_is_from_the_same_run():
+    run = _run_module()
+    payload = json.loads((RESULTS / "results.json").read_text())
+    md = (RESULTS / "results.md").read_text()
+    assert payload["meta"]["summary"] in md
+    rows = [r for r in payload["rows"] if r.get("group") == "main" and r.get("ok")]
+    assert len(rows) > 20
+    for r in rows:
+        line = next(ln for ln in md.splitlines() if ln.startswith(f"| {r['label'].replace('|', '/')} |"))
+        assert f"| {run._fmt(r['value'], r['unit'])} |" in line, r["key"]
