@@ -150,16 +150,16 @@ def test_nominal_commands_give_back_the_readings_of_nominal_poses():
 
 def test_out_of_range_rows_are_reported_not_clipped():
     robot = load_robot("iwr")
-    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 5)
+    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 6)
     q = cfg.q.copy()
-    q[1, 0] = 0.5                                   # q1 outside [0, 0.3] m
+    q[1, 0] = 0.9                                   # q1 outside [0, 0.8] m
     T = cfg.T_M_T.copy()
     T[2, 2, 3] += 1.0                               # 1 m above: legs far beyond the stroke
     cmd = compensate(robot.geometry, robot.ranges, T, q)
     assert cmd.reachable.tolist() == [True, False, False]
-    assert "q1 = 0.5 m, outside the joint range" in cmd.reasons[1]
+    assert "q1 = 0.9 m, outside the joint range" in cmd.reasons[1]
     assert "outside the stroke" in cmd.reasons[2]
-    assert cmd.q[1, 0] == 0.5                       # not clipped
+    assert cmd.q[1, 0] == 0.9                       # not clipped
     chosen = compensate(robot.geometry, robot.ranges, T)
     assert chosen.reachable.tolist() == [True, True, False]
     assert chosen.reasons[0] is None and chosen.reasons[2]   # no carriage gets there

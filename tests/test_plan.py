@@ -131,8 +131,8 @@ def test_planned_configurations_are_commandable_and_reproducible(robot):
 
 
 def test_fixed_region_and_position_only(robot):
-    region = parse_region("q1=0.1,q3=0,q2=-0.5:-0.1", robot.ranges)
-    assert region == {"q1": (0.1, 0.1), "q3": (0.0, 0.0), "q2": (-0.5, -0.1)}
+    region = parse_region("q1=0.1,q3=0,q2=-0.25:-0.05", robot.ranges)
+    assert region == {"q1": (0.1, 0.1), "q3": (0.0, 0.0), "q2": (-0.25, -0.05)}
     base = plan_poses(robot, 20, candidates=300, heldout=50, seed=1, curve_points=0, n_random=4)
     keep = base.configurations
     res = plan_poses(robot, 25, candidates=300, heldout=50, seed=2, region=region, fixed=keep, curve_points=0,
@@ -140,7 +140,7 @@ def test_fixed_region_and_position_only(robot):
     r = res.readings()
     assert res.n_fixed == 20 and np.array_equal(r[:20], keep.readings())
     new = r[20:]
-    assert np.all(new[:, 0] == 0.1) and np.all(new[:, 2] == 0.0) and np.all((new[:, 1] >= -0.5) & (new[:, 1] <= -0.1))
+    assert np.all(new[:, 0] == 0.1) and np.all(new[:, 2] == 0.0) and np.all((new[:, 1] >= -0.25) & (new[:, 1] <= -0.05))
     # a plan that reuses the 20 kept poses predicts better than those 20 alone with 25 random others
     assert res.predicted_rms_m < res.random_median_m
     assert res.problem.per_pose == 3 and res.problem.objective == "forward"

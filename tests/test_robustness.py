@@ -188,7 +188,7 @@ INPUT_CASES = {
                                                                        "--units si"]),
     "degrees read as radians": (_set(2, "q4", "45.0"), [], ["row 2, column q4", "degrees"]),
     "joint outside its range": (_set(2, "q2", "0.5"), [], ["row 2, column q2", "outside the joint range",
-                                                          "[-0.8, 0]"]),
+                                                          "[-0.3, 0]"]),
     "leg outside the stroke": (_set(3, "l5", "0.7"), [], ["row 3, column l5", "outside the leg stroke",
                                                          "[0.35, 0.6]"]),
     "header only": (lambda r: r[:1], [], ["header line but no data rows"]),
@@ -254,7 +254,7 @@ def test_any_corrupted_cell_is_named(base, row, col, token):
     assert f"row {row}, column {col}:" in msg, msg
 
 
-_OUT_OF_RANGE = {"q1": (0.31, 49.0), "q2": (0.01, 49.0), "q3": (3.2, 6.2), "q4": (1.6, 6.2),
+_OUT_OF_RANGE = {"q1": (0.81, 49.0), "q2": (0.01, 49.0), "q3": (3.2, 6.2), "q4": (1.6, 6.2),
                  "l1": (0.61, 4.9), "l6": (0.0, 0.34)}
 
 

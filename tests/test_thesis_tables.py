@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 NUMBERS = Path(__file__).resolve().parents[1] / "docs" / "thesis_numbers.json"
+DOCS = NUMBERS.parent / "thesis.md"
 
 
 @pytest.fixture(scope="module")
@@ -31,9 +32,28 @@ def test_quoted_numbers_match_the_code(result):
         np.testing.assert_allclose(result["numbers"][key], want, rtol=1e-3, atol=1e-9, err_msg=key)
     # the figures the README quotes, at their printed precision
     n = result["numbers"]
-    assert round(n["table9_preset_before_registered_pos_rms_m"] * 1e3, 1) == 13.9
-    assert round(n["table9_preset_before_nominal_pos_rms_m"] * 1e3, 1) == 28.1
-    assert round(n["table9_preset_after_pos_rms_m"] * 1e3, 4) == 0.0032
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    docs = " ".join(DOCS.read_text().split())
+    mm = {k: v * 1e3 for k, v in n.items() if isinstance(v, float)}
+    for row in (f"| {mm['table9_preset_before_nominal_pos_rms_m']:.1f} | {mm['table9_preset_before_nominal_pos_thesis_m']:.2f} "
+                "| 0.3604 |",
+                f"| {mm['table9_preset_before_registered_pos_rms_m']:.1f} | "
+                f"{result['table9']['settings']['preset']['before_registered']['pos_thesis_m'] * 1e3:.2f} | - |",
+                f"| {mm['table9_preset_after_pos_rms_m']:.4f} | {mm['table9_preset_after_pos_rms_m'] / 5:.5f} | 0.001 |",
+                f'our "before" is {mm["table9_random_before_nominal_pos_thesis_m"]:.2f} mm and our "after" '
+                f'{mm["table9_random_after_pos_thesis_m"]:.4f} mm',
+                f"the after RMS is {mm['table9_preset_after_vs_measured_pos_rms_m']:.4f} mm",
+                "(" + ", ".join(f"{v * 1e3:.2f}" for v in n["solidworks_frame_offset_m"]) + ") mm",
+                f"{mm['solidworks_after_legs_rms_m']:.3f} mm rms", f"{mm['solidworks_noise_floor_legs_rms_m']:.4f} mm"):
+        assert row in readme, row
+    for row in (f"| {mm['table9_preset_before_nominal_pos_rms_m']:.2f} | {mm['table9_preset_before_nominal_pos_thesis_m']:.3f} |",
+                f"| {mm['table9_preset_before_registered_pos_rms_m']:.2f} |",
+                f"| {mm['table9_random_before_nominal_pos_rms_m']:.3f} | {mm['table9_random_before_nominal_pos_thesis_m']:.4f} | "
+                f"{mm['table9_random_before_nominal_pos_max_m']:.3f} |",
+                f"The {mm['table9_preset_before_registered_pos_rms_m']:.1f} mm of the demo",
+                f"gives {mm['table9_preset_before_nominal_pos_rms_m']:.1f} mm",
+                f'"before" is {mm["table9_random_before_nominal_pos_thesis_m"]:.2f} mm'):
+        assert row in docs, row
 
 
 def test_table9_two_definitions_differ_by_sqrt_n(result):
@@ -168,8 +188,6 @@ def test_thesis_nominal_frame_reproduces_its_before(result):
     assert reg < f["before"]["legs_rms_m"] / 50              # registered: the frame offset is not a robot error
 
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "thesis.md"
-
 
 def test_docs_quote_the_numbers_the_code_prints(result):
     """docs/thesis.md's Solidworks and Table 13 figures, formatted from the code's numbers, appear verbatim."""
@@ -214,3 +232,15 @@ def test_explanations_tables_2_3_5_8(result):
     sc = ex["sd_scale"]
     assert sc["m_median"] == pytest.approx(sc["rad_median"], rel=0.1) and sc["rad_median"] < 0.02
     assert sc["table5_over_table3_median"] == pytest.approx(1.0, abs=0.1)
+
+
+def test_figure18_is_table5s_posterior_with_its_four_parameters():
+    """Figure 18 is the dh36 posterior with noise (Table 5); its panels are da4, dtheta4, db1x, db6z, whose
+    true values are Table 5's assumed errors (-0.4451 mm, 0.0345 deg, 0.0581 mm, -0.0736 mm)."""
+    from iwr_calib.thesis.figures import FIGURE18_PARAMETERS, figure18
+
+    post, truth, f18 = figure18(n_samples=2000, n_chains=4, n_poses=20)
+    assert post.n_params == 36 and truth.shape == (36,)
+    got = [truth[post.index(n)] for n in FIGURE18_PARAMETERS]
+    np.testing.assert_allclose(got, [-0.4451e-3, math.radians(0.0345), 0.0581e-3, -0.0736e-3], rtol=1e-9)
+    assert f18["n_samples"] == 2000 and f18["max_rhat"] > 1.0 and f18["min_ess"] > 0

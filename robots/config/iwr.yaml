@@ -13,9 +13,11 @@ carriage:
   # Chain order. origin = placement of the joint frame in the parent joint frame (q1: in S).
   # Model joint value = reading + offset.  Ranges are for the readings.
   # The q1 direction and the q3 axis are from thesis Table 7 (the Solidworks data never move them).
+  # Strokes: q1 (along x, the rail) 0.8 m and q2 (along z) 0.3 m, the thesis' 0 < d1 < 800 mm,
+  # 0 < d2 < 300 mm (Publication 4, Table 2's d1, d2); q2 reads negative (down), as Table 11's readings.
   joints:
-    - {name: q1, type: prismatic, axis: x, xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [0.0, 0.3]}
-    - {name: q2, type: prismatic, axis: z, xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [-0.8, 0.0]}
+    - {name: q1, type: prismatic, axis: x, xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [0.0, 0.8]}
+    - {name: q2, type: prismatic, axis: z, xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [-0.3, 0.0]}
     - {name: q3, type: revolute, axis: y, xyz: [0.0, 0.0, -0.62878], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [0.0, 3.141592653589793]}
     - {name: q4, type: revolute, axis: x, xyz: [0.0, -0.31326, 0.252], rpy: [0.0, 0.0, 0.0], offset: 0.0, range: [0.0, 1.5707963267948966]}
   # Pose of the hexapod base frame H ({5}) in the q4 joint frame; H sits 0.25994 m below S at q = 0.
