@@ -41,3 +41,13 @@ def test_results_md_is_from_the_same_run():
     for r in rows:
         line = next(ln for ln in md.splitlines() if ln.startswith(f"| {r['label'].replace('|', '/')} |"))
         assert f"| {run._fmt(r['value'], r['unit'])} |" in line, r["key"]
+
+
+def test_figure18_convergence_quoted_in_docs_is_the_benchmark_row():
+    """docs/thesis.md quotes Figure 18's R-hat/ESS; the benchmark row mcmc_dh36_100 runs the same sampling
+    (dh36, 100 noisy poses, 200,000 samples, 8 chains, seed 0) and gave the committed values."""
+    payload = json.loads((RESULTS / "results.json").read_text())
+    row = next(r for r in payload["rows"] if r["key"] == "mcmc_dh36_100")
+    docs = " ".join((ROOT / "docs" / "thesis.md").read_text().split())
+    assert f"max R-hat {row['max_rhat']:.4f} and min bulk ESS {row['min_ess']:.0f}" in docs
+    assert row["max_rhat"] < 1.01 and row["min_ess"] >= 400

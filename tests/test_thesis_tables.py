@@ -44,7 +44,14 @@ def test_quoted_numbers_match_the_code(result):
                 f'{mm["table9_random_after_pos_thesis_m"]:.4f} mm',
                 f"the after RMS is {mm['table9_preset_after_vs_measured_pos_rms_m']:.4f} mm",
                 "(" + ", ".join(f"{v * 1e3:.2f}" for v in n["solidworks_frame_offset_m"]) + ") mm",
-                f"{mm['solidworks_after_legs_rms_m']:.3f} mm rms", f"{mm['solidworks_noise_floor_legs_rms_m']:.4f} mm"):
+                f"{mm['solidworks_after_legs_rms_m']:.3f} mm rms", f"{mm['solidworks_noise_floor_legs_rms_m']:.4f} mm",
+                f"its Table 14 (to {mm['solidworks_thesis_frame_d_b_rms_m']:.4f} mm), that frame gives ours "
+                f"{mm['solidworks_before_thesis_frame_legs_rms_m']:.4f} mm; registered, "
+                f"{mm['solidworks_before_registered_legs_rms_m']:.4f} mm",
+                f"times {n['thesis_std_scale_length']:.4f}", f"at up to {mm['table2_legs_max_m']:.0f} mm",
+                f"shrink {n['table5_std_length_ratio']:.1f}x",
+                "{} are unidentifiable on those data, {} sit on the bound of the thesis' +/-0.5 DE box and {} more".format(
+                    n["table13_counts"][3], n["table13_counts"][2], n["table13_counts"][1])):
         assert row in readme, row
     for row in (f"| {mm['table9_preset_before_nominal_pos_rms_m']:.2f} | {mm['table9_preset_before_nominal_pos_thesis_m']:.3f} |",
                 f"| {mm['table9_preset_before_registered_pos_rms_m']:.2f} |",

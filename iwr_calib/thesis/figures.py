@@ -6,8 +6,12 @@
   20, the first 15 of each.  The thesis finds that all subsets reach about the same fitness.
   DE here is the whitened DE of :class:`iwr_calib.calibrate.de.DEOptions` (a short run), and the
   LM optimum of each subset is given too.  Fitness: the thesis' SS in mm^2.
-* :func:`figure18` -- Figure 18: 2-D marginals of the posterior (poe60, 50 noisy poses, adaptive
-  Metropolis of :func:`iwr_calib.bayes.pipeline.run_mcmc`) for six parameters (``plot_corner``'s selection).
+* :func:`figure18` -- Figure 18: 2-D marginals of the posterior of the refined 36-parameter model
+  with laser-tracker noise (Table 5: ``dh36`` on robot ``thesis_dh``, 100 poses), for the thesis'
+  four parameters da4, dtheta4, db1x, db6z; adaptive Metropolis of
+  :func:`iwr_calib.bayes.pipeline.run_mcmc` with the thesis' chain length (200,000 samples, 8 chains),
+  started at the LM optimum with the linearised covariance as proposal.  R-hat, ESS and time are
+  returned with the figure (the chains converge at that length: R-hat < 1.01, ESS > 400).
 """
 
 from __future__ import annotations
@@ -68,22 +72,41 @@ def _plot11(fig11: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def figure18(robot, seed: int = 0, n_samples: int = 20000, n_chains: int = 4):
-    """The posterior (``Posterior``) of poe60 on 50 poses with laser-tracker noise (thesis preset errors)."""
+#: The parameters of thesis Figure 18 (da4, dtheta4, db1x, db6z).
+FIGURE18_PARAMETERS = ("link4.dh.a", "link4.dh.theta", "B1.point.x", "B6.point.z")
+
+
+def figure18(seed: int = 0, n_samples: int = 200_000, n_chains: int = 8, n_poses: int = 100):
+    """Posterior of ``dh36`` on ``n_poses`` poses with laser-tracker noise (Table 5's setting): returns
+    ``(posterior, truth, summary)``; ``summary`` has ``max_rhat``, ``min_ess`` (over all 36), ``seconds``."""
     from iwr_calib.bayes.pipeline import run_mcmc
+    from iwr_calib.bayes.posterior import Posterior
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.calibrate.objectives import LASER_TRACKER
     from iwr_calib.measure.simulate import simulate
+    from iwr_calib.model.robot import load_robot
 
-    ex = simulate(robot, model="poe60", errors="thesis", n_identification=50, n_validation=1, noise=LASER_TRACKER,
-                  seed=seed)
-    cal = calibrate(robot, ex.identification, model="poe60", method="lm", register=False, reject_outliers=False)
+    robot = load_robot("thesis_dh")
+    ex = simulate(robot, model="dh36", errors="thesis", n_identification=n_poses, n_validation=1,
+                  noise=LASER_TRACKER, seed=seed)
+    cal = calibrate(robot, ex.identification, model="dh36", method="lm", register=False, reject_outliers=False)
     cal = run_mcmc(robot, ex.identification, cal, n_samples=n_samples, n_chains=n_chains, seed=seed)
-    return cal.posterior_samples
+    post, info = cal.posterior_samples, cal.posterior
+    assert isinstance(post, Posterior) and info is not None   # run_mcmc sets both
+    d = info["diagnostics"]
+    summary = {"max_rhat": d["max_rhat"], "min_ess": d["min_ess"], "converged": d["converged"],
+               "seconds": info["seconds"], "n_samples": n_samples, "n_chains": n_chains,
+               "n_poses": n_poses, "parameters": list(FIGURE18_PARAMETERS)}
+    truth = np.zeros(post.n_params)
+    names = [p.name for p in cal.parameters]
+    for k, name in enumerate(post.names):
+        truth[k] = ex.theta_true[names.index(name)]
+    return post, truth, summary
 
 
-def write_figures(out_dir, robot=None, seed: int = 0, force: bool = False) -> tuple[list[Path], dict]:
-    """Write ``figure11.png`` and ``figure18.png`` into ``out_dir``; returns the paths and Figure 11's data."""
+def write_figures(out_dir, robot=None, seed: int = 0, force: bool = False) -> tuple[list[Path], dict, dict]:
+    """Write ``figure11.png`` and ``figure18.png`` into ``out_dir``; returns the paths, Figure 11's data and
+    Figure 18's convergence summary."""
     from iwr_calib.files import check_output_path
     from iwr_calib.model.robot import load_robot
     from iwr_calib.present.mcmc_plots import plot_corner
@@ -98,9 +121,13 @@ def write_figures(out_dir, robot=None, seed: int = 0, force: bool = False) -> tu
     with limit_blas_threads(1):
         f11 = figure11(robot, seed=seed)
         _plot11(f11, paths[0])
-        post = figure18(robot, seed=seed)
+        post, truth, f18 = figure18(seed=seed)
     import matplotlib.pyplot as plt
 
-    fig = plot_corner(post, max_params=6, path=paths[1])
+    scale = [1e3 if not n.endswith(("alpha", "theta")) else 180 / np.pi for n in FIGURE18_PARAMETERS]
+    sel = [post.index(n) for n in FIGURE18_PARAMETERS]
+    full_scale = np.ones(post.n_params)
+    full_scale[sel] = scale
+    fig = plot_corner(post, list(FIGURE18_PARAMETERS), truth=truth, scale=full_scale, path=paths[1])
     plt.close(fig)
-    return paths, f11
+    return paths, f11, f18

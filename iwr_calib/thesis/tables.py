@@ -267,10 +267,14 @@ def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool 
     if not quick and out_dir is not None:
         from iwr_calib.thesis.figures import write_figures
 
-        paths, f11 = write_figures(out_dir, robot, seed=seed, force=force)
+        paths, f11, f18 = write_figures(out_dir, robot, seed=seed, force=force)
         out["figures"] = [str(p) for p in paths]
-        out["figure11"] = f11
+        out["figure11"], out["figure18"] = f11, f18
         out["rows"] += _figure_rows(f11)
+        out["rows"].append(_row("Fig. 18", "dh36 posterior, 100 noisy poses: max R-hat / min ESS (36 parameters)", None,
+                                [round(f18["max_rhat"], 4), round(f18["min_ess"])], "",
+                                f"{f18['n_samples']} samples in {f18['n_chains']} chains, {f18['seconds']:.0f} s; "
+                                + ("converged (R-hat < 1.01, ESS >= 400)" if f18["converged"] else "NOT converged")))
     return out
 
 
