@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 
 from iwr_calib.model import config
-from iwr_calib.thesis import solidworks
+from iwr_calib.thesis import explain, solidworks
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -35,7 +35,7 @@ def _shipped(path: Path) -> bool:
 
 def test_every_runtime_file_is_package_data():
     files = [config.XACRO_PATH, config.LOOPS_PATH, *sorted(config.CONFIG_DIR.glob("*.yaml")),
-             solidworks.DATA_PATH, solidworks.THESIS_TABLES_PATH]
+             solidworks.DATA_PATH, solidworks.THESIS_TABLES_PATH, explain.TABLE2_PATH]
     assert len(files) >= 6
     for f in files:
         assert f.is_file(), f

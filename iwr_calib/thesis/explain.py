@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib.model.config import PACKAGE_ROOT
+from iwr_calib.model.config import DATA_DIR
 
 __all__ = ["TABLE2_PATH", "load_table2", "table2_legs", "pose_effect", "thesis_sd_scale", "explanations"]
 
-TABLE2_PATH = PACKAGE_ROOT / "data" / "thesis_table2.csv"
+TABLE2_PATH = DATA_DIR / "thesis_table2.csv"
 _DEG = math.pi / 180
 
 #: Thesis Table 5 (dh36, laser-tracker noise): name -> (assumed, posterior mean, std); mm / deg, std in mm / rad
