@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, parameters_json, read_json, versions
-from iwr_calib.errors import ConfigError
+from iwr_calib.errors import ConfigError, UserError
 from iwr_calib.files import atomic_write_text, file_sha256
 from iwr_calib.model import se3
 from iwr_calib.serial.calibration import SerialCalibration
@@ -109,31 +109,45 @@ class LoadedSerialCalibration:
 
 
 def load_serial_calibration(path) -> LoadedSerialCalibration:
-    """Read a serial CAL.json and rebuild its robot; :class:`ConfigError` if malformed."""
-    from iwr_calib.serial.load import load_serial
+    """Read a serial CAL.json and rebuild its robot; :class:`ConfigError` if malformed.
+
+    Checked: every field (:data:`~iwr_calib.serial.calschema.SERIAL_CALIBRATION_SCHEMA`), and that
+    the URDF still has the SHA-256 recorded at calibration (``urdf.sha256``, when recorded).
+    """
+    from iwr_calib.schema import check
+    from iwr_calib.serial.calschema import SERIAL_CALIBRATION_SCHEMA
+    from iwr_calib.serial.load import load_serial, source_urdf
 
     path = Path(path)
     d = read_json(path)
-    if d.get("version") != VERSION:
+    if isinstance(d.get("version"), bool) or d.get("version") != VERSION:
         raise ConfigError(f"{path}: calibration file version {d.get('version')!r} is not supported")
     if d.get("robot") != FAMILY:
         raise ConfigError(f"{path}: calibration is for robot family {d.get('robot')!r}, not {FAMILY!r}")
-    for key in ("urdf", "tip", "joints", "targets", "parameters", "base_registered"):
-        if key not in d:
-            raise ConfigError(f"{path}: calibration file lacks '{key}'")
-    src = d["urdf"].get("source") if isinstance(d["urdf"], dict) else None
-    if not src:
-        raise ConfigError(f"{path}: 'urdf' has no 'source'")
-    P = np.stack([_pose(t.get("placement", {}), f"{path}: targets") for t in d["targets"]])
-    robot = load_serial(src, d["tip"], joints=d["joints"], q_locked=d.get("q_locked"), target_placements=P)
+    check(SERIAL_CALIBRATION_SCHEMA, d, str(path))
+    if len(set(d["joints"])) != len(d["joints"]):
+        raise ConfigError(f"{path}: joints: a joint is named twice ({', '.join(d['joints'])})")
+    src = d["urdf"]["source"]
+    P = np.stack([_pose(t["placement"], f"{path}: targets") for t in d["targets"]])
+    try:
+        robot = load_serial(src, d["tip"], joints=d["joints"], q_locked=d.get("q_locked"), target_placements=P)
+        sha = d["urdf"].get("sha256")
+        urdf = source_urdf(robot)
+        if sha is not None and urdf.is_file() and file_sha256(urdf) != sha:
+            raise ConfigError(f"the URDF {urdf} has changed since the calibration (sha256 {file_sha256(urdf)[:12]}..., "
+                              f"the calibration's urdf.sha256 {sha[:12]}...): its numbers belong to the old robot; "
+                              "calibrate again (or restore the URDF)")
+    except UserError as err:
+        msg = str(err)
+        raise type(err)(msg if msg.startswith(f"{path}:") else f"{path}: {msg}") from None
     if robot.joint_names != list(d["joints"]):
         raise ConfigError(f"{path}: the URDF {src} no longer has the joints {d['joints']}")
-    by_name = {p.get("name"): p.get("value") for p in d["parameters"] if isinstance(p, dict)}
+    by_name = {p["name"]: p["value"] for p in d["parameters"]}
     theta = np.zeros(robot.n_parameters)
     for i, p in enumerate(robot.parameters):
         v = by_name.get(p.name)
         if v is None:
-            raise ConfigError(f"{path}: parameter {p.name!r} is missing")
+            raise ConfigError(f"{path}: parameters: parameter {p.name!r} is missing")
         theta[i] = float(v)
     return LoadedSerialCalibration(data=d, robot=robot, theta=theta,
                                    base_registered=_pose(d["base_registered"], f"{path}: base_registered"), path=path)

@@ -166,6 +166,7 @@ def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: b
         p /= 1000.0
     elif units != "si":
         raise InputError(f"{src}: unknown units {units!r} (si or mm-deg)")
+    _check_limits(src, robot, q, rows, units)
     R = None
     if "frame" in kinds:
         R = np.full((N, K, 3, 3), np.nan)
@@ -174,12 +175,41 @@ def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: b
                 continue
             ok = np.all(np.isfinite(quat[:, t]), axis=1)
             if ok.any():
-                qn = _normalize_quaternions(src, quat[ok, t], rows[ok])
+                try:
+                    qn = _normalize_quaternions(src, quat[ok, t], rows[ok])
+                except InputError as err:        # name this target's columns, not plain qx,qy,qz,qw
+                    k = numbers[t]
+                    raise InputError(str(err).replace("columns qx,qy,qz,qw", f"columns qx{k},qy{k},qz{k},qw{k}")) \
+                        from None
                 R[ok, t] = se3.quat_to_matrix(qn)
     if need_targets and not np.isfinite(p).any():
         raise InputError(f"{src}: no target is seen in any row (every target cell is empty)")
     extra = {nm: _extra_column(v) for nm, v in extra_cells.items()}
     return SerialData(q=q, p=p, R=R, kinds=kinds, target_numbers=numbers, rows=rows, extra=extra, path=src)
+
+
+#: Readings beyond a URDF limit by more than this fraction of the joint's range are refused.
+LIMIT_MARGIN = 0.05
+
+
+def _check_limits(src: str, robot: SerialRobot, q: np.ndarray, rows: np.ndarray, units: str) -> None:
+    """Readings (SI) outside the URDF limits of a joint (beyond :data:`LIMIT_MARGIN` of its range):
+    InputError naming the row and column (degrees read as radians, millimetres as metres...)."""
+    lo = np.asarray(robot.model.lowerPositionLimit[robot.idx_q], dtype=float)
+    hi = np.asarray(robot.model.upperPositionLimit[robot.idx_q], dtype=float)
+    for k, (name, kind) in enumerate(zip(robot.joint_names, robot.kinds)):
+        if kind == "continuous" or not (np.isfinite(lo[k]) and np.isfinite(hi[k]) and hi[k] > lo[k]):
+            continue
+        tol = LIMIT_MARGIN * (hi[k] - lo[k])
+        bad = np.flatnonzero((q[:, k] < lo[k] - tol) | (q[:, k] > hi[k] + tol))
+        if bad.size:
+            i = int(bad[0])
+            unit = "m" if kind == "prismatic" else "rad"
+            hint = "read with --units mm-deg (mm, deg)" if units == "mm-deg" else \
+                "the file is read in SI (m, rad): give --units mm-deg for mm and degrees"
+            raise InputError(f"{src}: row {rows[i]}, column {name}: {q[i, k]:.6g} {unit} is outside the limits "
+                             f"[{lo[k]:.6g}, {hi[k]:.6g}] {unit} of joint {name} in the URDF ({len(bad)} such row(s); "
+                             f"{hint})")
 
 
 def target_columns(numbers: list[int], kinds: list[str]) -> list[str]:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from iwr_calib.errors import ConfigError, InputError
+from iwr_calib.errors import ConfigError, InputError, UserError
 from iwr_calib.serial.family import ERD_PREFIX, HYBRID_NAMES, refuse_serial_options, robot_family  # noqa: F401
 from iwr_calib.serial.robot import SerialRobot
 
@@ -80,12 +80,26 @@ def _load_urdf_model(path: Path) -> pin.Model:
 
 def robot_from_urdf(path, tool_frame: str | None = None, **kw) -> SerialRobot:
     """Load a URDF (kinematics only, no meshes); keywords as :func:`robot_from_model`."""
+    from iwr_calib.serial.urdf_check import check_urdf
+
     p = Path(path)
     if not p.is_file():
-        raise InputError(f"URDF file {str(p)!r} does not exist")
+        raise InputError(f"URDF file {str(p)!r} does not exist" if not p.exists() else
+                         f"{p}: is not a URDF file (a directory or a special file)")
     kw.setdefault("name", p.stem)
     kw.setdefault("source", str(p.resolve()))
-    return robot_from_model(_load_urdf_model(p), tool_frame, **kw)
+    mimic = check_urdf(p)
+    try:
+        robot = robot_from_model(_load_urdf_model(p), tool_frame, **kw)
+        coupled = [nm for nm in robot.joint_names if nm in mimic]
+        if coupled:
+            raise ConfigError(f"joint {coupled[0]!r} is a mimic joint (its value follows another joint's); the "
+                              "calibration needs independent joints: make it fixed, or a plain joint with its own "
+                              "readings")
+    except UserError as err:
+        msg = str(err)
+        raise type(err)(msg if msg.startswith(f"{p}:") else f"{p}: {msg}") from None
+    return robot
 
 
 def example_robot_urdf(name: str) -> Path:
