@@ -470,6 +470,15 @@ def _opt_cases(w, tmp_path):
                                        "--out", tmp_path / "out"], "missing joint column"),
         "report_data_nan": (["report", w / "cal.json", "--data", bad_csv(tmp_path, "nan_joint"),
                              "--out", tmp_path / "out"], "row 5, column j2"),
+        "plan_poses_0": (["plan", "--robot", robot, "--poses", 0, "--out", tmp_path / "out" / "p.csv"], "--poses"),
+        "plan_model_dh54": (["plan", "--robot", robot, "--poses", 5, "--model", "dh54",
+                             "--out", tmp_path / "out" / "p.csv"], "--model dh54"),
+        "plan_tip_unknown": (["plan", "--robot", robot, "--poses", 5, "--tip", "nope",
+                              "--out", tmp_path / "out" / "p.csv"], "'nope'"),
+        "plan_fixed_missing": (["plan", "--robot", robot, "--poses", 5, "--fixed", tmp_path / "no.csv",
+                                "--out", tmp_path / "out" / "p.csv"], "no.csv"),
+        "plan_fixed_degrees": (["plan", "--robot", robot, "--poses", 5, "--fixed", bad_csv(tmp_path, "degrees"),
+                                "--out", tmp_path / "out" / "p.csv"], "outside the limits"),
     }
 
 
@@ -478,7 +487,8 @@ OPTION_CASES = ["tip_unknown", "tip_not_moved", "model_dh54", "model_dh54_ident"
                 "robot_unknown_name", "simulate_poses_0", "simulate_noise", "simulate_noise_negative",
                 "simulate_model_dh54", "simulate_truth_dir_out", "other_robot", "other_tip", "calibration_empty",
                 "calibration_missing", "compensate_no_robot", "export_name", "report_data_missing_joint",
-                "report_data_nan"]
+                "report_data_nan", "plan_poses_0", "plan_model_dh54", "plan_tip_unknown", "plan_fixed_missing",
+                "plan_fixed_degrees"]
 
 
 @pytest.mark.parametrize("case", OPTION_CASES)
