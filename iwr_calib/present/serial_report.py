@@ -10,9 +10,10 @@ the provenance is still there with the same SHA-256, labelled as a fit), ``pose-
 (per-pose charts of target 1, a table per target and per pose), ``parameters`` (identified
 errors and standard deviations in mm / mdeg, structured identities ``joint.kind.axis``),
 ``prior`` (none, or its scale and the cross-validated held-out errors of CAL.json's ``prior``),
+``compensation`` (nominal vs calibrated joint commands for the measured poses of target 1 and the
+predicted error of sending the nominal ones, :mod:`~iwr_calib.deploy.serial_compensation_report`),
 ``identifiability``, ``outliers``, ``view`` (the 3-D view of :mod:`~iwr_calib.present.serial_view`)
-and ``provenance``.  The IWR's leg, compensation, DE and MCMC sections have no serial meaning
-and are left out.
+and ``provenance``.  The IWR's leg, DE and MCMC sections have no serial meaning and are left out.
 
 "Before" is the nominal robot with its base registered to the data in closed form, "after" the
 calibrated one, exactly as ``iwr-calib validate`` (:func:`iwr_calib.serial.validation.target_before_after`).
@@ -33,7 +34,7 @@ from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
 
 __all__ = ["write_serial_report", "SERIAL_SECTIONS"]
 
-SERIAL_SECTIONS = ("summary", "validation", "pose-errors", "parameters", "prior", "identifiability", "outliers",
+SERIAL_SECTIONS = ("summary", "validation", "pose-errors", "compensation", "parameters", "prior", "identifiability", "outliers",
                    "view", "provenance")
 
 
@@ -163,6 +164,58 @@ def outliers(d: dict) -> str:
             + H.table(("data row", "score", "residuals"), rows, left=(2,)))
 
 
+def compensation(cal, dataset) -> str:
+    """Nominal vs calibrated joint commands for the measured poses of target 1 (desired = measured)."""
+    if dataset is None:
+        return H.p("No data: no compensation table.")
+    from iwr_calib.deploy.serial_compensation_report import serial_compensation_summary
+    from iwr_calib.serial.calibration import register_serial_base
+
+    rob = cal.robot
+    seen = np.all(np.isfinite(dataset.p[:, 0]), axis=1)
+    if dataset.kinds[0] == "frame" and dataset.R is not None:
+        seen &= np.all(np.isfinite(dataset.R[:, 0]), axis=(1, 2))
+    if not seen.any():
+        return H.p("Target 1 is not seen in any pose: no compensation table.")
+    nominal = rob.perturbed_model(rob.zero(), register_serial_base(rob, dataset.q, dataset.p))
+    idx = np.flatnonzero(seen)
+    kw: dict = {"p_desired": dataset.p[idx, 0]}
+    full = dataset.kinds[0] == "frame" and rob.n_joints >= 6     # fewer joints cannot reach a measured 6-D pose
+    if full:
+        T = np.repeat(np.eye(4)[None], len(idx), axis=0)
+        T[:, :3, :3], T[:, :3, 3] = dataset.R[idx, 0], dataset.p[idx, 0]
+        kw = {"T_desired": T}
+    table, fig = serial_compensation_summary(rob, cal.model, nominal, dataset.q[idx],
+                                             frame=rob.target_frame_names()[0], **kw)
+
+    def num(x, scale, fmt=".4f"):
+        return "-" if x is None else f"{x * scale:{fmt}}"
+
+    mdeg = np.rad2deg(1.0) * 1e3
+    rows = [("position error of sending nominal commands (mm)", num(table["nominal_commands_pos_rms_m"], 1e3),
+             num(table["nominal_commands_pos_max_m"], 1e3))]
+    if table["nominal_commands_rot_rms_rad"] is not None:
+        rows.append(("orientation error of sending nominal commands (deg)",
+                     num(table["nominal_commands_rot_rms_rad"], np.rad2deg(1.0), ".5f"),
+                     num(table["nominal_commands_rot_max_rad"], np.rad2deg(1.0), ".5f")))
+    for nm, unit, rms, mx in zip(table["joints"], table["units"], table["joint_correction_rms"],
+                                 table["joint_correction_max"]):
+        scale, u = (mdeg, "mdeg") if unit == "rad" else (1e3, "mm")
+        rows.append((f"correction of {nm} (calibrated - nominal command, {u})", num(rms, scale, ".3f"),
+                     num(mx, scale, ".3f")))
+    missed = table["n_poses"] - table["n_solved"]
+    note = f" {missed} pose(s) had no inverse kinematics solution within the limits and are left out." if missed else ""
+    what = "poses" if full else "positions"
+    if dataset.kinds[0] == "frame" and not full:
+        note += f" Positions only: {rob.n_joints} joints cannot reach an arbitrary measured orientation."
+    return (H.p(f"For each of the {table['n_poses']} measured {what} of {cal.data['targets'][0]['name']} (desired = "
+                "the measured one): the joint commands of the calibrated robot (iwr-calib compensate) against those of "
+                "the nominal robot (its base registered to these data), both by inverse kinematics started at the "
+                "measured readings, and where the calibrated model says the nominal commands would put the target."
+                + note)
+            + H.table(("quantity", "rms", "max"), rows) + H.img(fig, "compensation per pose"))
+
+
 # ----------------------------------------------------------------------------- entry point
 def write_serial_report(calibration_path, *, data=None, out_dir, force: bool = False, units: str = "si",
                         truth=None, view: bool = True, error_scale: float = DEFAULT_ERROR_SCALE) -> Path:
@@ -230,6 +283,7 @@ def write_serial_report(calibration_path, *, data=None, out_dir, force: bool = F
             "No data given (iwr-calib report CAL.json --data DATA.csv), and the identification data named in the "
             "calibration's provenance were not found with the same SHA-256: no before/after table.")))
         parts.append(H.section("pose-errors", "Errors per pose", H.p("No data: no per-pose errors.")))
+    parts.append(H.section("compensation", "Compensation (commands for the measured poses)", compensation(cal, dataset)))
     parts.append(H.section("parameters", "Identified parameters", S.parameters(d, truth_d, None)))
     parts.append(H.section("prior", "Prior (MAP) and its cross-validation", prior_section(d)))
     parts.append(H.section("identifiability", "Identifiability", S.identifiability(d)))
