@@ -6,20 +6,32 @@ Protocol: ``--splits`` repeated random 70/30 splits (seeded); each method is fit
 and predicts the 30 %; the number is the *pooled* held-out position error, rms over every
 held-out pose of every split (mm).  Ours:
 
-* ``lm``: complete placement model (``--model full``), least squares, outlier rejection;
-* ``map-cv``: the same with Gaussian priors (1 mm / 1 mrad per joint parameter x scale), the
-  scale chosen by 5-fold cross-validation on the training part only (``--prior cv``);
+* ``default``: what ``iwr-calib calibrate`` does without options (``--model full --prior cv``):
+  per-group prior scales (translations, rotations, offsets) by linearised 5-fold
+  cross-validation on the training part only, no prior unless it helps by 1 %;
+* ``lm``: complete placement model (``--model full``), least squares, outlier rejection, no prior
+  (``--prior none``);
+* ``map-cv``: the same with Gaussian priors (1 mm / 1 mrad per joint parameter x one scale), the
+  scale chosen by 5-fold nonlinear cross-validation on the training part only
+  (:func:`~iwr_calib.serial.priors.cross_validate_prior`, the ``--prior cv`` of release 0.2);
 * ``offsets``: base, joint offsets and the target (``--model offsets``).
 
 FIGAROH 1.0.2 with its example settings (``full_params``, base ``universe``, tool frames
 ``wrist_3_link`` / ``wrist_ft_tool_link``, ``outlier_threshold`` 0.02 / 0.05 m, TIAGo ``tool_pose``;
 ``regularization_coefficient`` must be 0 in 1.0 (removed), so its default ``structural``
 estimation) and, second, its ``map_cv`` estimation, run through its ``BaseCalibration`` (train
-CSV as ``source_file``, test CSV as ``validation_data_file``) when ``import figaroh`` works
-(``pip install figaroh==1.0.2``); otherwise the issue's numbers are printed for it (UR10 about
-4.1 mm, TIAGo about 5.3 mm).
+CSV as ``source_file``, test CSV as ``validation_data_file``) when ``import figaroh`` works;
+otherwise the numbers measured with FIGAROH 1.0.2 on the same 20 splits (seed 0) are printed,
+marked as not run now (:data:`MEASURED_FIGAROH_MM`).  FIGAROH in its own venv, beside ours::
 
-Run:  ``.venv/bin/python benchmarks/serial_figaroh.py [--splits 20] [--only ur10|tiago] [--json out.json]``
+    python -m venv /tmp/figvenv
+    echo "import site; site.addsitedir('$PWD/.venv/lib/python3.11/site-packages')" \
+        > /tmp/figvenv/lib/python3.11/site-packages/zz_iwr.pth
+    /tmp/figvenv/bin/pip install figaroh==1.0.2
+    /tmp/figvenv/bin/python benchmarks/serial_figaroh.py --figaroh-methods structural,map_cv
+
+Run:  ``.venv/bin/python benchmarks/serial_figaroh.py [--splits 20] [--only ur10|tiago] [--json out.json]
+[--md out.md]``
 """
 
 from __future__ import annotations
@@ -42,10 +54,16 @@ from iwr_calib.measure.targets import load_targets  # noqa: E402
 from iwr_calib.serial.calibration import calibrate_serial  # noqa: E402
 from iwr_calib.serial.csvdata import read_serial_csv  # noqa: E402
 from iwr_calib.serial.load import load_serial  # noqa: E402
-from iwr_calib.serial.priors import cross_validate_prior, default_prior_std, heldout_position_errors  # noqa: E402
+from iwr_calib.serial.priors import (  # noqa: E402
+    choose_prior,
+    cross_validate_prior,
+    default_prior_std,
+    heldout_position_errors,
+)
 
-#: The issue's FIGAROH 1.0.2 numbers (pooled held-out position error, mm), when FIGAROH cannot run.
-ISSUE_FIGAROH_MM = {"ur10": 4.1, "tiago": 5.3}
+#: FIGAROH 1.0.2 measured here (20 splits, seed 0; pooled held-out position rms, mm), printed when it
+#: cannot run.  Its example settings use the ``structural`` estimation.
+MEASURED_FIGAROH_MM = {"ur10": {"structural": 4.515, "map_cv": 4.318}, "tiago": {"structural": None, "map_cv": None}}
 
 DATASETS = {
     "ur10": {"csv": "ur10_pose.csv", "robot": str(DATA / "ur10_robot.urdf"), "tip": "wrist_3_link", "targets": None,
@@ -86,7 +104,11 @@ def ours(robot, data, spec, train, test, variant: str) -> tuple[np.ndarray, dict
     R = None if data.R is None else data.R[train]
     info = {}
     prior = None
-    if variant == "map-cv":
+    if variant == "default":
+        prior, rec = choose_prior(robot, data.q[train], data.p[train], R, prior="cv", **kw)
+        assert rec is not None     # "cv" always records its choice
+        info["scales"] = rec["scales"]
+    elif variant == "map-cv":
         cv = cross_validate_prior(robot, data.q[train], data.p[train], R, **kw)
         info["scale"] = cv["scale"]
         prior = default_prior_std(robot, cv["scale"]) if np.isfinite(cv["scale"]) else None
@@ -184,16 +206,47 @@ def figaroh_split(name: str, train, test, workdir: Path, estimation: str = "stru
     return np.full(m["n_val_samples"], m["pos_rmse_calibrated_mm"] * 1e-3)
 
 
+def _rows(d: dict, variants: list[str]) -> list[str]:
+    out = [f"ours {v:8s} {d[v]['pooled_rms_mm']:7.3f} mm   ({d[v]['seconds_per_split']:.2f} s/split)" for v in variants]
+    for key in [k for k in d if k.startswith("figaroh-")]:
+        f = d[key]
+        extra = f"   ({f['seconds_per_split']:.2f} s/split)" if "seconds_per_split" in f else ""
+        out.append(f"{key:13s} {f['pooled_rms_mm']:7.3f} mm   [{f['source']}]{extra}")
+    return out
+
+
+def _markdown(out: dict, variants: list[str], argv) -> str:
+    lines = ["# Serial robots on FIGAROH's real data: iwr-calib vs FIGAROH 1.0.2", "",
+             f"`benchmarks/serial_figaroh.py {' '.join(argv)}`: {out['splits']} random 70/30 splits (seed "
+             f"{out['seed']}); pooled held-out position rms over every held-out pose of every split; time per split "
+             "(fit and, where used, its cross-validation) on a shared 2-core machine.", ""]
+    names = list(out["datasets"])
+    keys = [k for k in variants] + sorted({k for d in out["datasets"].values() for k in d if k.startswith("figaroh-")})
+    lines += ["| method | " + " | ".join(f"{n} ({out['datasets'][n]['n_poses']} poses) mm | s/split" for n in names)
+              + " |", "|---|" + "---:|---:|" * len(names)]
+    for k in keys:
+        cells = []
+        for n in names:
+            f = out["datasets"][n].get(k)
+            cells += ["" if f is None else f"{f['pooled_rms_mm']:.3f}",
+                      "" if f is None or "seconds_per_split" not in f else f"{f['seconds_per_split']:.2f}"]
+        label = f"ours {k}" if k in variants else k
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", f"FIGAROH run here: {out['figaroh_ran']}.", ""]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--splits", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", choices=sorted(DATASETS))
-    ap.add_argument("--variants", default="lm,map-cv,offsets")
+    ap.add_argument("--variants", default="default,lm,map-cv,offsets")
     ap.add_argument("--no-figaroh", action="store_true", help="do not run FIGAROH even if importable")
     ap.add_argument("--figaroh-methods", default=",".join(FIGAROH_METHODS),
                     help="FIGAROH estimation methods (structural, map_cv, ...)")
     ap.add_argument("--json", help="write every number to this file")
+    ap.add_argument("--md", help="write the table (markdown) to this file")
     args = ap.parse_args(argv)
     _require_data()
     run_fig = not args.no_figaroh and figaroh_available()
@@ -204,7 +257,8 @@ def main(argv=None) -> int:
     for name in ([args.only] if args.only else list(DATASETS)):
         robot, data, spec = load(name)
         res = {v: [] for v in variants}
-        scales, times = [], {v: 0.0 for v in variants}
+        chosen: dict = {v: [] for v in variants}
+        times = {v: 0.0 for v in variants}
         fig = {e: [] for e in fig_methods}
         fig_time = {e: 0.0 for e in fig_methods}
         for train, test in splits(data.n, args.splits, args.seed):
@@ -214,7 +268,9 @@ def main(argv=None) -> int:
                 times[v] += time.perf_counter() - t0
                 res[v].append(e)
                 if "scale" in info:
-                    scales.append(info["scale"])
+                    chosen[v].append(None if not np.isfinite(info["scale"]) else info["scale"])
+                if "scales" in info:
+                    chosen[v].append(info["scales"])
             for est in fig_methods if run_fig else ():
                 t0 = time.perf_counter()
                 with tempfile.TemporaryDirectory() as tmp:
@@ -225,24 +281,23 @@ def main(argv=None) -> int:
             e = np.concatenate(res[v])
             d[v] = {"pooled_rms_mm": float(np.sqrt(np.mean(e**2)) * 1e3), "median_mm": float(np.median(e) * 1e3),
                     "seconds_per_split": times[v] / args.splits}
-        if scales:
-            d["map-cv"]["scales"] = [None if not np.isfinite(s) else s for s in scales]
-        if run_fig:
-            for est in fig_methods:
+            if chosen[v]:
+                d[v]["scales"] = chosen[v]
+        for est in fig_methods:
+            if run_fig:
                 e = np.concatenate(fig[est])
                 d[f"figaroh-{est}"] = {"pooled_rms_mm": float(np.sqrt(np.mean(e**2)) * 1e3),
                                        "seconds_per_split": fig_time[est] / args.splits,
                                        "source": "run here (figaroh 1.0.2)"}
-        else:
-            d["figaroh-structural"] = {"pooled_rms_mm": ISSUE_FIGAROH_MM[name], "source": "issue 13 (not run here)"}
+            elif MEASURED_FIGAROH_MM[name].get(est) is not None and args.splits == 20 and args.seed == 0:
+                d[f"figaroh-{est}"] = {"pooled_rms_mm": MEASURED_FIGAROH_MM[name][est],
+                                       "source": "measured with figaroh 1.0.2 on these splits, not run now"}
         out["datasets"][name] = d
         print(f"{name} ({data.n} poses, {args.splits} random 70/30 splits): pooled held-out position rms")
-        for v in variants:
-            print(f"  ours {v:8s} {d[v]['pooled_rms_mm']:7.3f} mm   ({d[v]['seconds_per_split']:.2f} s/split)")
-        for key in [k for k in d if k.startswith("figaroh-")]:
-            f = d[key]
-            extra = f"   ({f['seconds_per_split']:.2f} s/split)" if "seconds_per_split" in f else ""
-            print(f"  {key:13s} {f['pooled_rms_mm']:7.3f} mm   [{f['source']}]{extra}")
+        for line in _rows(d, variants):
+            print("  " + line)
+    if args.md:
+        Path(args.md).write_text(_markdown(out, variants, argv if argv is not None else sys.argv[1:]))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
     return 0

@@ -17,8 +17,9 @@ def add(sub) -> None:
     s.add_argument("--model", choices=MODELS, default="full",
                    help="error model: full, dh54, dh36, poe60 (IWR); full or offsets (serial robots)")
     s.add_argument("--prior", default=None,
-                   help="serial robots: Gaussian prior on the joint parameters (MAP): none (default), cv (scale "
-                        "chosen by 5-fold cross-validation) or a scale of the default std (1 mm, 1 mrad)")
+                   help="serial robots: Gaussian prior on the joint parameters (MAP): cv (default: scales of "
+                        "translations, rotations and offsets chosen by 5-fold cross-validation, no prior unless "
+                        "it helps), none, or one scale of the default std (1 mm, 1 mrad)")
     s.add_argument("--method", choices=("lm", "de", "de+lm", "mcmc"), default="lm")
     s.add_argument("--objective", choices=("auto", "inverse", "forward"), default="auto")
     s.add_argument("--noise", default="laser-tracker", help="stated measurement uncertainty: " + NOISE_HELP)

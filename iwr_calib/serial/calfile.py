@@ -8,7 +8,8 @@ map), ``noise``, ``targets`` (list of {``name``, ``kind`` point|frame, ``column`
 ``placement`` {xyz, quat} nominal in the tip frame, ``std``}), ``base_registered`` (closed-form
 ``T_M_W``, {xyz, quat}), ``base`` (calibrated ``T_M_W``), ``parameters`` (list of {element,
 kind, axis, name, unit, value, std, identifiable}; SI), ``identifiable``, ``unidentifiable``,
-``identifiability``, ``prior`` (null or {scale, std per parameter name, cross_validation}),
+``identifiability``, ``prior`` (null for ``--prior none``, else {scale, scales per group,
+selected_by, cv_rms_m, std per parameter name, cross_validation}: :func:`~iwr_calib.serial.priors.choose_prior`),
 ``fit``, ``outliers`` (1-based data rows), ``provenance``.
 
 The calibrated model is ``SerialRobot.perturbed_model(theta, base_registered)`` of the robot

@@ -133,11 +133,12 @@ class SerialRun:
             out.append(f"  rotation residuals: rms {np.rad2deg(fit['rot_rms_rad']):.5f} deg")
         if self.prior is not None:
             cv = self.prior.get("cross_validation")
-            scale = self.prior["scale"]
-            txt = "  prior: none (plain least squares)" if scale is None else f"  prior: scale {scale:g} x default std"
+            sc = self.prior["scales"]
+            txt = "  prior: none" if all(v is None for v in sc.values()) else \
+                "  prior: " + ", ".join(f"{g} {'none' if v is None else f'{v:g}'}" for g, v in sc.items()) + \
+                " x default std"
             if cv:
-                txt += f" (chosen by {cv['folds']}-fold cross-validation, held-out rms " \
-                       f"{min(cv['rms_m'].values()) * 1e3:.4f} mm)"
+                txt += f" (chosen by {cv['folds']}-fold cross-validation, held-out rms {cv['rms_m_chosen'] * 1e3:.4f} mm)"
             out.append(txt)
         for o in cal.outliers:
             out.append(f"  outlier: data row {int(self.data.rows[o['index']])} (score {o['score']:.1f} robust "
@@ -150,10 +151,10 @@ class SerialRun:
 
 
 def parse_prior(text: str | None):
-    """``--prior``: ``none`` (default), ``cv`` (scale by cross-validation) or a scale (> 0)."""
-    if text is None or text == "none":
+    """``--prior``: ``cv`` (the default: per-group scales by cross-validation), ``none`` or a scale (> 0)."""
+    if text == "none":
         return None
-    if text == "cv":
+    if text is None or text == "cv":
         return "cv"
     try:
         s = float(text)
@@ -172,7 +173,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None, tip: str | No
     from iwr_calib.files import check_output_path, file_sha256
     from iwr_calib.serial.calfile import save_serial_calibration, serial_calibration_dict
     from iwr_calib.serial.calibration import SERIAL_MODELS, calibrate_serial
-    from iwr_calib.serial.priors import cross_validate_prior, default_prior_std
+    from iwr_calib.serial.priors import choose_prior
 
     if model not in SERIAL_MODELS:
         raise ConfigError(f"--model {model}: serial robots have the error models {', '.join(SERIAL_MODELS)}")
@@ -188,20 +189,9 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None, tip: str | No
     path = check_output_path(out, inputs=inputs, force=force)
     data = head
     kw = dict(noise=noise, model=model, reject_outliers=not keep_outliers, fixed=fixed)
-    prior_info = None
     try:
-        if scale == "cv":
-            cv = cross_validate_prior(rob, data.q, data.p, data.R, seed=seed, extra_std=target_std, **kw)
-            scale = cv["scale"] if np.isfinite(cv["scale"]) else None
-            prior_info = {"scale": cv["scale"] if scale is not None else None, "cross_validation": cv}
-        elif scale is not None:
-            prior_info = {"scale": scale, "cross_validation": None}
-        prior_std = default_prior_std(rob, scale) if scale is not None else None
-        if np.isfinite(target_std).any():
-            prior_std = np.minimum(target_std, np.inf if prior_std is None else prior_std)
-        if prior_info is not None and scale is not None:
-            assert prior_std is not None   # default_prior_std when scale is given
-            prior_info["std"] = {p.name: float(s) for p, s in zip(rob.parameters, prior_std) if np.isfinite(s)}
+        prior_std, prior_info = choose_prior(rob, data.q, data.p, data.R, prior=scale, extra_std=target_std,
+                                             seed=seed, **kw)
         cal = calibrate_serial(rob, data.q, p_targets=data.p, R_targets=data.R, prior_std=prior_std, **kw)
     except UserError as err:
         raise _about(data_path, err) from None
