@@ -61,9 +61,9 @@ from iwr_calib.serial.priors import (  # noqa: E402
     heldout_position_errors,
 )
 
-#: FIGAROH 1.0.2 measured here (20 splits, seed 0; pooled held-out position rms, mm), printed when it
-#: cannot run.  Its example settings use the ``structural`` estimation.
-MEASURED_FIGAROH_MM = {"ur10": {"structural": 4.515, "map_cv": 4.318}, "tiago": {"structural": None, "map_cv": None}}
+#: FIGAROH 1.0.2 measured here (20 splits, seed 0; pooled held-out position rms, mm; benchmarks/serial_figaroh.md),
+#: printed when it cannot run.  Its example settings use the ``structural`` estimation.
+MEASURED_FIGAROH_MM = {"ur10": {"structural": 4.515, "map_cv": 4.318}, "tiago": {"structural": 4.870, "map_cv": 4.200}}
 
 DATASETS = {
     "ur10": {"csv": "ur10_pose.csv", "robot": str(DATA / "ur10_robot.urdf"), "tip": "wrist_3_link", "targets": None,

@@ -88,7 +88,8 @@ def _splits(n: int, k: int, seed: int = 0):
 
 
 #: Measured (benchmarks/serial_figaroh.md): on these three splits the default 4.23 mm, no prior 5.98 mm;
-#: over 20 splits the default 3.92 mm, FIGAROH 1.0.2 with its example settings FIGAROH_TIAGO mm.  The bound
+#: over 20 splits the default 3.92 mm, FIGAROH 1.0.2 with its example settings 4.87 mm
+#: (its map_cv 4.20 mm).  The bound
 #: leaves 6 % for platform differences in the cross-validation's choice.
 TIAGO_BOUND_MM = 4.5
 
