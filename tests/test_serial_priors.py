@@ -12,7 +12,9 @@
 from __future__ import annotations
 
 import csv
+import html
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +115,13 @@ def test_tiago_default_beats_bound_on_fixed_splits(tmp_path, capsys):
             if prior == "default":
                 pr = json.loads(cal.read_text())["prior"]
                 assert pr["selected_by"] == "cross-validation" and any(v is not None for v in pr["scales"].values())
+            if prior == "default" and s == 0:      # the report says which prior and its cross-validated error
+                from iwr_calib.present.serial_report import prior_words, write_serial_report
+
+                text = html.unescape(write_serial_report(cal, out_dir=tmp_path / "rep", view=False).read_text())
+                sec = re.search(r'<section id="prior">(.*?)</section>', text, re.S).group(1)
+                assert prior_words(pr) in sec and "cross-validation" in prior_words(pr)
+                assert f"{pr['cv_rms_m'] * 1e3:.4f}" in sec
     n_test = 3 * (len(body) - int(round(0.7 * len(body))))
     pooled = {k: np.sqrt(sum(v) / n_test) * 1e3 for k, v in sq.items()}
     assert pooled["default"] < TIAGO_BOUND_MM < pooled["none"], pooled

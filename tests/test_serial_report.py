@@ -77,7 +77,8 @@ def sim(tmp_path_factory):
     noise = f"{SIGMA!r},{SIGMA_ROT!r}"
     _main("simulate", "--robot", "ur5", "--poses", 40, "--validation-poses", 15, "--noise", noise, "--seed", 3,
           "--out", d / "sim")
-    _main("calibrate", d / "sim" / "identification.csv", "--robot", "ur5", "--out", d / "cal.json", "--noise", noise)
+    _main("calibrate", d / "sim" / "identification.csv", "--robot", "ur5", "--out", d / "cal.json", "--noise", noise,
+          "--prior", "none")
     return {"dir": d}
 
 

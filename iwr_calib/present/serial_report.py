@@ -106,7 +106,12 @@ def prior_words(prior: dict | None) -> str:
         return "none (--prior none)"
     cv = prior.get("cross_validation")
     scale = prior.get("scale")
-    what = "none: plain least squares" if scale is None else f"scale {scale:g} x the default std"
+    groups = prior.get("scales") or {}
+    if len(set(groups.values())) > 1:         # per-group scales (the serial default, --prior cv)
+        what = ", ".join(f"{g} {'none' if v is None else f'{v:g}'}" for g, v in groups.items()) + \
+            " x the default std"
+    else:
+        what = "none: plain least squares" if scale is None else f"scale {scale:g} x the default std"
     return what + (f" (chosen by {cv.get('folds')}-fold cross-validation, --prior cv)" if cv else " (--prior SCALE)")
 
 
@@ -132,8 +137,14 @@ def prior_section(d: dict) -> str:
     if cv and isinstance(cv.get("rms_m"), dict):
         rms = cv["rms_m"]
         best = min(rms, key=lambda k: rms[k])
+        groups = prior.get("scales") or {}
+        if "rms_m_chosen" in cv:                  # per-group search: the choice, common or not
+            vals = set(groups.values())
+            best = ("inf" if None in vals else repr(float(vals.pop()))) if len(vals) == 1 else ""
         rows = [("none (least squares)" if k == "inf" else k, H.mm(v), "chosen" if k == best else "")
                 for k, v in rms.items()]
+        if "rms_m_chosen" in cv and not best:
+            rows.append((prior_words(prior).split(" (")[0], H.mm(cv["rms_m_chosen"]), "chosen"))
         parts.append(f"<h3>Cross-validation ({cv.get('folds')} folds, seed {cv.get('seed')})</h3>")
         parts.append(H.p("Pooled held-out position error (rms over every seen target of the held-out poses) of a "
                          "calibration on the other folds, per candidate scale."))
