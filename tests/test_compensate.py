@@ -10,6 +10,9 @@ What is checked, and against what:
   used nor than random feasible carriages; the criterion's condition number against
   ``np.linalg.cond`` of a finite-difference Jacobian;
 * nominal commands for nominal-robot poses give back the readings that produced them;
+* random reachable poses of a perturbed robot are all compensated with a chosen carriage (legs
+  against the closed-form leg equations, forward kinematics from home to 1e-9 m); the mirror
+  assembly, the cause of the refused rows before the elevation hinge, against closed forms;
 * the report summary: its predicted error of nominal commands against the true robot's;
 * the command line: round trip through ``predict`` to 1e-9 m / 1e-9 rad, exit 3 with the other
   rows written for unreachable rows, exit 2 with one line for bad input; the target hook.
@@ -28,7 +31,7 @@ from iwr_calib.calibrate.calfile import save_calibration
 from iwr_calib.calibrate.registration import register_base
 from iwr_calib.calibrate.validate import pose_errors
 from iwr_calib.cli.app import main
-from iwr_calib.deploy.carriage import CARRIAGE, Criterion, joint_bounds, leg_bounds
+from iwr_calib.deploy.carriage import CARRIAGE, MIN_ELEVATION, Criterion, joint_bounds, leg_bounds
 from iwr_calib.deploy.compensate import compensate
 from iwr_calib.deploy.poses import declared_targets, read_poses, tool_pose_of_target
 from iwr_calib.measure import simulate as S
@@ -150,7 +153,7 @@ def test_nominal_commands_give_back_the_readings_of_nominal_poses():
 
 def test_out_of_range_rows_are_reported_not_clipped():
     robot = load_robot("iwr")
-    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 6)
+    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 5)
     q = cfg.q.copy()
     q[1, 0] = 0.9                                   # q1 outside [0, 0.8] m
     T = cfg.T_M_T.copy()
@@ -244,7 +247,7 @@ def test_cli_keep_holds_the_named_joints(sim, cal_file, tmp_path, capsys):
 
 def test_cli_without_calibration_uses_the_nominal_robot(tmp_path, capsys):
     robot = load_robot("iwr")
-    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 6)
+    cfg = sample_configurations(robot.geometry, robot.ranges, 3, 5)
     poses = write_poses(tmp_path / "poses.csv", cfg.T_M_T, cfg.q)
     cmds = tmp_path / "commands.csv"
     rc, _, err = run(capsys, "compensate", poses, "--out", cmds)
@@ -339,3 +342,67 @@ def test_poses_in_mm_deg_read_as_si(tmp_path):
     np.testing.assert_allclose(mm.T_M_T, si.T_M_T, atol=1e-15)
     np.testing.assert_allclose(mm.q, si.q, atol=1e-15)
     np.testing.assert_allclose(si.T_M_T, T, atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", [5, 10])
+def test_reachable_poses_are_all_compensated_with_a_chosen_carriage(seed):
+    """Random reachable poses (in-range configurations of a perturbed robot, in the working
+    assembly mode) are all compensated with a chosen carriage; only poses no carriage reaches
+    (1 m above: legs beyond the stroke, or only in another assembly mode) are refused.  Regression: before the criterion's
+    base-plane hinge the optimiser could put the platform at the mirror image of its pose in
+    the plane of the universal joints (same legs), 0.6-0.8 m from where the robot goes (seed 5:
+    the nominal robot's second pose; seed 10: 4 of these 40)."""
+    robot = load_robot("iwr")
+    if seed == 5:
+        geom, n = robot.geometry, 3
+    else:
+        em = S.EM.make_error_model("full", robot.geometry, robot.config)
+        geom, n = em.geometry(S.true_errors(em, "random", np.random.default_rng(seed))), 40
+    cfg = sample_configurations(geom, robot.ranges, n, seed + 1 if seed == 10 else seed)
+    # the generating readings are a witness: the forward kinematics from home gives the pose back
+    fk = K.tool_poses(geom, cfg.q, cfg.legs)
+    assert np.abs(fk.T_M_T - cfg.T_M_T).max() < 1e-9
+    far = cfg.T_M_T[:2].copy()
+    far[:, 2, 3] += 1.0
+    T = np.concatenate([cfg.T_M_T, far])
+    cmd = compensate(geom, robot.ranges, T)
+    assert cmd.reachable.tolist() == [True] * n + [False, False], cmd.reasons
+    assert all(cmd.reasons[n:])        # legs beyond the stroke, or (a tilted platform) another assembly
+    ok = cmd.reachable
+    got = types.SimpleNamespace(q=cmd.q[ok], legs=cmd.legs[ok])
+    assert within_ranges(robot, got)
+    # the leg equations |X B_i - A_i| = reading + offset, directly (X: platform in H) ...
+    X = se3.inv(K.carriage_poses(geom, got.q)) @ cfg.T_M_T
+    d = np.einsum("nij,kj->nki", X[:, :3, :3], geom.B) + X[:, None, :3, 3] - geom.A
+    np.testing.assert_allclose(np.linalg.norm(d, axis=2), got.legs + geom.leg_offsets, atol=1e-12, rtol=0)
+    # ... and the round trip: the forward kinematics from home (as `predict`) gives the poses back
+    back = K.tool_poses(geom, got.q, got.legs).T_M_T
+    assert np.linalg.norm(back[:, :3, 3] - cfg.T_M_T[:, :3, 3], axis=1).max() < 1e-9
+    assert se3.rotation_error(back[:, :3, :3], cfg.T_M_T[:, :3, :3]).max() < 1e-9
+
+
+def test_the_mirror_assembly_has_the_same_legs_and_is_penalised():
+    """The cause of the regression above: the platform pose mirrored in the plane of the A_i
+    (z = 0 in H, planar nominal A and B) has the same legs (closed form, numpy), conditioning and
+    tilt angle, but the legs point below the plane: the elevation (the sine, z / length) is
+    negative there, and only the elevation hinge sees it."""
+    robot = load_robot("iwr")
+    geom = robot.geometry
+    crit = Criterion(geom, robot.ranges)
+    X = geom.home @ se3.exp6(np.array([0.01, -0.02, 0.12, 0.05, -0.08, 0.1]))
+    F = np.diag([1.0, 1.0, -1.0, 1.0])
+    Xm = F @ X @ F                                   # a proper rotation: B_i (z = 0 in T) mirrored
+    legs = [np.linalg.norm(se3.transform_points(Y, geom.B) - geom.A, axis=1) for Y in (X, Xm)]
+    np.testing.assert_allclose(legs[0], legs[1], atol=1e-15)
+    d = se3.transform_points(X, geom.B) - geom.A
+    for Y, sign in ((X, 1), (Xm, -1)):
+        e = crit.elevation(Y[None], K.platform_jacobian(geom, Y[None]))[0]
+        np.testing.assert_allclose(e, sign * d[:, 2] / legs[0], atol=1e-12)
+    assert np.all(d[:, 2] / legs[0] > MIN_ELEVATION)
+    # the other terms of the criterion cannot tell them apart (same legs, kappa, tilt angle)
+    q = np.array([[0.4, -0.1, 1.0, 0.3]])
+    r, rm = (crit.residuals(q, K.carriage_poses(geom, q) @ Y)[0] for Y in (X, Xm))
+    np.testing.assert_allclose(r[:7], rm[:7], atol=1e-9)
+    assert np.linalg.norm(r[7:10]) == pytest.approx(np.linalg.norm(rm[7:10]), abs=1e-12)
+    assert np.all(r[16:] == 0)
+    np.testing.assert_allclose(rm[16:], crit.hinge_weight * (MIN_ELEVATION + d[:, 2] / legs[0]), rtol=1e-12)

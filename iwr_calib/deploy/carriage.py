@@ -18,12 +18,20 @@ minimising, within the joint ranges (``Robot.ranges``, readings), the sum of squ
   at mid-stroke too);
 * ``p * max(0, |u_i| - (1 - margin))`` for the six legs, a hinge that keeps the legs
   :data:`STROKE_MARGIN` (a fraction of the half stroke) inside their strokes; ``p`` =
-  :data:`HINGE_WEIGHT`.
+  :data:`HINGE_WEIGHT`;
+* ``p * max(0, e_min - e_i)`` for the six legs, ``e_i = n . (B_i - A_i) / l_i`` (in H) the sine
+  of leg i's elevation above the plane of the universal joints (``n`` its unit normal, towards
+  the home platform), ``e_min`` = :data:`MIN_ELEVATION`: a hinge that keeps the platform on the
+  working side of the base plane.  The mirror image of a platform pose in that plane has the
+  same leg lengths and nearly the same orientation, so neither the legs nor the rotation
+  residuals tell the two apart, yet the forward kinematics (from home, as the robot and
+  ``predict`` do) closes the loops at the working one: a carriage that puts the desired pose
+  in the mirror assembly would give legs that send the robot elsewhere.
 
 The minimiser is scipy's bounded trust-region least squares (``trf``) over the free carriage
 joints (``keep`` fixes the others), warm-started from the previous row's solution.  On the first row, and
-whenever the warm start ends doubtful (a leg within the hinge margin of its stroke end, or the
-platform rotated more than ``a`` from home), the best point of a coarse grid over the free
+whenever the warm start ends doubtful (a leg within the hinge margin of its stroke end, the
+platform rotated more than ``a`` from home, or a leg below ``e_min``), the best point of a coarse grid over the free
 joints (bounds included) is a second start, and the better result is kept.  The
 choice is a preference, not a constraint: whether the legs are inside their strokes is checked
 afterwards, exactly, by the caller.
@@ -49,6 +57,8 @@ STROKE_MARGIN = 0.02
 PLATFORM_ROTATION = 0.5
 #: Weight ``p`` of the hinge residuals.
 HINGE_WEIGHT = 10.0
+#: Smallest sine ``e_min`` of a leg's elevation above the base plane the hinge accepts (about 17 deg).
+MIN_ELEVATION = 0.3
 #: Points per free joint of the coarse grid that backs up the warm start.
 GRID_POINTS = 7
 #: Central-difference step (m or rad) of the criterion's derivatives.
@@ -80,11 +90,16 @@ class Criterion:
     margin: float = STROKE_MARGIN
     hinge_weight: float = HINGE_WEIGHT
     platform_rotation: float = PLATFORM_ROTATION
+    min_elevation: float = MIN_ELEVATION
 
     def __post_init__(self):
         lo, hi = leg_bounds(self.ranges)
         self.mid, self.half = (lo + hi) / 2, (hi - lo) / 2
         self.radius = float(np.mean(np.linalg.norm(np.asarray(self.geometry.B, dtype=float), axis=1)))
+        A = np.asarray(self.geometry.A, dtype=float)
+        n = np.linalg.svd(A - A.mean(axis=0))[2][-1]               # normal of the base plane (in H)
+        home_platform = se3.transform_points(self.geometry.home, np.asarray(self.geometry.B, dtype=float)).mean(axis=0)
+        self.normal = n if n @ (home_platform - A.mean(axis=0)) > 0 else -n
 
     def platform(self, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
         """Platform poses ``X = T_H_T (N, 4, 4)`` at carriage ``q (N, 4)`` for tool poses ``T_M_T``."""
@@ -99,8 +114,8 @@ class Criterion:
             return np.where(s[..., -1] > 0, s[..., 0] / s[..., -1], np.inf)
 
     def residuals(self, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
-        """Residuals ``(N, 16)`` [u (6), w log kappa, platform rotation (3), hinges (6)] at carriage
-        ``q (N, 4)`` for tool poses ``T_M_T (N, 4, 4)`` (or one pose)."""
+        """Residuals ``(N, 22)`` [u (6), w log kappa, platform rotation (3), stroke hinges (6),
+        elevation hinges (6)] at carriage ``q (N, 4)`` for tool poses ``T_M_T (N, 4, 4)`` (or one pose)."""
         q = np.atleast_2d(q)
         X = self.platform(q, np.broadcast_to(T_M_T, (len(q), 4, 4)))
         length, J = K._legs_in_H(self.geometry, X)       # the kinematics' own leg routine
@@ -109,8 +124,15 @@ class Criterion:
         cond = self.conditioning_weight * np.log(np.where(np.isfinite(kappa), kappa, 1e12))
         tilt = se3.log3(np.swapaxes(self.geometry.home[:3, :3], -1, -2) @ X[:, :3, :3]) / self.platform_rotation
         hinge = self.hinge_weight * np.maximum(0.0, np.abs(u) - (1.0 - self.margin))
-        r = np.concatenate([u, cond[:, None], tilt, hinge], axis=1)
+        low = self.hinge_weight * np.maximum(0.0, self.min_elevation - self.elevation(X, J))
+        r = np.concatenate([u, cond[:, None], tilt, hinge, low], axis=1)
         return np.where(np.isfinite(r), r, 1e6)
+
+    def elevation(self, X: np.ndarray, J: np.ndarray) -> np.ndarray:
+        """Sines ``e (N, 6)`` of the legs' elevations above the base plane for platform poses
+        ``X (N, 4, 4)`` (T in H) and their leg Jacobians ``J`` (whose first columns are the unit
+        leg vectors in T); negative for a platform on the far side of the plane."""
+        return (J[..., :3] @ np.swapaxes(X[..., :3, :3], -1, -2)) @ self.normal
 
     def cost(self, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
         """Sum of squared residuals ``(N,)``."""
@@ -130,8 +152,8 @@ def choose_carriage(crit: Criterion, T_M_T: np.ndarray, start: np.ndarray, free:
 
     ``start (4,)``: the warm start of the free joints and the values of the fixed ones;
     ``free (4,)``: bool, which joints are chosen.  ``search``: also try the best point of the
-    coarse grid (always done when the warm start ends with a leg near or beyond its stroke end
-    or the platform rotated more than :data:`PLATFORM_ROTATION`).  The result stays within
+    coarse grid (always done when the warm start ends with a leg near or beyond its stroke end,
+    the platform rotated more than :data:`PLATFORM_ROTATION` or a leg below :data:`MIN_ELEVATION`).  The result stays within
     the joint ranges.
     """
     lo, hi = joint_bounds(crit.ranges)
@@ -168,7 +190,8 @@ def choose_carriage(crit: Criterion, T_M_T: np.ndarray, start: np.ndarray, free:
 
     best, best_cost = solve(q[free])
     r = crit.residuals(best[None], T)[0]
-    doubtful = np.any(np.abs(r[:6]) > 1.0 - crit.margin) or np.linalg.norm(r[7:10]) > 1.0
+    doubtful = (np.any(np.abs(r[:6]) > 1.0 - crit.margin) or np.linalg.norm(r[7:10]) > 1.0
+                or np.any(r[16:22] > 0))
     if search or doubtful:
         grid = _grid(lo, hi, free, q, GRID_POINTS)
         costs = crit.cost(grid, T)
