@@ -22,11 +22,13 @@ import os as _os
 # solves; multi-threaded BLAS only adds contention on them (a 300x54 SVD took 0.35 s instead of
 # 3 ms with OpenBLAS threads on a busy 2-core machine).  The variables take effect for BLAS
 # libraries loaded later; one already loaded (numpy imported first) is limited through
-# threadpoolctl.  Set any of the variables yourself to keep your own thread counts.
+# threadpoolctl.  Set any of the variables yourself to keep your own thread counts (then none
+# is touched, so e.g. OMP_NUM_THREADS=4 alone means 4 BLAS threads in either import order).
 _BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 _user_set = any(_var in _os.environ for _var in _BLAS_VARS)
-for _var in _BLAS_VARS:
-    _os.environ.setdefault(_var, "1")
+if not _user_set:
+    for _var in _BLAS_VARS:
+        _os.environ[_var] = "1"
 
 
 def _limit_loaded_blas() -> None:

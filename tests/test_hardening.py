@@ -317,17 +317,33 @@ def test_compiled_kernel_one_signature_and_equal_to_numpy():
         fastkin.leg_lengths_population(g, d.q, d.T_M_T, engine="fortran")
 
 
-def test_blas_threads_limited_whatever_the_import_order():
+_BLAS_ORDERS = ["import iwr_calib; import numpy; import scipy.linalg",
+                "import numpy; import iwr_calib; import scipy.linalg",
+                "import numpy, scipy.linalg; import iwr_calib",
+                "import scipy.optimize; import iwr_calib.cli"]
+
+
+@pytest.mark.parametrize("user", [None, "2"])
+def test_blas_threads_limited_whatever_the_import_order(user):
+    """Every BLAS loaded (numpy's and scipy's OpenBLAS) runs 1 thread in any import order; a
+    user's own OMP_NUM_THREADS is kept, also in any order.  (Without the guard OpenBLAS starts
+    one thread per CPU: on a 1-CPU machine the first case cannot fail.)"""
     import subprocess
     import sys
 
-    code = ("import numpy; import iwr_calib; import scipy.linalg; from threadpoolctl import threadpool_info; "
-            "print(sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}))")
+    code = ("; from threadpoolctl import threadpool_info; "
+            "print(sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}), "
+            "len([i for i in threadpool_info() if i['user_api'] == 'blas']))")
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
                                                             "MKL_NUM_THREADS")}
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
-    assert out.stdout.strip() == "[1]", out.stdout + out.stderr
+    if user is not None:
+        env["OMP_NUM_THREADS"] = user
+    for order in _BLAS_ORDERS:
+        out = subprocess.run([sys.executable, "-c", order + code], capture_output=True, text=True, env=env,
+                             check=True)
+        threads, libraries = out.stdout.split("] ")
+        assert threads + "]" == f"[{user or 1}]" and int(libraries) >= 2, (order, out.stdout + out.stderr)
 
 
 def test_urdf_cache_returns_the_xacro_expansion(tmp_path, monkeypatch):
@@ -349,3 +365,27 @@ def test_urdf_cache_returns_the_xacro_expansion(tmp_path, monkeypatch):
     assert len(list((tmp_path / "cache").glob("urdf-*.txt"))) == 2
     monkeypatch.setenv("IWR_CALIB_CACHE_DIR", "off")
     assert cache_dir() is None and R.expand_urdf("iwr") == fresh
+
+
+def test_calibrate_start_up_imports_only_what_it_uses(tmp_path):
+    """A small hybrid calibrate never imports numba (below fastkin.MIN_COMPILED_WORK), the serial
+    family's modules or matplotlib; the package and the CLI parser alone import no scipy."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    code = ("import sys; import iwr_calib.cli; from iwr_calib.cli.app import build_parser; build_parser(); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'numba', 'matplotlib')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+    from iwr_calib.measure import simulate as S
+    from iwr_calib.model.robot import load_robot
+
+    ex = S.simulate(load_robot("iwr"), n_identification=15, n_validation=1, seed=3)
+    S.write_dataset(tmp_path / "d.csv", ex.identification)
+    code = ("import sys; from iwr_calib.cli import main; rc = main(sys.argv[1:]); "
+            "print(rc, sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'matplotlib'}), "
+            "sorted(m for m in sys.modules if m.startswith('iwr_calib.serial.')))")
+    out = subprocess.run([sys.executable, "-c", code, "calibrate", str(tmp_path / "d.csv"), "--out",
+                          str(tmp_path / "cal.json")], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "0 [] ['iwr_calib.serial.family']", out.stdout + out.stderr

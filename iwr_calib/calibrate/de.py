@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import differential_evolution
 
 from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.parallel import RowMap, Workers
@@ -177,6 +176,8 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
         return opts.max_seconds is not None and time.perf_counter() - t0 > opts.max_seconds
 
     try:
+        from scipy.optimize import differential_evolution   # imported on need (start-up)
+
         res = differential_evolution(cost, list(zip(lo, hi)), strategy=opts.strategy, mutation=opts.mutation,
                                      recombination=opts.recombination, maxiter=opts.maxiter, tol=opts.tol,
                                      atol=opts.atol, seed=opts.seed, init=init, polish=False, vectorized=True,

@@ -9,7 +9,6 @@ subsets).  A Gaussian prior enters as extra residuals.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.calibrate.objectives import Objective
@@ -62,6 +61,8 @@ class _Fitter:
 
         if loss == "linear":
             return self._lm_chunked(theta0, max_nfev)
+        from scipy.optimize import least_squares   # robust losses only (outlier search): imported on need
+
         res = least_squares(fun, theta0[self.idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
                             ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
         return self.full(res.x, theta0), res

@@ -13,7 +13,6 @@ frame and all placements together.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from iwr_calib.errors import DataError
 from iwr_calib.model import kinematics as K
@@ -123,6 +122,8 @@ def _refine(A, targets, T0, P0, noise) -> tuple[np.ndarray, np.ndarray, float]:
 
     # robust: the nominal robot is wrong by millimetres, a gross reading by much more
     scale = max(1e-3 / noise.position, 1.0)
+    from scipy.optimize import least_squares   # imported on need (start-up)
+
     res = least_squares(fun, np.zeros(6 + sum(dims)), loss="soft_l1", f_scale=scale, x_scale=1e-3,
                         max_nfev=200, method="trf")
     T, P = unpack(res.x)

@@ -75,12 +75,15 @@ def expand_urdf(config: str | Path = "iwr") -> str:
 
 def _urdf_text(path: Path) -> str:
     """The expanded URDF of a (validated) config file, through the on-disk cache (start-up time)."""
-    from importlib.metadata import version
+    import importlib.util
 
     from iwr_calib import __version__
     from iwr_calib.model.urdf_cache import cached_text
 
-    return cached_text("urdf", [XACRO_PATH, path, Path(__file__)], [__version__, version("xacro")],
+    # xacro's own code stands for its version (importlib.metadata.version costs ~30 ms of start-up)
+    spec = importlib.util.find_spec("xacro")
+    xacro_code = [Path(spec.origin)] if spec is not None and spec.origin else []
+    return cached_text("urdf", [XACRO_PATH, path, Path(__file__), *xacro_code], [__version__],
                        lambda: _expand_xacro_cached(str(path), path.stat().st_mtime))
 
 

@@ -1,7 +1,8 @@
 """An on-disk cache of expanded URDF texts (xacro takes ~0.3 s of every command's start-up).
 
 The key is the SHA-256 of everything the expansion depends on: the xacro file, the config file's
-bytes and path, the code that runs xacro (``robot.py``), and the versions of xacro and iwr-calib.
+bytes and path, the code that runs xacro (``robot.py``), xacro's own ``__init__.py`` (for its
+version) and the version of iwr-calib.
 Entries live in ``$IWR_CALIB_CACHE_DIR`` (default ``$XDG_CACHE_HOME/iwr-calib`` or
 ``~/.cache/iwr-calib``); ``IWR_CALIB_CACHE_DIR=off`` disables the cache.  Every failure to read
 or write the cache is silent: the URDF is then expanded as without a cache.
