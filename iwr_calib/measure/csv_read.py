@@ -19,6 +19,7 @@ import operator
 import os
 import re
 import stat
+import warnings
 from array import array
 from collections.abc import Iterable, Iterator, Mapping
 from typing import Union
@@ -61,6 +62,10 @@ _BOM16 = (b"\xff\xfe", b"\xfe\xff")
 _NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
 # All the number cells of a row joined with NUL: one match instead of one per cell (fast path).
 _ROW = re.compile(rf"(?:[ \t]*{_NUM}[ \t]*\x00)*[ \t]*{_NUM}[ \t]*", re.ASCII)
+# Lines the vectorised reader may take (:func:`_fast_block`): digits, signs, '.', exponents, blanks.
+_FAST_CHARS = {d: re.compile(rf"[0-9eE+\-. \t\r\n{re.escape(d)}]*", re.ASCII) for d in (",", ";", "\t")}
+#: Lines handed to one ``np.loadtxt`` call (a few MiB of text).
+FAST_LINES = 16384
 
 
 def _mib(n: int) -> str:
@@ -135,8 +140,8 @@ def _bad_byte_offset(src: str, encoding: str) -> int | None:
     return None
 
 
-def _records(src: str, lines: Iterable[str], delimiter: str) -> Iterator[tuple[int, list[str]]]:
-    """Yield ``(line number, cells)`` of the non-blank records of ``lines``."""
+def _records(src: str, lines: Iterable[str], delimiter: str, offset: int = 0) -> Iterator[tuple[int, list[str]]]:
+    """Yield ``(line number, cells)`` of the non-blank records of ``lines`` (``offset`` lines precede them)."""
     reader = csv.reader(lines, delimiter=delimiter)
     while True:
         try:
@@ -144,9 +149,34 @@ def _records(src: str, lines: Iterable[str], delimiter: str) -> Iterator[tuple[i
         except StopIteration:
             return
         except csv.Error as exc:
-            raise InputError(f"{src}: line {reader.line_num}: not valid CSV ({exc})") from None
+            raise InputError(f"{src}: line {offset + reader.line_num}: not valid CSV ({exc})") from None
         if any(c.strip().strip(",;\t") for c in cells):  # a line of separators is blank
-            yield reader.line_num, cells
+            yield offset + reader.line_num, cells
+
+
+def _fast_block(lines: list[str], delimiter: str, ncols: int) -> np.ndarray | None:
+    """The numbers of ``lines`` ``(n, ncols)`` when every line (but blank lines at the end) is a row of
+    ``ncols`` plain finite ASCII numbers (``_NUM``, spaces around them allowed), else None (the careful path then
+    reads these lines and names the first bad cell).  One ``np.loadtxt`` call instead of a csv
+    record, a regular-expression match and ``float`` per row: the same values (both round
+    correctly), about 10x faster."""
+    k = len(lines)
+    while k and not lines[k - 1].strip():   # blank lines at the end (of the file) give no rows
+        k -= 1
+    lines = lines[:k]
+    chars = _FAST_CHARS.get(delimiter)
+    if not lines or chars is None or not chars.fullmatch("".join(lines)):
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            block = np.loadtxt(lines, delimiter=delimiter, dtype=float, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    # loadtxt skips blank lines: a row count that differs would shift the row numbers
+    if block.shape != (len(lines), ncols) or not np.isfinite(block).all():
+        return None
+    return block
 
 
 def _sniff_delimiter(src: str, text: str) -> str:
@@ -261,32 +291,55 @@ def _parse(src: str, text: Iterable[str], require_legs: bool, max_rows: int):
     buf = array("d")
     rows = array("q")
     join, match, isfinite = "\x00".join, _ROW.fullmatch, math.isfinite
-    for line_no, cells in itertools.chain((second,), records):
-        row = line_no - header_line
-        if len(cells) != ncols and (len(cells) < ncols or any(c.strip() for c in cells[ncols:])):
-            raise InputError(f"{src}: row {row}: {len(cells)} cells, but the header has {ncols} columns")
-        if unnamed:
-            unnamed_with_data(src, unnamed, cells)
-        texts = pick(cells)
-        if len(names) == 1:
-            texts = (texts,)
-        values = None
-        if match(join(texts)):
-            try:
-                values = list(map(float, texts))
-            except ValueError:
-                values = None
-            if values is not None and not isfinite(sum(values)):
-                values = None
-        if values is None:  # the slow path names the cell (or accepts spaces around numbers)
-            values = [_number(src, row, name, t) for name, t in zip(names, texts)]
-        buf.extend(values)
-        for name, j in extra_items:
-            extra_cells[name].append(cells[j].strip())
-        rows.append(row)
-        if len(rows) > max_rows:
-            raise InputError(f"{src}: more than {max_rows} data rows, the limit for a measurement file; "
-                             "split the file")
+
+    def careful(records_: Iterable[tuple[int, list[str]]]) -> None:
+        for line_no, cells in records_:
+            row = line_no - header_line
+            if len(cells) != ncols and (len(cells) < ncols or any(c.strip() for c in cells[ncols:])):
+                raise InputError(f"{src}: row {row}: {len(cells)} cells, but the header has {ncols} columns")
+            if unnamed:
+                unnamed_with_data(src, unnamed, cells)
+            texts = pick(cells)
+            if len(names) == 1:
+                texts = (texts,)
+            values = None
+            if match(join(texts)):
+                try:
+                    values = list(map(float, texts))
+                except ValueError:
+                    values = None
+                if values is not None and not isfinite(sum(values)):
+                    values = None
+            if values is None:  # the slow path names the cell (or accepts spaces around numbers)
+                values = [_number(src, row, name, t) for name, t in zip(names, texts)]
+            buf.extend(values)
+            for name, j in extra_items:
+                extra_cells[name].append(cells[j].strip())
+            rows.append(row)
+            if len(rows) > max_rows:
+                raise InputError(f"{src}: more than {max_rows} data rows, the limit for a measurement file; "
+                                 "split the file")
+
+    careful((second,))
+    if extra_items or unnamed or len(names) != ncols:
+        careful(records)
+    else:  # only named number columns: blocks of lines through np.loadtxt while they are plain numbers
+        line_no = second[0]
+        while True:
+            block_lines = list(itertools.islice(lines, FAST_LINES))
+            if not block_lines:
+                break
+            block = _fast_block(block_lines, delimiter, ncols)
+            if block is None:  # from here on line by line: the message names the row and the column
+                careful(_records(src, itertools.chain(block_lines, lines), delimiter, offset=line_no))
+                break
+            n_ok = min(len(block), max_rows + 1 - len(rows))
+            buf.frombytes(block[:n_ok].tobytes())
+            rows.extend(range(line_no + 1 - header_line, line_no + 1 - header_line + n_ok))
+            line_no += len(block_lines)
+            if len(rows) > max_rows:
+                raise InputError(f"{src}: more than {max_rows} data rows, the limit for a measurement file; "
+                                 "split the file")
     data = np.frombuffer(buf, dtype=float).reshape(len(rows), len(names)) if rows else np.empty((0, len(names)))
     cols = {name: (data[:, k], known[name]) for k, name in enumerate(names)}
     return cols, np.frombuffer(rows, dtype=np.int64).copy(), extra_cells

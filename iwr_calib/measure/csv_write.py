@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io as _stdio
 import os
 from collections.abc import Iterable
 from pathlib import Path
@@ -13,6 +11,7 @@ import numpy as np
 
 from iwr_calib.files import atomic_write_text
 from iwr_calib.measure.csv_columns import _L, _O, _P, _Q, _R
+from iwr_calib.measure.csv_table import column_cells, is_numeric, write_rows
 from iwr_calib.measure.measurements import Measurements
 
 __all__ = ["write_measurements"]
@@ -53,10 +52,8 @@ def write_measurements(
         if arr is not None:
             columns += [(name, arr[:, k]) for k, name in enumerate(names)]
     columns += list(meas.extra.items())
-    buf = _stdio.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow([name for name, _ in columns])
-    for i in range(meas.n):
-        writer.writerow([_format_value(col[i]) for _, col in columns])
+    # whole columns at a time: the same texts as _format_value (nan written as 'nan')
+    text = write_rows([name for name, _ in columns], [column_cells(col, missing=None) for _, col in columns],
+                      plain=all(is_numeric(col) for _, col in columns))
     all_inputs = list(inputs) + ([meas.source] if meas.source is not None else [])
-    return atomic_write_text(path, buf.getvalue(), force=force, inputs=all_inputs)
+    return atomic_write_text(path, text, force=force, inputs=all_inputs)

@@ -116,6 +116,8 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
     """
     legs = np.atleast_2d(np.asarray(legs, dtype=float))
     target = legs + geom.leg_offsets[..., None, :]
+    if target.ndim == 2 and len(target) > FK_CHUNK and (X0 is None or np.shape(X0) == (len(target), 4, 4)):
+        return _solve_in_chunks(geom, legs, X0, tol, max_iter)
     shape = target.shape[:-1]
     X = np.broadcast_to(geom.home if X0 is None else X0, shape + (4, 4)).copy()
     eye6 = np.eye(6)
@@ -150,6 +152,22 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
         lam = np.where(lam < 1e-9, 0.0, lam)
     converged = err <= tol * 10
     return ForwardResult(T_M_T=np.empty(0), T_H_T=X, converged=converged, residual=err, iterations=it)
+
+
+#: Poses solved together by :func:`solve_platform` (one geometry): each pose's Newton iterations
+#: depend on its own readings only (a converged pose takes zero steps), so blocks give the same
+#: bits as one batch, with arrays that stay in cache and no iterations over long-converged blocks.
+FK_CHUNK = 2048
+
+
+def _solve_in_chunks(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None, tol: float,
+                     max_iter: int) -> ForwardResult:
+    parts = [solve_platform(geom, legs[i:i + FK_CHUNK], None if X0 is None else X0[i:i + FK_CHUNK], tol=tol,
+                            max_iter=max_iter) for i in range(0, len(legs), FK_CHUNK)]
+    return ForwardResult(T_M_T=np.empty(0), T_H_T=np.concatenate([p.T_H_T for p in parts]),
+                         converged=np.concatenate([p.converged for p in parts]),
+                         residual=np.concatenate([p.residual for p in parts]),
+                         iterations=max(p.iterations for p in parts))
 
 
 def tool_poses(geom: Geometry, q: np.ndarray, legs: np.ndarray, T_M_T0: np.ndarray | None = None, *,

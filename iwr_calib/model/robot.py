@@ -75,6 +75,12 @@ def expand_urdf(config: str | Path = "iwr") -> str:
 
 def _urdf_text(path: Path) -> str:
     """The expanded URDF of a (validated) config file, through the on-disk cache (start-up time)."""
+    return _cached_urdf([path], [], lambda: _expand_xacro_cached(str(path), path.stat().st_mtime))
+
+
+def _cached_urdf(inputs: list[Path], extra: list[str], make) -> str:
+    """``make()`` (an xacro expansion) through :func:`iwr_calib.model.urdf_cache.cached_text`, keyed
+    on ``inputs`` and ``extra`` besides the xacro file, this module and xacro's own code."""
     import importlib.util
 
     from iwr_calib import __version__
@@ -83,8 +89,7 @@ def _urdf_text(path: Path) -> str:
     # xacro's own code stands for its version (importlib.metadata.version costs ~30 ms of start-up)
     spec = importlib.util.find_spec("xacro")
     xacro_code = [Path(spec.origin)] if spec is not None and spec.origin else []
-    return cached_text("urdf", [XACRO_PATH, path, Path(__file__), *xacro_code], [__version__],
-                       lambda: _expand_xacro_cached(str(path), path.stat().st_mtime))
+    return cached_text("urdf", [XACRO_PATH, *inputs, Path(__file__), *xacro_code], [__version__, *extra], make)
 
 
 @dataclass(eq=False)
@@ -210,10 +215,16 @@ def load_robot(config: str | Path = "iwr") -> Robot:
 def load_robot_from_dict(cfg: dict, source: str = "<config>") -> Robot:
     """Load a robot from an in-memory config dict (validated like a file)."""
     cfg = validate_config(cfg, source)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "robot.yaml"
-        path.write_text(yaml.safe_dump(cfg, sort_keys=False))
-        urdf = process_xacro(path, label=Path(source).name)
+    text, label = yaml.safe_dump(cfg, sort_keys=False), Path(source).name
+
+    def expand() -> str:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "robot.yaml"
+            path.write_text(text)
+            return process_xacro(path, label=label)
+    # the key holds the config text and the label (the banner names it): a calibration's robot
+    # (predict, validate, export) is expanded once, not at every command
+    urdf = _cached_urdf([], ["config-dict", label, text], expand)
     return robot_from_urdf(urdf, cfg, Path(source))
 
 
