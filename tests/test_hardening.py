@@ -389,3 +389,17 @@ def test_calibrate_start_up_imports_only_what_it_uses(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, "calibrate", str(tmp_path / "d.csv"), "--out",
                           str(tmp_path / "cal.json")], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.strip().splitlines()[-1] == "0 [] ['iwr_calib.serial.family']", out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("command", ["validate", "predict", "report", "export"])
+def test_empty_calibration_path_is_a_mistake(base, tmp_path, command):
+    """``--calibration ''`` is not "no calibration" (issue 16: validate ignored it and exited 0);
+    ``report ''`` was an internal error (exit 1)."""
+    argv = {"validate": ["validate", base["valid"], "--calibration", ""],
+            "predict": ["predict", base["valid"], "--calibration", "", "--out", tmp_path / "p.csv"],
+            "report": ["report", "", "--out", tmp_path / "r"],
+            "export": ["export", "", "--out", tmp_path / "x.urdf"]}[command]
+    rc, out, err = call(*argv)
+    line = one_error_line(rc, err)
+    assert line.endswith("calibration: empty path"), line
+    assert not list(tmp_path.iterdir())

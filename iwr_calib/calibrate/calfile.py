@@ -137,6 +137,8 @@ def load_calibration(path: str | Path, expect_robot: str | None = None) -> Loade
     Every field is checked against :data:`iwr_calib.calibrate.calschema.CALIBRATION_SCHEMA` (types,
     shapes, finiteness, units): a violation names the file and the field.
     """
+    if not str(path).strip():      # Path('') is '.', the current directory
+        raise ConfigError("calibration: empty path")
     path = Path(path)
     d = read_json(path)
     if d.get("version") != VERSION:

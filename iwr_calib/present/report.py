@@ -37,7 +37,7 @@ from typing import Sequence
 import numpy as np
 
 from iwr_calib import __version__
-from iwr_calib.errors import DataError, OutputError, UserError
+from iwr_calib.errors import ConfigError, DataError, OutputError, UserError
 from iwr_calib.files import atomic_write_text, check_output_path, file_sha256
 from iwr_calib.measure.csvio import UNITS
 from iwr_calib.present import report_html as H
@@ -267,6 +267,8 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
     from iwr_calib.calibrate.registration import register_base
     from iwr_calib.serial.family import robot_family
 
+    if not str(calibration_path).strip():      # Path('') is '.', which would name the directory
+        raise ConfigError("calibration: empty path")
     if robot_family(None, calibration_path) == "serial":      # a plain serial robot: present.serial_report
         from iwr_calib.present.serial_report import write_serial_report
 
