@@ -27,11 +27,11 @@ from iwr_calib.model.robot import load_robot
 n = int(sys.argv[1])
 robot = load_robot("iwr")
 ex = S.simulate(robot, model="full", errors="random", n_identification=n, n_validation=20, seed=1)
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 cal = I.calibrate(robot, ex.identification, model="full")
-dt = time.perf_counter() - t0
+dt, cpu = time.perf_counter() - t0, time.process_time() - c0
 ba = before_after(robot.geometry, cal.geometry, ex.validation, reference=ex.validation_truth)
-print(json.dumps({"poses": n, "residuals": 6 * n, "calibrate_s": dt, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+print(json.dumps({"poses": n, "residuals": 6 * n, "calibrate_s": dt, "cpu_s": cpu, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "rank": cal.identifiability.rank, "held_out_um": ba["after"]["pos_rms_m"] * 1e6}))
 """
 
@@ -76,13 +76,13 @@ def main() -> int:
     args = ap.parse_args()
     root = Path(__file__).resolve().parents[1]
     env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS="1")
-    print("| poses | residuals | calibrate (s) | peak memory (MB) | rank | held-out (um) |")
-    print("|---|---|---|---|---|---|")
+    print("| poses | residuals | calibrate wall (s) | cpu (s) | peak memory (MB) | rank | held-out (um) | load average |")
+    print("|---|---|---|---|---|---|---|---|")
     for n in [x for x in args.sizes.split(",") if x]:
         out = subprocess.run([sys.executable, "-c", CHILD, n], capture_output=True, text=True, env=env, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
-        print(f"| {r['poses']} | {r['residuals']} | {r['calibrate_s']:.1f} | {r['peak_mb']:.0f} | {r['rank']} | "
-              f"{r['held_out_um']:.3f} |", flush=True)
+        print(f"| {r['poses']} | {r['residuals']} | {r['calibrate_s']:.1f} | {r['cpu_s']:.1f} | {r['peak_mb']:.0f} | "
+              f"{r['rank']} | {r['held_out_um']:.3f} | {os.getloadavg()[0]:.1f} |", flush=True)
     if args.predict_sizes:
         predict_rows([int(x) for x in args.predict_sizes.split(",") if x], args.runs, env)
     return 0

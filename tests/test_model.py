@@ -222,6 +222,36 @@ def test_ik_fk_round_trip(robot):
     assert_close(K.leg_lengths(robot.geometry, cf.q, fk.T_M_T), cf.legs, atol=1e-12)
 
 
+def test_fk_in_blocks_is_the_whole_batch_bit_for_bit(robot, monkeypatch):
+    """solve_platform solves long batches in blocks of FK_CHUNK poses (predict of 100k rows): the
+    same bits as one batch (the algorithm before blocks), also with unreachable, NaN and
+    warm-started poses; a block with a singular step falls back to the whole batch."""
+    cf = W.sample_configurations(robot.geometry, robot.ranges, 300, seed=12)
+    legs = cf.legs.copy()
+    legs[7, 0] += 2.0        # unreachable
+    legs[100, 2] = np.nan
+    T_H = np.linalg.inv(K.carriage_poses(robot.geometry, cf.q)) @ cf.T_M_T
+    for X0 in (None, T_H):
+        monkeypatch.setattr(K, "FK_CHUNK", 10**9)
+        whole = K.solve_platform(robot.geometry, legs, X0)
+        monkeypatch.setattr(K, "FK_CHUNK", 64)
+        blocks = K.solve_platform(robot.geometry, legs, X0)
+        for name in ("T_H_T", "converged", "residual"):
+            assert getattr(whole, name).tobytes() == getattr(blocks, name).tobytes(), name
+        assert whole.iterations == blocks.iterations
+        assert not whole.converged[7] and not whole.converged[100] and whole.converged.sum() == 298
+    solve = np.linalg.solve
+
+    def singular_in_blocks(A, b):
+        if len(A) <= 64:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return solve(A, b)
+    monkeypatch.setattr(np.linalg, "solve", singular_in_blocks)
+    again = K.solve_platform(robot.geometry, legs)
+    monkeypatch.setattr(K, "FK_CHUNK", 10**9)
+    assert again.T_H_T.tobytes() == K.solve_platform(robot.geometry, legs).T_H_T.tobytes()
+
+
 def test_loop_closure_fk_matches_newton_fk(robot):
     cf = W.sample_configurations(robot.geometry, robot.ranges, 20, seed=9)
     fk = K.tool_poses(robot.geometry, cf.q, cf.legs)

@@ -117,7 +117,18 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
     legs = np.atleast_2d(np.asarray(legs, dtype=float))
     target = legs + geom.leg_offsets[..., None, :]
     if target.ndim == 2 and len(target) > FK_CHUNK and (X0 is None or np.shape(X0) == (len(target), 4, 4)):
-        return _solve_in_chunks(geom, legs, X0, tol, max_iter)
+        try:
+            return _solve_in_chunks(geom, target, X0, tol, max_iter)
+        except np.linalg.LinAlgError:   # an exactly singular step somewhere: the whole batch as before
+            pass
+    return _newton(geom, target, X0, tol, max_iter, strict=False)
+
+
+def _newton(geom: Geometry, target: np.ndarray, X0: np.ndarray | None, tol: float, max_iter: int,
+            strict: bool) -> ForwardResult:
+    """The iterations of :func:`solve_platform` on ``target`` (readings + offsets).  A batch with an
+    exactly singular step matrix takes pseudo-inverse steps for all its poses; ``strict`` raises
+    ``LinAlgError`` instead (so that blocks can fall back to the whole batch, bit for bit)."""
     shape = target.shape[:-1]
     X = np.broadcast_to(geom.home if X0 is None else X0, shape + (4, 4)).copy()
     eye6 = np.eye(6)
@@ -136,6 +147,8 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
         try:
             step = -np.linalg.solve(A, g[..., None])[..., 0]
         except np.linalg.LinAlgError:
+            if strict:
+                raise
             step = -np.einsum("...ij,...j->...i", np.linalg.pinv(A), g)
         step = np.where(active[..., None], step, 0.0)
         Xn = X @ se3.exp6(step)
@@ -157,13 +170,14 @@ def solve_platform(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None = Non
 #: Poses solved together by :func:`solve_platform` (one geometry): each pose's Newton iterations
 #: depend on its own readings only (a converged pose takes zero steps), so blocks give the same
 #: bits as one batch, with arrays that stay in cache and no iterations over long-converged blocks.
+#: (Only a batch with an exactly singular step matrix couples its poses: then the whole batch.)
 FK_CHUNK = 2048
 
 
-def _solve_in_chunks(geom: Geometry, legs: np.ndarray, X0: np.ndarray | None, tol: float,
+def _solve_in_chunks(geom: Geometry, target: np.ndarray, X0: np.ndarray | None, tol: float,
                      max_iter: int) -> ForwardResult:
-    parts = [solve_platform(geom, legs[i:i + FK_CHUNK], None if X0 is None else X0[i:i + FK_CHUNK], tol=tol,
-                            max_iter=max_iter) for i in range(0, len(legs), FK_CHUNK)]
+    parts = [_newton(geom, target[i:i + FK_CHUNK], None if X0 is None else X0[i:i + FK_CHUNK], tol, max_iter,
+                     strict=True) for i in range(0, len(target), FK_CHUNK)]
     return ForwardResult(T_M_T=np.empty(0), T_H_T=np.concatenate([p.T_H_T for p in parts]),
                          converged=np.concatenate([p.converged for p in parts]),
                          residual=np.concatenate([p.residual for p in parts]),
