@@ -5,7 +5,8 @@
 Simulates a data set once, runs the command once to warm the caches (URDF cache, .pyc), then
 ``--runs`` times, and prints the median CPU seconds (user + sys, the OS's accounting of the child),
 wall seconds and peak RSS; also with the URDF cache off (``IWR_CALIB_CACHE_DIR=off``) and with
-numpy imported before iwr_calib (``-c "import numpy; ..."``: BLAS threads must still be 1).
+numpy imported before iwr_calib (``-c "import numpy; ..."``: BLAS threads must still be 1), and
+with compiled bytecode cached (the other rows run with ``PYTHONDONTWRITEBYTECODE=1``).
 On a shared machine quote the CPU figure: wall time includes waiting for a core.
 """
 
@@ -50,17 +51,25 @@ def main() -> None:
                str(Path(tmp) / "cal.json"), "--force"]
         numpy_first = [sys.executable, "-c", "import numpy, sys; from iwr_calib.cli import main; "
                        "sys.exit(main(sys.argv[1:]))"] + cal[3:]
-        variants = [("calibrate (URDF cache warm)", cal, env),
-                    ("calibrate, URDF cache off", cal, dict(env, IWR_CALIB_CACHE_DIR="off")),
-                    ("calibrate, numpy imported first", numpy_first, env)]
+        # .pyc files: an installed package has them; PYTHONDONTWRITEBYTECODE=1 (set in some shells and
+        # sandboxes) compiles every iwr_calib module at each start.  Both, so the figure is not ambiguous.
+        no_pyc = dict(env, PYTHONDONTWRITEBYTECODE="1")
+        pyc = {k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        pyc["PYTHONPYCACHEPREFIX"] = str(Path(tmp) / "pyc")
+        variants = [("calibrate (URDF cache warm, no .pyc)", cal, no_pyc),
+                    ("calibrate, URDF cache off, no .pyc", cal, dict(no_pyc, IWR_CALIB_CACHE_DIR="off")),
+                    ("calibrate, numpy imported first", numpy_first, no_pyc),
+                    ("calibrate, .pyc cached", cal, pyc)]
         print(f"{args.poses}-pose calibrate, whole process, median of {args.runs} runs after a warm-up")
-        print(f"{'variant':36s} {'cpu s':>7s} {'wall s':>7s} {'peak MiB':>9s}")
+        print(f"load average {os.getloadavg()[0]:.1f}")
+        print(f"{'variant':40s} {'cpu s':>7s} {'wall s':>7s} {'peak MiB':>9s}")
         for name, argv, e in variants:
             _run(argv, e)
             rows = [_run(argv, e) for _ in range(args.runs)]
             cpu = statistics.median(r[0] for r in rows)
             wall = statistics.median(r[1] for r in rows)
-            print(f"{name:36s} {cpu:7.3f} {wall:7.3f} {max(r[2] for r in rows):9.1f}")
+            print(f"{name:40s} {cpu:7.3f} {wall:7.3f} {max(r[2] for r in rows):9.1f}", flush=True)
+        print(f"load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
