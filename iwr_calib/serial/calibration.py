@@ -3,8 +3,9 @@
 Pipeline (:func:`calibrate_serial`): closed-form base registration (:func:`registration.kabsch`
 of the nominal target positions onto the measured ones), identifiability at the registered
 nominal on the parameters of the error model (``full``: every placement and offset;
-``offsets``: base, joint offsets and targets), trust-region least squares (``trf``,
-``x_scale="jac"``) on the identifiable parameters, outlier rejection (robust refit, explicit
+``offsets``: base, joint offsets and targets), least squares on the identifiable parameters by
+the solvers the hybrid family uses (:func:`iwr_calib.calibrate.lm.levenberg_marquardt` for the
+plain loss, scipy's ``trf`` for the robust refit), outlier rejection (robust refit, explicit
 test), linearised standard deviations.
 
 Priors (MAP, :mod:`iwr_calib.serial.priors`): optional Gaussian priors ``theta_i ~ N(0, s_i^2)``
@@ -24,6 +25,7 @@ from scipy.optimize import least_squares
 
 from iwr_calib.calibrate.identifiability import Identifiability
 from iwr_calib.calibrate.identify import _robust_scale
+from iwr_calib.calibrate.lm import levenberg_marquardt
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
 from iwr_calib.calibrate.parameters import Parameter
 from iwr_calib.calibrate.registration import kabsch
@@ -164,6 +166,8 @@ class _Fit:
             loss_fn = _data_only_loss(loss, obj.m)
             res = least_squares(fun, theta0[idx], jac=jac, method="trf", x_scale="jac", loss=loss_fn,
                                 f_scale=f_scale, ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+        elif loss == "linear":                    # the hybrid family's solver (calibrate/lm.py)
+            res = levenberg_marquardt(fun, lambda x: [(jac(x), fun(x))], theta0[idx], max_nfev=max_nfev)
         else:
             res = least_squares(fun, theta0[idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
                                 ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
