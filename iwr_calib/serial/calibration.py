@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import least_squares
 
 from iwr_calib.calibrate.identifiability import Identifiability
 from iwr_calib.calibrate.identify import _robust_scale
@@ -162,17 +161,16 @@ class _Fit:
             J = obj.jacobian(full(x))[:, idx]
             return J if w is None else np.vstack([J, np.diag(w)])
 
-        if loss != "linear" and w is not None:       # the robust loss applies to the data rows only
-            loss_fn = _data_only_loss(loss, obj.m)
-            res = least_squares(fun, theta0[idx], jac=jac, method="trf", x_scale="jac", loss=loss_fn,
-                                f_scale=f_scale, ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
-        elif loss == "linear":                    # the hybrid family's solver (calibrate/lm.py)
+        if loss == "linear":                     # the hybrid family's solver (calibrate/lm.py)
             res = levenberg_marquardt(fun, lambda x: [(jac(x), fun(x))], theta0[idx], max_nfev=max_nfev)
-        else:
-            res = least_squares(fun, theta0[idx], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
+        else:                                    # a robust refit; with a prior the loss applies to the data rows only
+            from scipy.optimize import least_squares          # on need: scipy.optimize costs start-up
+
+            res = least_squares(fun, theta0[idx], jac=jac, method="trf", x_scale="jac",
+                                loss=loss if w is None else _data_only_loss(loss, obj.m), f_scale=f_scale,
                                 ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
         x = res.x
-        if loss == "linear":                      # polish: trf stops on ftol before the gradient is zero
+        if loss == "linear":                      # polish: a few Gauss-Newton steps to where J^T r = 0
             x = _gauss_newton_polish(fun, jac, x)
         return full(x), res
 
