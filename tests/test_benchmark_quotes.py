@@ -51,3 +51,16 @@ def test_figure18_convergence_quoted_in_docs_is_the_benchmark_row():
     docs = " ".join((ROOT / "docs" / "thesis.md").read_text().split())
     assert f"max R-hat {row['max_rhat']:.4f} and min bulk ESS {row['min_ess']:.0f}" in docs
     assert row["max_rhat"] < 1.01 and row["min_ess"] >= 400
+
+
+def test_thesis_de_preset_quotes_are_the_committed_run():
+    """README and docs/thesis.md quote benchmarks/de_thesis_preset.json (the thesis' DE preset, 120 s here)."""
+    run = json.loads((ROOT / "benchmarks" / "de_thesis_preset.json").read_text())
+    g, ss = run["generations"], run["ss_mm2"]
+    assert run["budget_s"] == 120.0 and not run["reached_stop"]
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"ran {g} generations in {run['seconds']:.0f} s here and stalled at SS = {ss[str(g)]:.0f} mm^2" in readme
+    docs = " ".join((ROOT / "docs" / "thesis.md").read_text().split())
+    assert f"{g} generations in {run['seconds']:.1f} s ({run['ms_per_generation']} ms per generation" in docs
+    assert (f"{ss['1']:.0f} mm^2 (generation 1) to {ss['100']:.0f} mm^2 at generation 100, {ss['1000']:.0f} mm^2 "
+            f"at 1000 and {ss[str(g)]:.0f} mm^2 at {g}") in docs
