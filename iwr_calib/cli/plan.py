@@ -18,7 +18,7 @@ def _positive(text: str) -> float:
 
 
 def add(sub) -> None:
-    from iwr_calib.plan.problem import REGION_HELP
+    from iwr_calib.plan.region import REGION_HELP
 
     s = sub.add_parser("plan", help="choose the configurations to measure (optimal experimental design)",
                        description="Choose N configurations (q1..q4, l1..l6 of the IWR, or the moving joints of a "

@@ -139,7 +139,7 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
     from iwr_calib.calibrate.pipeline import input_files, robot_for
     from iwr_calib.measure.csvio import write_measurements, Measurements
     from iwr_calib.plan.campaign import plan_poses
-    from iwr_calib.plan.problem import parse_region
+    from iwr_calib.plan.region import parse_region
 
     max_condition = 20.0 if max_condition is None else max_condition
     rob = robot_for(robot)

@@ -1,6 +1,6 @@
 """The planning problem of a robot: candidate configurations, per-pose information, predictions.
 
-* :func:`parse_region` reads ``--exclude`` (``q1=0.1,q3=-0.2:0.2,q4``): readings held fixed or
+* :func:`~iwr_calib.plan.region.parse_region` (re-exported here) reads ``--exclude`` (``q1=0.1,q3=-0.2:0.2,q4``): readings held fixed or
   limited to a sub-range;
 * :func:`candidate_configurations` samples commandable configurations (readings within the
   joint ranges and the leg stroke, the loops close from the home pose, the hexapod away from
@@ -34,47 +34,9 @@ from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.model.workspace import Configurations, WorkspaceLimits, sample_configurations
 from iwr_calib.plan.engine import DesignProblem, scaled_blocks
+from iwr_calib.plan.region import REGION_HELP, parse_region  # noqa: F401  (re-exported)
 
-CARRIAGE = ("q1", "q2", "q3", "q4")
 LEGS = ("l1", "l2", "l3", "l4", "l5", "l6")
-REGION_HELP = ("comma-separated NAME=VALUE (hold a carriage reading q1..q4 at VALUE), NAME=LO:HI (limit a "
-               "reading q1..q4 or l1..l6 to [LO, HI]) or NAME (hold q1..q4 at its home reading); SI units "
-               "(m, rad), e.g. q1=0.1,q3=0 or q2=-0.2:0.2")
-
-
-def parse_region(text: str | None, ranges: dict, home: dict | None = None) -> dict:
-    """``--exclude`` as ``{name: (lo, hi)}`` (SI) inside ``ranges``; :class:`UserError` names a bad item."""
-    out: dict = {}
-    if text is None or not text.strip():
-        return out
-    for item in text.split(","):
-        item = item.strip()
-        name, _, value = item.partition("=")
-        name = name.strip()
-        if name not in ranges:
-            raise UserError(f"--exclude {item!r}: unknown reading {name!r} ({REGION_HELP})")
-        try:
-            if not value:
-                if name not in CARRIAGE:
-                    raise ValueError
-                v = float((home or {}).get(name, 0.5 * sum(ranges[name])))
-                lo = hi = v
-            elif ":" in value:
-                lo, hi = (float(x) for x in value.split(":"))
-            else:
-                if name not in CARRIAGE:
-                    raise ValueError
-                lo = hi = float(value)
-        except ValueError:
-            raise UserError(f"--exclude {item!r}: {REGION_HELP}") from None
-        r_lo, r_hi = ranges[name]
-        if not (np.isfinite(lo) and np.isfinite(hi) and r_lo <= lo <= hi <= r_hi):
-            raise UserError(f"--exclude {item!r}: [{lo:g}, {hi:g}] is not inside the range of {name} "
-                            f"[{r_lo:g}, {r_hi:g}] (SI: m, rad)")
-        if name in out:
-            raise UserError(f"--exclude: {name} given twice")
-        out[name] = (lo, hi)
-    return out
 
 
 def hexapod_condition(geometry, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
