@@ -204,6 +204,35 @@ def test_show_writes_html(tmp_path, capsys):
     assert rc == 2 and "already exists; use --force" in err
 
 
+def test_show_prints_the_tool_pose_of_the_readings(tmp_path, capsys):
+    """The printed tool pose, put through the closed-form inverse kinematics, gives back the legs
+    (an independent check of show's forward kinematics); readings outside a range are refused."""
+    import re
+
+    import pinocchio as pin
+
+    from iwr_calib import load_robot
+    from iwr_calib.model import kinematics as K
+
+    readings = [0.1, -0.3, 0.6, 0.5, 0.42, 0.45, 0.40, 0.43, 0.44, 0.41]
+    out = tmp_path / "robot.html"
+    rc, stdout, err = run(capsys, "show", "--out", out, "--readings", ",".join(map(str, readings)))
+    assert rc == 0, err
+    m = re.search(r"xyz \[([^\]]+)\] m, quaternion xyzw \[([^\]]+)\]", stdout)
+    assert m, stdout
+    xyz = np.array([float(v) for v in m.group(1).split(",")])
+    quat = np.array([float(v) for v in m.group(2).split(",")])
+    T = np.eye(4)
+    T[:3, :3] = pin.Quaternion(quat[3], *quat[:3]).normalized().toRotationMatrix()
+    T[:3, 3] = xyz
+    robot = load_robot("iwr")
+    legs = K.leg_lengths(robot.geometry, np.array([readings[:4]]), T[None])[0]
+    assert np.allclose(legs, readings[4:], atol=5e-6)            # 6 printed decimals (um)
+    bad = tmp_path / "bad.html"
+    rc, _, err = run(capsys, "show", "--out", bad, "--readings", "5," + ",".join(map(str, readings[1:])))
+    assert rc == 2 and "q1 = 5 m is outside its range [0, 0.8] m" in err and not bad.exists()
+
+
 @pytest.mark.parametrize("command", ["show", "simulate", "calibrate", "predict", "validate", "identifiability",
                                      "export", "report", "solidworks", "demo"])
 def test_every_command_has_help(command, capsys):

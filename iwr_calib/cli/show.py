@@ -17,6 +17,6 @@ def run(args) -> int:
     from iwr_calib.cli.common import out_path
     from iwr_calib.present.show import show_readings
 
-    path = show_readings(args.robot, args.readings, out_path(args.out), force=args.force)
-    print(f"wrote {path}")
+    shown = show_readings(args.robot, args.readings, out_path(args.out), force=args.force)
+    print("\n".join(shown.lines()))
     return 0
