@@ -50,7 +50,7 @@ def plan_serial_file(out: str, n: int, *, robot: str | None, tip: str | None = N
     readings stay in the plan (its target columns are not needed); ``targets``: a targets YAML
     (placements in the tip frame; ``known``, ``std``).
     """
-    from iwr_calib.plan.job import check_outputs, output_paths, write_side_files
+    from iwr_calib.plan.outputs import check_outputs, output_paths, write_side_files
     from iwr_calib.plan.serial_campaign import plan_serial_poses
     from iwr_calib.plan.serial_problem import parse_serial_region
     from iwr_calib.serial.calibration import SERIAL_MODELS

@@ -238,7 +238,7 @@ def write_serial_report(calibration_path, *, data=None, out_dir, force: bool = F
     vectors are drawn this many times their length.  Raises :class:`~iwr_calib.errors.UserError` subclasses.
     """
     from iwr_calib.present.animation import Target
-    from iwr_calib.present.report import VIEW_NAME, heading, identification_data, prepare_outputs, view_section
+    from iwr_calib.present.report_files import VIEW_NAME, heading, identification_data, prepare_outputs, view_section
     from iwr_calib.serial.calfile import load_serial_calibration
     from iwr_calib.serial.validation import target_before_after
 
