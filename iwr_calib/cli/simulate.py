@@ -23,6 +23,11 @@ def add(sub) -> None:
     s.add_argument("--position-only", action="store_true",
                    help="serial robots: measure the tip position only (x1,y1,z1; default: the full pose)")
     s.add_argument("--truth", help="serial robots with --out FILE.csv: where to write the truth JSON")
+    s.add_argument("--targets", help="serial robots: a target YAML (docs/targets.md); its markers are measured "
+                                     "(columns xk,yk,zk[,qxk..qwk]) instead of the tip frame")
+    s.add_argument("--missing", type=float, default=None,
+                   help="serial robots with --targets: fraction of the target readings left empty (not seen), "
+                        "0 to 0.9 (default 0)")
     s.add_argument("--seed", type=count(0, "seed"), default=0)
     s.set_defaults(func=run)
 
@@ -42,13 +47,14 @@ def run(args) -> int:
                                     errors=args.errors, n_identification=args.poses,
                                     n_validation=args.validation_poses, noise=noise, noise_text=args.noise,
                                     leg_noise=leg_noise, position_only=args.position_only, truth=args.truth,
-                                    seed=args.seed, force=args.force)
+                                    seed=args.seed, force=args.force, targets=args.targets,
+                                    missing=0.0 if args.missing is None else args.missing)
         print("\n".join(sim.lines()))
         return 0
     from iwr_calib.measure.simulate import simulate_to_directory
 
     refuse_serial_options(tip=args.tip, truth=args.truth, position_only=args.position_only or None,
-                          model=args.model)
+                          model=args.model, targets=args.targets, missing=args.missing)
     n_validation = 25 if args.validation_poses is None else args.validation_poses
     rob, ex, files = simulate_to_directory(out_path(args.out), robot=args.robot, model=args.model, errors=args.errors,
                                       n_identification=args.poses, n_validation=n_validation,

@@ -221,8 +221,11 @@ def target_columns(numbers: list[int], kinds: list[str]) -> list[str]:
 
 
 def write_serial_csv(path, robot: SerialRobot, q, p: np.ndarray | None = None, R: np.ndarray | None = None, *,
-                     numbers: list[int] | None = None, force: bool = False, inputs=()):
-    """Write readings ``q (N, n_joints)`` and targets ``p (N, K, 3)`` [``R (N, K, 3, 3)``] (NaN = unseen), SI."""
+                     numbers: list[int] | None = None, kinds: list[str] | None = None, force: bool = False,
+                     inputs=()):
+    """Write readings ``q (N, n_joints)`` and targets ``p (N, K, 3)`` [``R (N, K, 3, 3)``] (NaN = unseen), SI.
+
+    ``kinds`` (point | frame per target) default: a frame where ``R`` has finite values."""
     from iwr_calib.measure.csv_table import write_table
 
     q = robot.check_q(q)
@@ -231,7 +234,8 @@ def write_serial_csv(path, robot: SerialRobot, q, p: np.ndarray | None = None, R
         p = np.asarray(p, dtype=float)
         K = p.shape[1]
         numbers = list(range(1, K + 1)) if numbers is None else list(numbers)
-        kinds = ["point" if R is None or not np.isfinite(R[:, k]).any() else "frame" for k in range(K)]
+        if kinds is None:
+            kinds = ["point" if R is None or not np.isfinite(R[:, k]).any() else "frame" for k in range(K)]
         for k in range(K):
             vals.append(p[:, k])
             if kinds[k] == "frame":

@@ -71,3 +71,28 @@ def simulate_serial(robot: SerialRobot, *, n_identification: int = 60, n_validat
     a, b = slice(0, n_identification), slice(n_identification, None)
     return SerialExperiment(robot=robot, theta_true=theta, base_true=B, model_true=m_true, q_id=q[a], T_id=meas[a],
                             q_va=q[b], T_va=meas[b], truth_id=T[a], truth_va=T[b], noise=noise)
+
+
+def observe_targets(T: np.ndarray, kinds, noise: Noise | None, missing: float,
+                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Measured targets of true target poses ``T (N, K, 4, 4)`` in M: ``p (N, K, 3)``, ``R (N, K, 3, 3)``.
+
+    Position noise ``noise.position`` (m, per coordinate in M); frames (``kinds[k] == "frame"``)
+    get rotation noise ``noise.rotation`` (rad, about the target's axes), points NaN rotations.
+    A seeded fraction ``missing`` of the readings is NaN (not seen); a row that would see none keeps
+    one (chosen at random), so slightly fewer than ``missing`` are unseen for few targets.
+    """
+    N, K = T.shape[:2]
+    sp, sr = (0.0, 0.0) if noise is None else (noise.position, noise.rotation)
+    p = T[:, :, :3, 3] + sp * rng.standard_normal((N, K, 3))
+    R = np.full((N, K, 3, 3), np.nan)
+    for k, kind in enumerate(kinds):
+        if kind == "frame":
+            R[:, k] = T[:, k, :3, :3] @ se3.exp3(sr * rng.standard_normal((N, 3)))
+    if missing > 0:
+        hide = rng.random((N, K)) < missing
+        none_seen = np.flatnonzero(hide.all(axis=1))
+        hide[none_seen, rng.integers(0, K, len(none_seen))] = False
+        p[hide] = np.nan
+        R[hide] = np.nan
+    return p, R
