@@ -67,6 +67,14 @@ TARGETS: dict[str, list[str]] = {
     "iwr_calib/bayes/diagnostics.py": ["tests/test_mcmc*.py", "tests/test_bayes_diagnostics.py"],
     "iwr_calib/bayes/posterior.py": ["tests/test_mcmc*.py"],
     "iwr_calib/bayes/target.py": ["tests/test_mcmc*.py"],
+    # added 2026-12-19: the serial family, the planning engine, the carriage, show
+    "iwr_calib/serial/priors.py": ["tests/test_serial_priors.py"],
+    "iwr_calib/serial/calschema.py": ["tests/test_serial_hostile.py"],
+    "iwr_calib/deploy/serial_compensate.py": ["tests/test_serial_compensate.py"],
+    "iwr_calib/deploy/serial_poses.py": ["tests/test_plan_serial.py"],
+    "iwr_calib/plan/engine.py": ["tests/test_plan.py"],
+    "iwr_calib/deploy/carriage.py": ["tests/test_compensate.py"],
+    "iwr_calib/present/show.py": ["tests/test_cli.py"],
 }
 
 COMPARE_SWAP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt, ast.Eq: ast.NotEq,
@@ -224,7 +232,11 @@ def copy_repo(dst: Path) -> None:
                            text=True, check=True).stdout.split()
     for f in files:
         s = ROOT / f
-        if s.is_file():
+        if s.is_symlink():   # the package-data links (iwr_calib/_robots -> ../robots): keep them links
+            d = dst / f
+            d.parent.mkdir(parents=True, exist_ok=True)
+            d.symlink_to(os.readlink(s))
+        elif s.is_file():
             d = dst / f
             d.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(s, d)
