@@ -255,3 +255,23 @@ def test_real_executable_end_to_end(chain):
     assert proc.stderr == ""
     ba = json.loads(proc.stdout)
     assert ba["after"]["pos_rms_m"] < 3e-5
+
+
+def test_show_range_slack_is_one_micrometre():
+    """show accepts a reading up to 1e-6 (m or rad) outside its range, as the measurement reader does,
+    and refuses one further out; the unit in the message is rad for q3, q4 and m otherwise."""
+    from iwr_calib.errors import UserError
+    from iwr_calib.model.config import ACTUATED_JOINTS
+    from iwr_calib.present.show import check_ranges
+
+    ranges = {n: (0.0, 1.0) for n in ACTUATED_JOINTS}
+    for k, name in enumerate(ACTUATED_JOINTS):
+        for v, accepted in ((1.0 + 1e-6, True), (-1e-6, True), (1.0 + 2e-6, False), (-2e-6, False)):
+            r = np.full(10, 0.5)
+            r[k] = v
+            if accepted:
+                check_ranges(r, ranges)
+                continue
+            unit = "rad" if name in ("q3", "q4") else "m"
+            with pytest.raises(UserError, match=f"{name} = .* {unit} is outside its range"):
+                check_ranges(r, ranges)

@@ -256,3 +256,32 @@ def test_prediction_with_leg_reading_noise(robot):
         predicted.append(pb.predicted_rms(idx) ** 2)
     ratio = np.sqrt(np.sum(achieved) / np.sum(predicted))
     assert 0.7 < ratio < 1.3, ratio
+
+
+# ----------------------------------------------------------------------------- mutation-testing kills (docs/mutation-testing.md, run 3)
+def test_covariance_with_a_prior_in_closed_form():
+    """One parameter, 1-row blocks f_i, prior information P: white residuals give 1 / (sum f^2 + P);
+    residual variances c_i give the sandwich (sum f^2 c + P) / (sum f^2 + P)^2 (by hand)."""
+    from iwr_calib.plan.engine import DesignProblem
+
+    f = np.array([1.0, 2.0, 3.0])
+    c = np.array([0.5, 2.0, 1.5])
+    P = 4.0
+    G = np.array([[[1.0], [2.0], [2.0]]])                         # one held-out point, |G| = 3
+    common = dict(identifiability=None, idx=np.arange(1), scale=np.ones(1), F=f.reshape(3, 1, 1),
+                  Ff=np.zeros((0, 1, 1)), G=G, prior=np.array([[P]]))
+    white = DesignProblem(C=None, Cf=None, **common)
+    assert white.covariance(np.array([0, 2]))[0, 0] == pytest.approx(1 / (1 + 9 + P), rel=1e-12)
+    assert white.predicted_rms(np.array([0, 2])) == pytest.approx(3 / np.sqrt(14.0), rel=1e-12)
+    assert white.fixed_information()[0, 0] == pytest.approx(P, rel=1e-12)
+    sand = DesignProblem(C=c.reshape(3, 1, 1), Cf=np.zeros((0, 1, 1)), **common)
+    expect = (1 * 0.5 + 4 * 2.0 + 9 * 1.5 + P) / (1 + 4 + 9 + P) ** 2
+    assert sand.covariance(np.arange(3))[0, 0] == pytest.approx(expect, rel=1e-12)
+
+
+def test_exactly_the_minimum_number_of_poses_is_planned(robot):
+    """Full model: 54 identifiable parameters, 6 residuals per pose -> 54 / 6 = 9 poses at least."""
+    res = plan_poses(robot, 9, candidates=100, heldout=20, curve_points=0, n_random=2)
+    assert len(res.readings()) == 9 and np.isfinite(res.predicted_rms_m)
+    with pytest.raises(DataError, match="plan at least 9"):
+        plan_poses(robot, 8, candidates=100, heldout=20, curve_points=0)

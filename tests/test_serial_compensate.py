@@ -287,3 +287,19 @@ def test_position_of_a_second_target_round_trip(tmp_path, capsys):
     other = np.array([[float(r[c]) for c in ("x1", "y1", "z1")] for r in rows])
     assert rc == 0 and np.abs(back - p).max() < 1e-9
     assert np.linalg.norm(other - p, axis=1).min() > 0.01          # target 1 is elsewhere: the right frame moved
+
+
+def test_nominal_robot_takes_target_1_columns_as_the_tip(ur5, tmp_path, capsys):
+    """Without a calibration the nominal robot has one frame target, 1 = the tip: x1..qw1 columns
+    give back the readings that made the poses by plain Pinocchio forward kinematics."""
+    robot = ur5["robot"]
+    rng = np.random.default_rng(5)
+    q = robot.random_configurations(3, rng, margin=0.3)
+    q[:, 2] = np.where(np.abs(q[:, 2]) < 0.5, 1.0, q[:, 2])              # away from the stretched-arm singularity
+    T = plain_fk(robot.perturbed_model(robot.zero()), q, "tool0")
+    poses = write_poses(tmp_path / "poses.csv", T, joints=robot.joint_names, q0=q + rng.normal(0, 0.02, q.shape),
+                        columns=["x1", "y1", "z1", "qx1", "qy1", "qz1", "qw1"])
+    rc, out, err = run(capsys, "compensate", poses, "--robot", "ur5", "--tip", "tool0", "--out", tmp_path / "c.csv")
+    assert rc == 0, err
+    assert "compensated 3 of 3 target 1 poses" in out
+    np.testing.assert_allclose(commands(tmp_path / "c.csv", robot.joint_names), q, atol=1e-6, rtol=0)
