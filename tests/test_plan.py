@@ -274,6 +274,7 @@ def test_covariance_with_a_prior_in_closed_form():
     assert white.covariance(np.array([0, 2]))[0, 0] == pytest.approx(1 / (1 + 9 + P), rel=1e-12)
     assert white.predicted_rms(np.array([0, 2])) == pytest.approx(3 / np.sqrt(14.0), rel=1e-12)
     assert white.fixed_information()[0, 0] == pytest.approx(P, rel=1e-12)
+    assert white.prediction_weight()[0, 0] == pytest.approx(9.0, rel=1e-12)    # sum G^2 / 1 point
     sand = DesignProblem(C=c.reshape(3, 1, 1), Cf=np.zeros((0, 1, 1)), **common)
     expect = (1 * 0.5 + 4 * 2.0 + 9 * 1.5 + P) / (1 + 4 + 9 + P) ** 2
     assert sand.covariance(np.arange(3))[0, 0] == pytest.approx(expect, rel=1e-12)
@@ -285,3 +286,13 @@ def test_exactly_the_minimum_number_of_poses_is_planned(robot):
     assert len(res.readings()) == 9 and np.isfinite(res.predicted_rms_m)
     with pytest.raises(DataError, match="plan at least 9"):
         plan_poses(robot, 8, candidates=100, heldout=20, curve_points=0)
+
+
+def test_column_scales_are_rms_column_norms_per_pose():
+    """scaled_blocks: column norm / sqrt(n) by hand; 1 for a zero column."""
+    from iwr_calib.plan.engine import scaled_blocks
+
+    F = np.zeros((2, 2, 3))
+    F[0, :, 0], F[1, :, 0] = [3.0, 0.0], [0.0, 4.0]                 # column norm 5
+    F[1, 1, 1] = 2.0                                                # column norm 2
+    np.testing.assert_allclose(scaled_blocks(F, 4), [5 / 2, 2 / 2, 1.0], rtol=1e-12)

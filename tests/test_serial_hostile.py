@@ -600,12 +600,30 @@ def test_poses_file_units_and_trailing_empty_cells(w, tmp_path):
 
 
 def test_provenance_fields_may_be_null(w, tmp_path):
-    """The optional provenance block of a serial CAL.json: null fields (or a null block) load, and
+    """The optional provenance and prior blocks of a serial CAL.json: null fields (or a null block) load, and
     predict gives the same numbers as with the original file."""
     good = (w / "pred.csv").read_text()
-    for prov in ({"source": None, "sha256": None, "created": None}, None):
-        cal = _mutated(w, tmp_path, "provenance", prov)
+    cases = [("provenance", {"source": None, "sha256": None, "created": None}), ("provenance", None),
+             ("prior", {"scale": None, "std": None, "cross_validation": None}), ("prior", None)]
+    for field, prov in cases:
+        cal = _mutated(w, tmp_path, field, prov)
         out = tmp_path / "p.csv"
         rc, _, err = call("predict", w / "q.csv", "--calibration", cal, "--out", out, "--force")
         assert rc == 0, (prov, err)
         assert out.read_text() == good
+
+
+def test_every_optional_field_may_be_null(w, tmp_path):
+    """The schema's contract: an optional top-level field of a serial CAL.json may be null; predict
+    then gives the same numbers as with the original file."""
+    from iwr_calib.serial.calschema import SERIAL_CALIBRATION_SCHEMA
+
+    good = (w / "pred.csv").read_text()
+    names = sorted(SERIAL_CALIBRATION_SCHEMA.optional)
+    assert {"prior", "provenance", "identifiable", "noise", "base", "model", "method"} <= set(names)
+    for field in names:
+        cal = _mutated(w, tmp_path, field, None)
+        out = tmp_path / "p.csv"
+        rc, _, err = call("predict", w / "q.csv", "--calibration", cal, "--out", out, "--force")
+        assert rc == 0, (field, err)
+        assert out.read_text() == good, field

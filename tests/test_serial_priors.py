@@ -125,3 +125,26 @@ def test_tiago_default_beats_bound_on_fixed_splits(tmp_path, capsys):
     n_test = 3 * (len(body) - int(round(0.7 * len(body))))
     pooled = {k: np.sqrt(sum(v) / n_test) * 1e3 for k, v in sq.items()}
     assert pooled["default"] < TIAGO_BOUND_MM < pooled["none"], pooled
+
+
+def test_grouped_prior_std_is_1_mm_or_mrad_times_the_groups_scale():
+    """Default std 1 mm (placement translations), 1 mrad (placement rotations, revolute offsets),
+    times each group's scale; base and target parameters get none (inf)."""
+    from iwr_calib.serial.load import example_robot_urdf, load_serial
+    from iwr_calib.serial.priors import default_prior_std, grouped_prior_std
+
+    pytest.importorskip("example_robot_data")
+    robot = load_serial(str(example_robot_urdf("ur5")), "tool0")
+    got = grouped_prior_std(robot, {"translation": 2.0, "rotation": 0.5, "offset": np.inf})
+    plain = default_prior_std(robot, 3.0)
+    seen = set()
+    for i, p in enumerate(robot.parameters):
+        if p.element not in robot.joint_names:                  # base, targets
+            assert got[i] == np.inf and plain[i] == np.inf, p
+            continue
+        group = "offset" if p.kind == "offset" else "rotation" if p.axis.startswith("r") else "translation"
+        seen.add(group)
+        want = {"translation": 2e-3, "rotation": 0.5e-3, "offset": np.inf}[group]
+        assert got[i] == pytest.approx(want, rel=1e-12), p
+        assert plain[i] == pytest.approx(3e-3, rel=1e-12), p
+    assert seen == {"translation", "rotation", "offset"}

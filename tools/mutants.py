@@ -70,7 +70,7 @@ TARGETS: dict[str, list[str]] = {
     # added 2026-12-19: the serial family, the planning engine, the carriage, show
     "iwr_calib/serial/priors.py": ["tests/test_serial_priors.py"],
     "iwr_calib/serial/calschema.py": ["tests/test_serial_hostile.py"],
-    "iwr_calib/deploy/serial_compensate.py": ["tests/test_serial_compensate.py"],
+    "iwr_calib/deploy/serial_compensate.py": ["tests/test_serial_compensate.py", "tests/test_serial_hostile.py"],
     "iwr_calib/deploy/serial_poses.py": ["tests/test_serial_compensate.py", "tests/test_serial_hostile.py"],
     "iwr_calib/plan/engine.py": ["tests/test_plan.py", "tests/test_plan_serial.py"],
     "iwr_calib/deploy/carriage.py": ["tests/test_compensate.py"],
