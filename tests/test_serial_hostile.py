@@ -604,7 +604,8 @@ def test_provenance_fields_may_be_null(w, tmp_path):
     predict gives the same numbers as with the original file."""
     good = (w / "pred.csv").read_text()
     cases = [("provenance", {"source": None, "sha256": None, "created": None}), ("provenance", None),
-             ("prior", {"scale": None, "std": None, "cross_validation": None}), ("prior", None)]
+             ("prior", {"scale": None, "std": None, "cross_validation": None}), ("prior", None),
+             ("targets", [dict(json.loads((w / "cal.json").read_text())["targets"][0], std=[2e-5, 1e-4])])]
     for field, prov in cases:
         cal = _mutated(w, tmp_path, field, prov)
         out = tmp_path / "p.csv"
