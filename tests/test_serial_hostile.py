@@ -628,3 +628,19 @@ def test_every_optional_field_may_be_null(w, tmp_path):
         rc, _, err = call("predict", w / "q.csv", "--calibration", cal, "--out", out, "--force")
         assert rc == 0, (field, err)
         assert out.read_text() == good, field
+
+
+def test_prior_std_of_a_prismatic_offset_is_1_mm(tmp_path):
+    """default_prior_std: a prismatic joint's offset 1 mm, a revolute one's 1 mrad, times the scale."""
+    import numpy as np
+
+    from iwr_calib.serial.load import load_serial
+    from iwr_calib.serial.priors import default_prior_std
+
+    path = tmp_path / "slide.urdf"
+    path.write_text(urdf({2: {"kind": "prismatic", "axis": "1 0 0"}}))
+    robot = load_serial(str(path), "tool0")
+    s = default_prior_std(robot, 0.5)
+    offsets = {p.element: s[i] for i, p in enumerate(robot.parameters) if p.kind == "offset"}
+    assert robot.kinds[2] == "prismatic" and set(offsets) == {"j1", "j2", "j3"}
+    np.testing.assert_allclose([offsets["j1"], offsets["j2"], offsets["j3"]], [0.5e-3] * 3, rtol=1e-12)
