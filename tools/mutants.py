@@ -68,7 +68,7 @@ TARGETS: dict[str, list[str]] = {
     "iwr_calib/bayes/posterior.py": ["tests/test_mcmc*.py"],
     "iwr_calib/bayes/target.py": ["tests/test_mcmc*.py"],
     # added 2026-12-19: the serial family, the planning engine, the carriage, show
-    "iwr_calib/serial/priors.py": ["tests/test_serial_priors.py"],
+    "iwr_calib/serial/priors.py": ["tests/test_serial_priors.py", "tests/test_serial_hostile.py"],
     "iwr_calib/serial/calschema.py": ["tests/test_serial_hostile.py"],
     "iwr_calib/deploy/serial_compensate.py": ["tests/test_serial_compensate.py", "tests/test_serial_hostile.py"],
     "iwr_calib/deploy/serial_poses.py": ["tests/test_serial_compensate.py", "tests/test_serial_hostile.py"],
