@@ -9,7 +9,6 @@ sub-package, so a wheel would contain it.
 
 from __future__ import annotations
 
-import fnmatch
 import tomllib
 from pathlib import Path
 

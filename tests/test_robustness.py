@@ -9,7 +9,6 @@ are atomic, never overwrite an input, and overwrite an existing file only with `
 from __future__ import annotations
 
 import contextlib
-import copy
 import csv
 import dataclasses
 import errno
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from iwr_calib.cli import app as cli
@@ -34,7 +33,7 @@ from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.measure import wires as W
 from iwr_calib.model.config import CONFIG_DIR
-from iwr_calib.errors import ClosureError, ConfigError, DataError, InputError, UserError
+from iwr_calib.errors import ClosureError, ConfigError, DataError, InputError
 from iwr_calib.calibrate.identify import calibrate
 from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
 from iwr_calib.calibrate.objectives import Dataset

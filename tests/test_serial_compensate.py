@@ -32,17 +32,7 @@ from iwr_calib.serial.simulate import simulate_serial
 
 pytest.importorskip("example_robot_data")
 
-
-def run(capsys, *argv):
-    capsys.readouterr()
-    rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def read_csv(path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
+from test_serial_cli import read_csv, run  # noqa: E402  (the CLI helpers of the serial tests)
 
 
 def write_poses(path, T=None, p=None, joints=None, q0=None, columns=None, ids=True):

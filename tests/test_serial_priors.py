@@ -21,25 +21,15 @@ import numpy as np
 import pytest
 
 from iwr_calib.calibrate.objectives import Noise
-from iwr_calib.cli.app import main
 from iwr_calib.serial.csvdata import write_serial_csv
 from iwr_calib.serial.load import load_serial
 from iwr_calib.serial.simulate import simulate_serial
 
 pytest.importorskip("example_robot_data")
 
+from test_serial_cli import ok  # noqa: E402  (the CLI helper of the serial tests)
+
 DATA = Path(__file__).resolve().parents[1] / "data" / "figaroh"
-
-
-def ok(capsys, *argv) -> str:
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    assert rc == 0, err
-    return out
 
 
 def test_default_cross_validates_and_keeps_no_prior_on_clean_data(tmp_path, capsys):

@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import csv
 import html
 import json
 import math
@@ -28,31 +27,11 @@ from iwr_calib.cli.app import main
 
 pytest.importorskip("example_robot_data")
 
-from test_serial_cli import Chain  # noqa: E402  (the independent forward kinematics of the serial tests)
+from test_serial_cli import Chain, ok, run  # noqa: E402  (the independent forward kinematics and CLI helpers)
+from test_serial_cli import read_csv as rows_of  # noqa: E402
 
 SIGMA, SIGMA_ROT = 20e-6, 40e-6
 URL = re.compile(r"(?:https?|ftp|wss?):|(?:src|href)\s*=\s*[\"']?//", re.IGNORECASE)
-
-
-def run(capsys, *argv):
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def ok(capsys, *argv) -> str:
-    rc, out, err = run(capsys, *argv)
-    assert rc == 0, err
-    return out
-
-
-def rows_of(path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 def _poses(items) -> np.ndarray:

@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 
 import numpy as np
@@ -24,7 +23,8 @@ from iwr_calib.cli.app import main
 
 pytest.importorskip("example_robot_data")
 
-from test_serial_cli import Chain, _exp  # noqa: E402  (the independent forward kinematics)
+from test_serial_cli import Chain, _exp, ok, run  # noqa: E402  (the independent forward kinematics, CLI helpers)
+from test_serial_cli import read_csv as rows_of  # noqa: E402
 
 SIGMA = 20e-6
 YAML = """targets:
@@ -38,27 +38,6 @@ YAML = """targets:
     kind: point
     xyz: [0.0, -0.05, 0.05]
 """
-
-
-def run(capsys, *argv):
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def ok(capsys, *argv) -> str:
-    rc, out, err = run(capsys, *argv)
-    assert rc == 0, err
-    return out
-
-
-def rows_of(path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 def _cells(rows, cols) -> np.ndarray:

@@ -128,23 +128,16 @@ def declared_targets(geometry) -> tuple:
     return tuple(out)
 
 
-def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=()) -> DesiredPoses:
-    """Read a desired-pose file (format in the module docstring) into SI units.
-
-    ``keep``: carriage columns that must be present (they are held fixed by the caller).
-    ``targets``: the declared targets (:func:`declared_targets` of the geometry), if any.  Raises
-    :class:`~iwr_calib.errors.InputError` naming the file, row and column for any problem.
-    """
-    if units not in C.UNITS:
-        raise ValueError(f"units must be one of {C.UNITS}, got {units!r}")
-    src = os.fsdecode(os.fspath(path))
+def read_table(src: str, expected: str) -> tuple[int, list[str], list[str], dict[str, int], list]:
+    """The header and rows of a poses file (both families): ``(header line number, header cells,
+    column names (stripped), {name: column index}, [(line, cells), ...])``; :class:`InputError` for an empty file, a header
+    without rows or a column named twice (``expected`` names the header in the message)."""
     text = read_input_text(src, limit=MAX_BYTES)
-    if not text.strip():
-        raise InputError(f"{src}: the file is empty; expected a header line (x,y,z,qx,qy,qz,qw[,q1..q4]) and rows")
-    records = iter(C._records(src, io.StringIO(text, newline=""), C._sniff_delimiter(src, text)))
+    records = iter(C._records(src, io.StringIO(text, newline=""), C._sniff_delimiter(src, text))) \
+        if text.strip() else iter(())
     first = next(records, None)
-    if first is None:   # only separators
-        raise InputError(f"{src}: the file is empty; expected a header line (x,y,z,qx,qy,qz,qw[,q1..q4]) and rows")
+    if first is None:   # empty, or only separators
+        raise InputError(f"{src}: the file is empty; expected a header line ({expected}) and rows")
     header_line, header = first
     body = list(records)
     if not body:
@@ -155,6 +148,20 @@ def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=(
         if name in seen and name:
             raise InputError(f"{src}: header: column {name!r} appears twice (columns {seen[name] + 1} and {j + 1})")
         seen[name] = j
+    return header_line, header, names, seen, body
+
+
+def read_poses(path, *, units: str = "si", keep: tuple[str, ...] = (), targets=()) -> DesiredPoses:
+    """Read a desired-pose file (format in the module docstring) into SI units.
+
+    ``keep``: carriage columns that must be present (they are held fixed by the caller).
+    ``targets``: the declared targets (:func:`declared_targets` of the geometry), if any.  Raises
+    :class:`~iwr_calib.errors.InputError` naming the file, row and column for any problem.
+    """
+    if units not in C.UNITS:
+        raise ValueError(f"units must be one of {C.UNITS}, got {units!r}")
+    src = os.fsdecode(os.fspath(path))
+    header_line, header, names, seen, body = read_table(src, "x,y,z,qx,qy,qz,qw[,q1..q4]")
     k, cols, placement, target = _pose_columns(src, names, targets)
     present_q = [c for c in CARRIAGE if c in seen]
     for c in keep:

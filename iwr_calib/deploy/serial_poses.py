@@ -22,22 +22,19 @@ prismatic joints are millimetres, revolute and continuous joints degrees.
 
 from __future__ import annotations
 
-import io
 import os
 import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from iwr_calib.deploy.poses import read_table
 from iwr_calib.errors import InputError
-from iwr_calib.files import read_input_text
 from iwr_calib.measure import csvio as C
 from iwr_calib.model import se3
 
 _POS, _ROT = ("x", "y", "z"), ("qx", "qy", "qz", "qw")
 _GROUP = re.compile(r"(x|y|z|qx|qy|qz|qw)([1-9][0-9]*)?")
-#: Largest pose file read (bytes).
-MAX_BYTES = 64 * 2**20
 
 
 @dataclass
@@ -107,21 +104,7 @@ def read_serial_poses(path, robot, *, units: str = "si", numbers=(1,), kinds=("f
     if units not in C.UNITS:
         raise InputError(f"{path}: unknown units {units!r} (si or mm-deg)")
     src = os.fsdecode(os.fspath(path))
-    text = read_input_text(src, limit=MAX_BYTES)
-    records = iter(C._records(src, io.StringIO(text, newline=""), C._sniff_delimiter(src, text)))
-    first = next(records, None)
-    if first is None:
-        raise InputError(f"{src}: the file is empty; expected a header line (x,y,z[,qx,qy,qz,qw]) and rows")
-    header_line, header = first
-    body = list(records)
-    if not body:
-        raise InputError(f"{src}: the file has a header line but no data rows")
-    names = [c.strip() for c in header]
-    seen: dict[str, int] = {}
-    for j, name in enumerate(names):
-        if name in seen and name:
-            raise InputError(f"{src}: header: column {name!r} appears twice (columns {seen[name] + 1} and {j + 1})")
-        seen[name] = j
+    header_line, header, names, seen, body = read_table(src, "x,y,z[,qx,qy,qz,qw]")
     k, cols = _group(src, names, list(numbers), list(kinds))
     joints = [j for j in robot.joint_names if j in seen]
     if joints and len(joints) < robot.n_joints:
