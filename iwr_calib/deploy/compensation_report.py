@@ -26,7 +26,8 @@ MM = 1e3
 LEG_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
 
-def _stats(x: np.ndarray) -> tuple[float | None, float | None]:
+def rms_max(x: np.ndarray) -> tuple[float | None, float | None]:
+    """RMS and max |x| of the finite entries (None, None when there is none)."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     if not x.size:
@@ -64,8 +65,8 @@ def compensation_summary(nominal: Geometry, calibrated: Geometry, q: np.ndarray,
     table: dict = {"n_poses": int(len(q)), "n_closed": int(np.count_nonzero(fk.converged)),
              "nominal_registered": bool(register and legs is not None)}
     for key, x in (("leg_correction", corr), ("nominal_commands_pos", dp)):
-        table[f"{key}_rms_m"], table[f"{key}_max_m"] = _stats(x)
-    table["nominal_commands_rot_rms_rad"], table["nominal_commands_rot_max_rad"] = _stats(dr)
+        table[f"{key}_rms_m"], table[f"{key}_max_m"] = rms_max(x)
+    table["nominal_commands_rot_rms_rad"], table["nominal_commands_rot_max_rad"] = rms_max(dr)
     table["per_pose"] = [{"pose": i + 1, "leg_correction_m": [float(v) for v in corr[i]],
                           "position_error_m": None if not np.isfinite(dp[i]) else float(dp[i]),
                           "rotation_error_rad": None if not np.isfinite(dr[i]) else float(dr[i])}
@@ -74,10 +75,19 @@ def compensation_summary(nominal: Geometry, calibrated: Geometry, q: np.ndarray,
 
 
 def _figure(corr: np.ndarray, dp: np.ndarray):
+    return correction_figure(dp, corr * MM, [f"l{i + 1}" for i in range(6)], list(LEG_COLORS[:6]),
+                             "leg correction (mm)", "Calibrated minus nominal leg commands")
+
+
+def correction_figure(dp: np.ndarray, corr_display: np.ndarray, labels: list[str], colors: list[str],
+                      ylabel: str, title: str):
+    """The compensation page's figure (both families): the predicted position error of sending the
+    nominal commands (``dp`` in m, shown in mm) above the per-joint corrections, already in display
+    units (``corr_display`` ``(n, k)``), one bar group per validation pose."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    n = len(dp)
+    n, k = corr_display.shape
     fig = Figure(figsize=(max(6.0, 0.35 * n + 2), 5.5), layout="constrained")
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
@@ -85,13 +95,13 @@ def _figure(corr: np.ndarray, dp: np.ndarray):
     ax1.bar(x, np.nan_to_num(dp) * MM, color="#c44e52")
     ax1.set_ylabel("position error (mm)")
     ax1.set_title("Predicted error of sending nominal commands")
-    w = 0.8 / 6
-    for i in range(6):
-        ax2.bar(x - 0.4 + w * (i + 0.5), corr[:, i] * MM, width=w, color=LEG_COLORS[i], label=f"l{i + 1}")
+    w = 0.8 / k
+    for i in range(k):
+        ax2.bar(x - 0.4 + w * (i + 0.5), np.nan_to_num(corr_display[:, i]), width=w, color=colors[i], label=labels[i])
     ax2.axhline(0.0, color="#444444", lw=0.6)
-    ax2.set_ylabel("leg correction (mm)")
+    ax2.set_ylabel(ylabel)
     ax2.set_xlabel("validation pose")
-    ax2.set_title("Calibrated minus nominal leg commands")
-    ax2.legend(ncol=6, fontsize="small", loc="upper right")
+    ax2.set_title(title)
+    ax2.legend(ncol=min(k, 7), fontsize="small", loc="upper right")
     ax2.set_xticks(x if n <= 40 else x[:: max(1, n // 20)])
     return fig

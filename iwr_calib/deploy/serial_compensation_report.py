@@ -19,29 +19,17 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from iwr_calib.deploy.compensation_report import correction_figure, rms_max
 from iwr_calib.deploy.serial_ik import serial_ik
+from iwr_calib.model import se3
 
 MM = 1e3
 MDEG = np.rad2deg(1.0) * 1e3
 
 
-def _stats(x: np.ndarray) -> tuple[float | None, float | None]:
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if not x.size:
-        return None, None
-    return float(np.sqrt(np.mean(x ** 2))), float(np.max(np.abs(x)))
-
-
 def frame_poses(robot, model: pin.Model, q: np.ndarray, frame: str) -> np.ndarray:
     """Poses ``(N, 4, 4)`` in M of ``frame`` of ``model`` at readings ``q (N, n_joints)``."""
-    qc = robot.configuration(q)
-    data, fid = model.createData(), model.getFrameId(frame)
-    out = np.empty((len(qc), 4, 4))
-    for i, x in enumerate(qc):
-        pin.forwardKinematics(model, data, x)
-        out[i] = pin.updateFramePlacement(model, data, fid).homogeneous
-    return out
+    return robot.frame_poses(robot.configuration(q), model, [model.getFrameId(frame)])[:, 0]
 
 
 def serial_compensation_summary(robot, calibrated: pin.Model, nominal: pin.Model, q: np.ndarray, *,
@@ -76,14 +64,14 @@ def serial_compensation_summary(robot, calibrated: pin.Model, nominal: pin.Model
         dp[ok] = np.linalg.norm(X[:, :3, 3] - want, axis=1)
         if not position_only:
             Rd = np.asarray(T_desired, dtype=float)[ok, :3, :3]
-            dr[ok] = [np.linalg.norm(pin.log3(a.T @ b)) for a, b in zip(X[:, :3, :3], Rd)]
-    stats = [_stats(corr[:, k]) for k in range(nj)]
+            dr[ok] = se3.rotation_error(X[:, :3, :3], Rd)
+    stats = [rms_max(corr[:, k]) for k in range(nj)]
     table: dict = {"n_poses": int(n), "n_solved": int(np.count_nonzero(ok)), "frame": frame,
                    "joints": list(robot.joint_names), "units": ["rad" if a else "m" for a in angular],
                    "joint_correction_rms": [s[0] for s in stats], "joint_correction_max": [s[1] for s in stats]}
-    table["nominal_commands_pos_rms_m"], table["nominal_commands_pos_max_m"] = _stats(dp)
+    table["nominal_commands_pos_rms_m"], table["nominal_commands_pos_max_m"] = rms_max(dp)
     table["nominal_commands_rot_rms_rad"], table["nominal_commands_rot_max_rad"] = \
-        (None, None) if position_only else _stats(dr)
+        (None, None) if position_only else rms_max(dr)
     table["per_pose"] = [{"pose": i + 1, "solved": bool(ok[i]),
                           "correction": [None if not np.isfinite(v) else float(v) for v in corr[i]],
                           "position_error_m": None if not np.isfinite(dp[i]) else float(dp[i]),
@@ -93,26 +81,7 @@ def serial_compensation_summary(robot, calibrated: pin.Model, nominal: pin.Model
 
 
 def _figure(corr: np.ndarray, dp: np.ndarray, angular: np.ndarray, names: list[str]):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    n, nj = corr.shape
-    fig = Figure(figsize=(max(6.0, 0.35 * n + 2), 5.5), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
-    x = np.arange(1, n + 1)
-    ax1.bar(x, np.nan_to_num(dp) * MM, color="#c44e52")
-    ax1.set_ylabel("position error (mm)")
-    ax1.set_title("Predicted error of sending nominal commands")
-    w = 0.8 / nj
-    scaled = np.where(angular, MDEG, MM) * np.nan_to_num(corr)
-    colors = [f"C{k % 10}" for k in range(nj)]
-    for k in range(nj):
-        ax2.bar(x - 0.4 + w * (k + 0.5), scaled[:, k], width=w, color=colors[k], label=names[k])
-    ax2.axhline(0.0, color="#444444", lw=0.6)
-    ax2.set_ylabel("joint correction (mdeg" + (", mm for prismatic)" if not angular.all() else ")"))
-    ax2.set_xlabel("validation pose")
-    ax2.set_title("Calibrated minus nominal joint commands")
-    ax2.legend(ncol=min(nj, 7), fontsize="small", loc="upper right")
-    ax2.set_xticks(x if n <= 40 else x[:: max(1, n // 20)])
-    return fig
+    nj = corr.shape[1]
+    return correction_figure(dp, np.where(angular, MDEG, MM) * corr, names, [f"C{k % 10}" for k in range(nj)],
+                             "joint correction (mdeg" + (", mm for prismatic)" if not angular.all() else ")"),
+                             "Calibrated minus nominal joint commands")

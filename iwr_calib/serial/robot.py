@@ -306,12 +306,17 @@ class SerialRobot:
         qc = self.configuration(q)
         if model is None:
             model = self.perturbed_model(self.zero() if theta is None else theta, base)
-        ids = self._target_ids(model) + ([self.tool_id] if tip else [])
+        return self.frame_poses(qc, model, self._target_ids(model) + ([self.tool_id] if tip else []))
+
+    @staticmethod
+    def frame_poses(qc: np.ndarray, model: pin.Model, frame_ids: list[int]) -> np.ndarray:
+        """Poses ``(N, K, 4, 4)`` in M of the frames ``frame_ids`` of ``model`` at Pinocchio
+        configurations ``qc (N, nq)`` (:meth:`configuration` of the readings)."""
         data = model.createData()
-        out = np.empty((len(qc), len(ids), 4, 4))
+        out = np.empty((len(qc), len(frame_ids), 4, 4))
         for i in range(len(qc)):
             pin.forwardKinematics(model, data, qc[i])
-            for k, f in enumerate(ids):
+            for k, f in enumerate(frame_ids):
                 out[i, k] = pin.updateFramePlacement(model, data, f).homogeneous
         return out
 
