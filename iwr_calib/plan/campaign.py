@@ -10,7 +10,7 @@ Seeded: the same arguments give the same plan.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,7 +18,7 @@ import numpy as np
 from iwr_calib.errors import UserError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise
 from iwr_calib.model.workspace import Configurations, WorkspaceLimits
-from iwr_calib.plan.engine import PLAN_CRITERIA, finite as _finite, run_campaign, summary_lines
+from iwr_calib.plan.engine import PLAN_CRITERIA, PlanOutcome, finite as _finite, run_campaign, summary_lines
 from iwr_calib.plan.problem import Problem, build_problem, candidate_configurations, hexapod_condition
 
 if TYPE_CHECKING:
@@ -27,8 +27,8 @@ if TYPE_CHECKING:
 __all__ = ["PLAN_CRITERIA", "PlanResult", "plan_poses"]
 
 
-@dataclass
-class PlanResult:
+@dataclass(kw_only=True)
+class PlanResult(PlanOutcome):
     """A planned campaign of the IWR (SI units; accuracies are RMS tool-position errors in m)."""
 
     family = "hybrid"                    # the robot family (class attribute; serial plans: "serial")
@@ -36,18 +36,6 @@ class PlanResult:
     robot: Robot
     problem: Problem
     configurations: Configurations       # kept (fixed) poses first, then the planned ones
-    n_fixed: int
-    chosen: np.ndarray                   # candidate indices of the planned poses
-    criterion: str
-    criterion_value: float
-    predicted_rms_m: float
-    random_rms_m: list[float]            # predicted accuracy of random sets of the same size
-    curve: list[dict] = field(default_factory=list)
-    settings: dict = field(default_factory=dict)
-
-    @property
-    def random_median_m(self) -> float:
-        return float(np.median(self.random_rms_m)) if self.random_rms_m else float("nan")
 
     def readings(self) -> np.ndarray:
         """``(N, 10)``: q1..q4, l1..l6 of every pose of the plan."""

@@ -114,6 +114,26 @@ def scaled_blocks(F: np.ndarray, n: int) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- the campaign
+@dataclass(kw_only=True)
+class PlanOutcome:
+    """The family-independent part of a planned campaign (accuracies: RMS position errors in m);
+    :class:`~iwr_calib.plan.campaign.PlanResult` (IWR) and
+    :class:`~iwr_calib.plan.serial_campaign.SerialPlanResult` add the robot, the problem and the poses."""
+
+    n_fixed: int                         # kept (fixed) poses, first in the plan
+    chosen: np.ndarray                   # candidate indices of the planned poses
+    criterion: str
+    criterion_value: float
+    predicted_rms_m: float
+    random_rms_m: list[float]            # predicted accuracy of random sets of the same size
+    curve: list[dict] = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def random_median_m(self) -> float:
+        return float(np.median(self.random_rms_m)) if self.random_rms_m else float("nan")
+
+
 @dataclass
 class Campaign:
     """What :func:`run_campaign` chose and predicted (accuracies: RMS position errors in m)."""

@@ -9,39 +9,27 @@ arguments give the same plan.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
 from iwr_calib.errors import UserError
-from iwr_calib.plan.engine import PLAN_CRITERIA, finite, run_campaign, summary_lines
+from iwr_calib.plan.engine import PLAN_CRITERIA, PlanOutcome, finite, run_campaign, summary_lines
 from iwr_calib.plan.serial_problem import SerialProblem, build_serial_problem, serial_candidates, serial_ranges
 from iwr_calib.serial.robot import SerialRobot
 
 __all__ = ["SerialPlanResult", "plan_serial_poses"]
 
 
-@dataclass
-class SerialPlanResult:
+@dataclass(kw_only=True)
+class SerialPlanResult(PlanOutcome):
     """A planned campaign of a serial robot (SI: rad, m; accuracies are RMS target-position errors in m)."""
 
     family = "serial"                    # the robot family (class attribute; IWR plans: "hybrid")
     robot: SerialRobot
     problem: SerialProblem
     q: np.ndarray                        # (N, n_joints): kept (fixed) poses first, then the planned ones
-    n_fixed: int
-    chosen: np.ndarray                   # candidate indices of the planned poses
-    criterion: str
-    criterion_value: float
-    predicted_rms_m: float
-    random_rms_m: list[float]            # predicted accuracy of random sets of the same size
-    curve: list[dict] = field(default_factory=list)
-    settings: dict = field(default_factory=dict)
-
-    @property
-    def random_median_m(self) -> float:
-        return float(np.median(self.random_rms_m)) if self.random_rms_m else float("nan")
 
     @property
     def n(self) -> int:
