@@ -30,6 +30,7 @@ import numpy as np
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
 from iwr_calib.errors import UserError
 from iwr_calib.plan.engine import DesignProblem, scaled_blocks
+from iwr_calib.plan.region import parse_limits
 from iwr_calib.serial.robot import SerialRobot
 
 SERIAL_REGION_HELP = ("comma-separated NAME=VALUE (hold joint NAME at VALUE), NAME=LO:HI (limit it to [LO, HI]) "
@@ -45,33 +46,11 @@ def serial_ranges(robot: SerialRobot) -> dict[str, tuple[float, float]]:
 
 def parse_serial_region(text: str | None, robot: SerialRobot) -> dict[str, tuple[float, float]]:
     """``--exclude`` for a serial robot as ``{joint: (lo, hi)}`` inside :func:`serial_ranges` (SI)."""
-    ranges = serial_ranges(robot)
-    out: dict[str, tuple[float, float]] = {}
-    if text is None or not text.strip():
-        return out
-    for item in text.split(","):
-        item = item.strip()
-        name, _, value = (x.strip() for x in item.partition("="))
-        if name not in ranges:
-            raise UserError(f"--exclude {item!r}: {name!r} is not a moving joint of {robot.name!r} "
-                            f"({', '.join(robot.joint_names)}); {SERIAL_REGION_HELP}")
-        try:
-            if not value:
-                lo = hi = 0.0
-            elif ":" in value:
-                lo, hi = (float(x) for x in value.split(":"))
-            else:
-                lo = hi = float(value)
-        except ValueError:
-            raise UserError(f"--exclude {item!r}: {SERIAL_REGION_HELP}") from None
-        r_lo, r_hi = ranges[name]
-        if not (np.isfinite(lo) and np.isfinite(hi) and r_lo <= lo <= hi <= r_hi):
-            raise UserError(f"--exclude {item!r}: [{lo:g}, {hi:g}] is not inside the range of {name} "
-                            f"[{r_lo:g}, {r_hi:g}] (SI: rad, m)")
-        if name in out:
-            raise UserError(f"--exclude: {name} given twice")
-        out[name] = (lo, hi)
-    return out
+    return parse_limits(text, serial_ranges(robot), hold=lambda name: 0.0, help_text=SERIAL_REGION_HELP,
+                        units="rad, m",
+                        unknown=lambda item, name: f"--exclude {item!r}: {name!r} is not a moving joint of "
+                                                   f"{robot.name!r} ({', '.join(robot.joint_names)}); "
+                                                   f"{SERIAL_REGION_HELP}")
 
 
 def serial_candidates(robot: SerialRobot, n: int, rng: np.random.Generator, region: dict | None = None) -> np.ndarray:
