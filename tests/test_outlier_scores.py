@@ -10,6 +10,8 @@ through the block-deletion identity, for the pose kept in the full fit.
 from __future__ import annotations
 
 import numpy as np
+
+from iwr_calib.calibrate.problem import ModelProblem
 import pytest
 from scipy.optimize import least_squares
 
@@ -77,7 +79,7 @@ def _loo_standardized(obj, em, idx, i):
 def test_left_out_score_is_the_leave_one_out_prediction_error(setup, i):
     em, obj, idx = setup
     th, keep, t = _loo_standardized(obj, em, idx, i)
-    z, r, sigma = I._outlier_scores(obj, em, idx, th, keep)
+    z, r, sigma = I._outlier_scores(ModelProblem(obj, em), idx, th, keep)
     assert z[i] * sigma == pytest.approx(np.max(np.abs(t)), rel=1e-6)
     assert sigma >= I._OUTLIER_SIGMA_FLOOR
     if i == BAD:
@@ -91,7 +93,7 @@ def test_kept_score_equals_the_left_out_one(setup):
     em, obj, idx = setup
     n = obj.data.n
     th_all = _fit(obj, em, idx, np.ones(n, dtype=bool))
-    z, r, sigma = I._outlier_scores(obj, em, idx, th_all, np.ones(n, dtype=bool))
+    z, r, sigma = I._outlier_scores(ModelProblem(obj, em), idx, th_all, np.ones(n, dtype=bool))
     # plain-numpy kept-pose standardization at the full fit, and the robust scale of all poses
     k = obj.per_pose
     J = obj.jacobian(em, th_all)[:, idx]

@@ -26,6 +26,7 @@ from iwr_calib.bayes.correlation import analyze_correlation, compare_with_null_s
 from iwr_calib.bayes.options import check_chains_and_samples
 from iwr_calib.calibrate.identify import Calibration, _Fitter, error_model_of
 from iwr_calib.calibrate.objectives import Dataset, Objective
+from iwr_calib.calibrate.problem import ModelProblem, Problem
 from iwr_calib.calibrate.presets import tolerances
 
 logger = logging.getLogger(__name__)
@@ -36,22 +37,22 @@ class PosteriorResiduals:
     parameters held at ``base``.  A plain picklable object, so ``workers`` (processes, Dask) can
     evaluate it elsewhere."""
 
-    def __init__(self, obj: Objective, fitter: _Fitter, base: np.ndarray) -> None:
-        self.obj, self.fitter, self.base = obj, fitter, np.asarray(base, dtype=float)
+    def __init__(self, problem: Problem, fitter: _Fitter, base: np.ndarray) -> None:
+        self.problem, self.fitter, self.base = problem, fitter, np.asarray(base, dtype=float)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
-        return self.obj.residuals(self.fitter.em.geometry(self.fitter.full(np.atleast_2d(X), self.base)))
+        return self.problem.residuals(self.fitter.full(np.atleast_2d(X), self.base))
 
 
 def posterior_problem(cal: Calibration, data: Dataset, parameters: str = "identifiable"):
     """``(residuals_fn, theta0, cov0, index, names, J)`` for sampling a calibration's posterior."""
     em = error_model_of(cal)
-    obj = Objective(data, cal.objective, cal.noise)
+    problem = ModelProblem(Objective(data, cal.objective, cal.noise), em)
     idx = cal.identifiability.identifiable if parameters == "identifiable" else list(range(em.n))
-    fitter = _Fitter(obj, em, idx)
+    fitter = _Fitter(problem, idx)
     theta0 = cal.theta[idx]
-    J = obj.jacobian(em, cal.theta)[:, idx]
-    residuals = PosteriorResiduals(obj, fitter, cal.theta)
+    J = problem.jacobian(cal.theta)[:, idx]
+    residuals = PosteriorResiduals(problem, fitter, cal.theta)
 
     # known noise (sigma = 1 in weighted units): the linearised posterior covariance is (J^T J)^-1
     cov0 = np.linalg.inv(J.T @ J) if parameters == "identifiable" else None

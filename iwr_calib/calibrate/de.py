@@ -101,17 +101,18 @@ class PopulationCost:
     """
 
     def __init__(self, fitter: _Fitter, theta0: np.ndarray):
-        self.obj, self.em, self.idx, self.theta0 = fitter.obj, fitter.em, fitter.idx, np.asarray(theta0)
+        self.problem, self.idx, self.theta0 = fitter.problem, fitter.idx, np.asarray(theta0)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         X = np.atleast_2d(X)
         th = np.array(np.broadcast_to(self.theta0, (len(X),) + self.theta0.shape), dtype=float)
         th[:, self.idx] = X
-        r = self.obj.residuals(self.em.geometry(th))
+        r = self.problem.residuals(th)
         return np.sum(r * r, axis=-1)
 
 
-def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None):
+def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None, *, em: EM.ErrorModel,
+        kind: str, noise):
     """Differential evolution on the kept parameters, optionally in whitened coordinates.
 
     Whitening: with ``J0 = U diag(s) V^T`` the weighted-residual Jacobian at the start, DE
@@ -119,7 +120,8 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
     the linearised residuals by one sigma, so the long thin valleys of correlated parameters
     become round.  The z-box is the bounding box of the image of the x-box.
     """
-    em, idx = fitter.em, fitter.idx
+    idx = fitter.idx
+    problem = fitter.problem
     scale = em.scales()[idx]
     bound = thesis_bounds(em) / em.scales() if isinstance(opts.bound, str) else np.asarray(opts.bound, dtype=float)
     if bound.ndim and bound.shape[0] == em.n and em.n != len(idx):
@@ -129,17 +131,17 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
     half_x = bound * scale
     D = len(idx)
     if opts.whiten:
-        J0 = fitter.obj.jacobian(em, theta0)[:, idx]
+        J0 = problem.jacobian(theta0)[:, idx]
         _, sv, Vt = np.linalg.svd(J0, full_matrices=False)
         sv = np.maximum(sv, sv[0] * 1e-12)
         M = Vt.T / sv                                   # x = x0 + M z
         half_z = np.abs(sv[:, None] * Vt) @ half_x
-        if fitter.obj.kind == "forward":
+        if kind == "forward":
             # forward kinematics of far-off members do not close (and cost 50 Newton steps each):
             # keep the box a few times around the linearised optimum z* = -U^T r0 of the start,
             # which the closed-form registration puts within the robot's errors
             U = J0 @ M
-            r0 = fitter.obj.residuals(em.geometry(theta0))
+            r0 = problem.residuals(theta0)
             half_z = np.minimum(half_z, 3.0 * np.abs(U.T @ r0) + 3.0)
         lo, hi = -half_z, half_z
     else:
@@ -160,9 +162,8 @@ def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, his
 
     gen = [0]
     t0 = time.perf_counter()
-    obj = fitter.obj
     # weighted cost -> the thesis' SS in m^2 (inverse objective: residuals are leg errors / sigma_leg)
-    ss_scale = obj.noise.leg ** 2 if (opts.stop_ss is not None and obj.kind == "inverse") else None
+    ss_scale = noise.leg ** 2 if (opts.stop_ss is not None and kind == "inverse") else None
 
     def callback(intermediate_result):
         gen[0] += 1

@@ -31,10 +31,13 @@ from iwr_calib.model.geometry import Geometry
 from iwr_calib.calibrate.identifiability import Identifiability, analyse
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise, Objective
 
+from iwr_calib.calibrate.engine import fit_problem
 from iwr_calib.calibrate.fitter import LARGE, _factor, _Fitter  # noqa: E402,F401  (re-exported)
+from iwr_calib.calibrate.objectives import pose_residuals_physical
 from iwr_calib.calibrate.outliers import (  # noqa: E402,F401  (re-exported)
     _OUTLIER_SIGMA_FLOOR, _find_outliers, _find_outliers_large, _outlier_scores, _robust_scale, _scores_large,
 )
+from iwr_calib.calibrate.problem import ModelProblem
 
 METHODS = ("lm", "de", "de+lm", "mcmc")
 
@@ -174,25 +177,6 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
     return ident, kind, unclosed
 
 
-def _pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
-    """Per-pose residuals in physical units (m, rad), ``(N, per_pose)``."""
-    rr = r.reshape(obj.data.n, obj.per_pose).copy()
-    if obj.data.targets is not None:
-        j = 0
-        for tg in obj.data.targets.targets:
-            rr[:, j:j + 3] *= obj.noise.position
-            if tg.kind == "frame":
-                rr[:, j + 3:j + 6] *= obj.noise.rotation
-            j += tg.dim
-        return rr
-    if obj.kind == "inverse":
-        return rr * obj.noise.leg
-    rr[:, :3] *= obj.noise.position
-    if obj.per_pose == 6:
-        rr[:, 3:] *= obj.noise.rotation
-    return rr
-
-
 def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "auto", method: str = "lm",
               noise: Noise = LASER_TRACKER, register: str | bool = "auto", loss: str = "linear",
               reject_outliers: bool = True, outlier_threshold: float = 6.0, de: DEOptions | None = None,
@@ -226,7 +210,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     if data.n > LARGE:
         # the n x n triangular factor of J carries its singular values and right vectors: no
         # (m x n) Jacobian in memory, cost linear in the poses
-        ident = analyse(_factor(obj, em, theta, np.arange(em.n)), em.parameters, rtol=rtol, fixed=fixed,
+        ident = analyse(_factor(ModelProblem(obj, em), theta, np.arange(em.n)), em.parameters, rtol=rtol, fixed=fixed,
                         n_rows=obj.m)
     else:
         ident = analyse(obj.jacobian(em, theta), em.parameters, rtol=rtol, fixed=fixed)
@@ -249,61 +233,26 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         prior_std = np.asarray(prior, dtype=float)
     if target_std is not None:
         prior_std = target_std if prior_std is None else np.where(np.isfinite(target_std), target_std, prior_std)
-    fitter = _Fitter(obj, em, idx, prior_std)
-    history: list = []
+    problem = ModelProblem(obj, em)
+    start = None
     if method in ("de", "de+lm"):
-        theta, _ = _de(fitter, theta, de or DEOptions(maxiter=DE_LM_GENERATIONS if method == "de+lm" else 3000),
-                       progress, history)
-    if method in ("lm", "de+lm"):
-        theta, res = fitter.lm(theta)
-    # outliers: robust (soft-L1) refit, explicit test on studentized residuals, refit without them
-    keep = np.ones(data.n, dtype=bool)
-    outliers: list = []
-    units = "m (legs)" if kind == "inverse" else "m (x,y,z), rad (rx,ry,rz)"
-    # the test needs redundancy: at least two poses' worth of residuals beyond the parameters
-    testable = data.n > 3 and obj.m - len(idx) >= 2 * obj.per_pose
-    sigma = None
-    if testable:
-        # scores and residuals of the fit without the outliers; with reject_outliers=False the
-        # poses it leaves out are only flagged and the result keeps every pose (many poses: the
-        # robust scale of the residuals, whose leverage is negligible)
-        if data.n > LARGE:
-            ok, theta_t = _find_outliers_large(obj, em, idx, theta, outlier_threshold, prior_std)
-            z, r, sigma = _scores_large(obj, em, theta_t, ok)
-        else:
-            ok, theta_t = _find_outliers(obj, em, idx, theta, outlier_threshold, prior_std)
-            z, r, sigma = _outlier_scores(obj, em, idx, theta_t, ok, prior_std)
-        if reject_outliers:
-            keep, theta = ok, theta_t
-        phys = _pose_residuals_physical(obj, r)
-        for j in np.nonzero(~ok)[0]:
-            outliers.append({"row": int(data.rows[j]), "score": float(z[j]), "rejected": bool(reject_outliers),
-                             "residuals": [float(x) for x in phys[j]], "units": units})
-    used = Objective(data.subset(np.nonzero(keep)[0]), kind, noise)
-    r_used = used.residuals(em.geometry(theta))
-    J = used.jacobian(em, theta)[:, idx] if used.data.n <= LARGE else _factor(used, em, theta, idx)[:len(idx), :len(idx)]
-    if prior_std is not None:
-        J = np.vstack([J, np.diag(1.0 / prior_std[idx])])
-    dof = max(int(used.observed.sum()) - len(idx), 1)
-    chi2 = float(r_used @ r_used)
-    s2 = chi2 / dof
-    try:
-        cov = np.linalg.inv(J.T @ J) * s2
-        std_id = np.sqrt(np.maximum(np.diag(cov), 0))
-    except np.linalg.LinAlgError:
-        std_id = np.full(len(idx), np.nan)
-    std = np.full(em.n, np.nan)
-    std[idx] = std_id
-    phys = _pose_residuals_physical(used, r_used)
-    fit: dict = {"n_poses": int(n_given), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
-           "chi2": chi2, "reduced_chi2": s2, "rms_weighted": float(np.sqrt(np.mean(r_used**2))),
-           "seconds": time.perf_counter() - t_start, "function_evaluations": fitter.nfev,
-           "registered_base": bool(do_register), "prior": None if prior is None else
-           (prior if isinstance(prior, str) else "custom")}
+        opts = de or DEOptions(maxiter=DE_LM_GENERATIONS if method == "de+lm" else 3000)
+
+        def start(fitter, theta0, history):
+            return _de(fitter, theta0, opts, progress, history, em=em, kind=kind, noise=noise)[0]
+
+    out = fit_problem(problem, idx, theta0=theta, prior_std=prior_std, lm=method in ("lm", "de+lm"), start=start,
+                      reject_outliers=reject_outliers, outlier_threshold=outlier_threshold)
+    theta, history = out.theta, out.history
+    outliers = [{"row": int(data.rows[o["pose"]]), **{k: v for k, v in o.items() if k != "pose"}}
+                for o in out.outliers]
+    used = out.used.objective        # type: ignore[attr-defined]  # a ModelProblem's
+    phys = pose_residuals_physical(used, out.residuals)
+    fit: dict = dict(out.stats, n_poses=int(n_given), seconds=time.perf_counter() - t_start,
+                     registered_base=bool(do_register),
+                     prior=None if prior is None else (prior if isinstance(prior, str) else "custom"))
     fit["unclosed_rows"] = unclosed
-    fit["outlier_test"] = None if not testable else {  # scale: robust sigma, in units of the stated noise
-        "threshold": float(outlier_threshold), "scale": float(sigma),  # type: ignore[arg-type]  # set whenever testable
-        "rejecting": bool(reject_outliers)}
+    fit["outlier_test"] = out.stats["outlier_test"]
     if data.has_targets:
         fit.update(target_fit_statistics(used, phys))
     elif kind == "inverse":
@@ -314,7 +263,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         if used.per_pose == 6:
             fit["rot_rms_rad"] = float(np.sqrt(np.mean(np.sum(phys[:, 3:] ** 2, 1))))
     return Calibration(robot_name=robot.name, robot_config=robot.config, model=model, objective=kind, method=method,
-                       noise=noise, parameters=em.parameters, theta=theta, std=std, identifiability=ident,
+                       noise=noise, parameters=em.parameters, theta=theta, std=out.std, identifiability=ident,
                        nominal=nominal, geometry=em.geometry(theta), fit=fit, outliers=outliers, history=history,
                        provenance={"source": data.source, "sha256": data.sha256},
                        targets=data.targets.targets if data.targets is not None else ())

@@ -204,3 +204,22 @@ class Objective:
     def pose_residual_norms(self, r: np.ndarray) -> np.ndarray:
         """Per-pose RMS of the weighted residuals ``(N,)``."""
         return np.sqrt(np.mean(r.reshape(self.data.n, self.per_pose) ** 2, axis=1))
+
+
+def pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
+    """Per-pose residuals in physical units (m, rad), ``(N, per_pose)``."""
+    rr = np.asarray(r, dtype=float).reshape(obj.data.n, obj.per_pose).copy()
+    if obj.data.targets is not None:
+        j = 0
+        for tg in obj.data.targets.targets:
+            rr[:, j:j + 3] *= obj.noise.position
+            if tg.kind == "frame":
+                rr[:, j + 3:j + 6] *= obj.noise.rotation
+            j += tg.dim
+        return rr
+    if obj.kind == "inverse":
+        return rr * obj.noise.leg
+    rr[:, :3] *= obj.noise.position
+    if obj.per_pose == 6:
+        rr[:, 3:] *= obj.noise.rotation
+    return rr
