@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+
+from iwr_calib.calibrate.errormodels import drop_preference
 import pytest
 
 from iwr_calib.calibrate import errormodels as EM
@@ -126,7 +128,7 @@ def test_identifiable_set_independent_of_pose_count(iwr):
     for n in (25, 100, 1000):
         ex = S.simulate(iwr, model="full", errors="random", n_identification=n, n_validation=20, noise=None, seed=5)
         em = EM.make_error_model("full", iwr.geometry)
-        ident = analyse(Objective(ex.identification, "inverse").jacobian(em, em.zero()), em.parameters)
+        ident = analyse(Objective(ex.identification, "inverse").jacobian(em, em.zero()), em.parameters, order=drop_preference)
         cal = I.calibrate(iwr, ex.identification, model="full", reject_outliers=False)
         results[n] = (ident.rank, tuple(ident.identifiable), _heldout_error(cal, ex)[0])
     ranks = {v[0] for v in results.values()}

@@ -14,6 +14,8 @@ import math
 import re
 
 import numpy as np
+
+from iwr_calib.calibrate.errormodels import drop_preference
 import pytest
 
 from iwr_calib.calibrate.identifiability import analyse, observability_indices
@@ -200,7 +202,7 @@ def test_analyse_rank_deficient_names_the_dependency():
     J = np.column_stack([J, 2.0 * J[:, 0]])
     params = (Parameter("B1", "point", "x"), Parameter("B1", "point", "y"), Parameter("l1", "offset"),
               Parameter("A1", "point", "x"))
-    ident = analyse(J, params)
+    ident = analyse(J, params, order=drop_preference)
     assert ident.rank == 3 and ident.dropped == [3] and ident.identifiable == [0, 1, 2]
     np.testing.assert_allclose(ident.null_space[:, 0], [-2.0, 0.0, 0.0, 1.0], atol=1e-12)
     np.testing.assert_allclose(J @ ident.null_space, 0.0, atol=1e-12)
@@ -209,7 +211,7 @@ def test_analyse_rank_deficient_names_the_dependency():
     assert len(text) == 1 and "A1.point.x is not separable from +2 x B1.point.x" in text[0]
     # a zero column has no effect at all, and is dropped before anything else
     J0 = np.column_stack([J[:, :3], np.zeros(12)])
-    z = analyse(J0, params)
+    z = analyse(J0, params, order=drop_preference)
     assert z.dropped == [3] and z.rank == 3 and "has no effect" in z.descriptions()[0]
 
 
@@ -227,7 +229,7 @@ def test_drop_preference_order():
         for a, b in ((i, i + 1), (i + 1, i)):     # whatever the column order
             params = (order[a], order[b], Parameter("B5", "point", "y"), Parameter("B5", "point", "z"))
             J = np.column_stack([col, 3.0 * col, other])
-            ident = analyse(J, params)
+            ident = analyse(J, params, order=drop_preference)
             held = params[ident.dropped[0]]
             assert ident.rank == 3 and held == order[i], (order[i], order[i + 1], held)
 

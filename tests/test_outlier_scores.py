@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from iwr_calib.calibrate.errormodels import drop_preference
+
 from iwr_calib.calibrate.problem import ModelProblem
 import pytest
 from scipy.optimize import least_squares
@@ -36,7 +38,7 @@ def setup():
     data = Dataset(q=d.q, legs=legs, T_M_T=d.T_M_T)
     em = EM.make_error_model("dh36", robot.geometry, robot.config)
     obj = Objective(data, "inverse", NOISE)
-    idx = analyse(obj.jacobian(em, em.zero()), em.parameters).identifiable
+    idx = analyse(obj.jacobian(em, em.zero()), em.parameters, order=drop_preference).identifiable
     return em, obj, idx
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 
 import numpy as np
+
+from iwr_calib.calibrate.errormodels import drop_preference
 import pinocchio as pin
 import pytest
 import yaml
@@ -99,7 +101,7 @@ def _calibration(robot, geom):
     em = EM.make_error_model("full", robot.geometry, robot.config)
     J = np.random.default_rng(0).normal(size=(100, em.n))
     J[:, 0] = J[:, 1]   # one unidentifiable direction
-    ident = analyse(J, em.parameters)
+    ident = analyse(J, em.parameters, order=drop_preference)
     theta = EM.tangent_between(robot.geometry, geom)
     std = np.full(em.n, 1e-5)
     std[ident.dropped] = np.nan

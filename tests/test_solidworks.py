@@ -1,6 +1,8 @@
 """Thesis Ch. 5.3 reproduced: identify on poses 1-25, verify on 26-45 (Solidworks CAD data)."""
 
 import numpy as np
+
+from iwr_calib.calibrate.errormodels import drop_preference
 import pytest
 
 from iwr_calib.thesis import solidworks as SW
@@ -74,7 +76,7 @@ def test_identifiability_reports_idle_joints(result):
     robot = load_robot("iwr")
     data = SW.load_solidworks(robot=robot)
     em = EM.make_error_model("poe60", robot.geometry)
-    poe = analyse(Objective(data, "inverse").jacobian(em, em.zero()), em.parameters)
+    poe = analyse(Objective(data, "inverse").jacobian(em, em.zero()), em.parameters, order=drop_preference)
     poe.notes.update(idle_joint_notes(em, data))
     text = poe.descriptions()
     lost = {poe.parameters[i].name for i in poe.dropped}

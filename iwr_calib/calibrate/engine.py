@@ -48,11 +48,12 @@ class FitOutcome:
 
 def fit_problem(problem: Problem, idx, *, theta0: np.ndarray | None = None, prior_std: np.ndarray | None = None,
                 lm: bool = True, start: Callable[[_Fitter, np.ndarray, list], np.ndarray] | None = None,
-                reject_outliers: bool = True, outlier_threshold: float = 6.0) -> FitOutcome:
+                reject_outliers: bool = True, outlier_threshold: float = 6.0, max_nfev: int = 100) -> FitOutcome:
     """Fit the parameters ``idx`` of ``problem`` (the others held at ``theta0``, default zero).
 
     ``start(fitter, theta, history)``: a global search run before LM (the IWR's DE); ``lm=False``
-    keeps its result (DE alone).  See the module docstring for the steps.
+    keeps its result (DE alone); ``max_nfev``: LM's evaluation budget.  See the module docstring for the
+    steps.
     """
     t0 = time.perf_counter()
     idx = np.asarray(idx, dtype=int)
@@ -63,7 +64,7 @@ def fit_problem(problem: Problem, idx, *, theta0: np.ndarray | None = None, prio
     if start is not None:
         theta = start(fitter, theta, history)
     if lm:
-        theta, _ = fitter.lm(theta)
+        theta, _ = fitter.lm(theta, max_nfev=max_nfev)
     n = problem.n
     keep = np.ones(n, dtype=bool)
     outliers: list = []
@@ -102,7 +103,7 @@ def fit_problem(problem: Problem, idx, *, theta0: np.ndarray | None = None, prio
         std[idx] = np.sqrt(np.maximum(np.diag(cov), 0))
     except np.linalg.LinAlgError:
         pass
-    stats = {"n_poses": int(n), "n_used": int(keep.sum()), "n_residuals": int(used.m), "dof": int(dof),
+    stats = {"n_poses": int(n), "n_used": int(keep.sum()), "n_residuals": int(used.observed.sum()), "dof": int(dof),
              "chi2": chi2, "reduced_chi2": s2, "rms_weighted": float(np.sqrt(np.mean(r_used**2))) if r_used.size else 0.0,
              "seconds": time.perf_counter() - t0, "function_evaluations": fitter.nfev,
              "outlier_test": None if not testable else {   # scale: robust sigma, in units of the stated noise

@@ -34,6 +34,49 @@ PLACEMENT_AXES = ("tx", "ty", "tz", "rx", "ry", "rz")
 XYZ = ("x", "y", "z")
 
 
+# Order in which parameters are preferred for dropping (first = dropped first).
+_DROP_ORDER = {("tip", "placement"): 0, ("q1", "offset"): 1, ("q2", "offset"): 1, ("q3", "offset"): 2,
+               ("q4", "offset"): 2}
+
+
+def _joint_number(element: str) -> int | None:
+    return int(element[1]) if len(element) == 2 and element[0] == "q" and element[1].isdigit() else None
+
+
+def drop_preference(p: Parameter, index: int) -> tuple:
+    """The IWR's preference for holding a parameter at nominal in an unidentifiable direction
+    (lower = held first; :func:`iwr_calib.calibrate.identifiability.analyse`'s ``order``): frame-like
+    parameters (the carriage tip, joint offsets, placements, the base) before joint centres, legs last."""
+    k = _joint_number(p.element)
+    r: float
+    if (p.element, p.kind) in _DROP_ORDER:
+        r = _DROP_ORDER[(p.element, p.kind)]
+    elif p.element == "tip" or p.element == "tool":
+        r = 0
+    elif p.kind == "offset" and k is not None:
+        r = 1.5
+    elif p.kind == "placement" and k is not None:
+        r = 3 + (4 - k) * 0.1   # later joints first
+    elif p.kind in ("twist", "dh"):
+        r = 3
+    elif p.kind == "offset" and p.element.startswith("l") and p.element[1:].isdigit():
+        r = 7
+    elif p.kind in ("placement", "offset"):
+        r = 4.5   # other robots' joints: after the base
+    elif p.element == "base":
+        r = 4
+    elif p.kind == "point" and p.element.startswith("A"):
+        r = 5
+    elif p.kind == "point" and p.element.startswith("B"):
+        r = 6
+    else:
+        r = 7
+    if p.element == "base":
+        r = 4
+    return (r, index)
+
+
+
 def full_parameters() -> tuple[Parameter, ...]:
     """The 82 parameters of the ``full`` model (also the tangent layout of every model)."""
     ps = [Parameter("base", "placement", a) for a in PLACEMENT_AXES]

@@ -17,51 +17,18 @@ columns scaled to unit norm:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from iwr_calib.calibrate.parameters import Parameter
 
-# Order in which parameters are preferred for dropping (first = dropped first).
-_DROP_ORDER = {("tip", "placement"): 0, ("q1", "offset"): 1, ("q2", "offset"): 1, ("q3", "offset"): 2,
-               ("q4", "offset"): 2}
-
-
-def _joint_number(element: str) -> int | None:
-    return int(element[1]) if len(element) == 2 and element[0] == "q" and element[1].isdigit() else None
-
-
-def _drop_rank(p: Parameter, index: int) -> tuple:
-    """Preference for holding a parameter at nominal (lower = held first).  Names outside the
-    IWR's (e.g. a serial robot's joints) fall back to the kind of parameter."""
-    k = _joint_number(p.element)
-    r: float
-    if (p.element, p.kind) in _DROP_ORDER:
-        r = _DROP_ORDER[(p.element, p.kind)]
-    elif p.element == "tip" or p.element == "tool":
-        r = 0
-    elif p.kind == "offset" and k is not None:
-        r = 1.5
-    elif p.kind == "placement" and k is not None:
-        r = 3 + (4 - k) * 0.1   # later joints first
-    elif p.kind in ("twist", "dh"):
-        r = 3
-    elif p.kind == "offset" and p.element.startswith("l") and p.element[1:].isdigit():
-        r = 7
-    elif p.kind in ("placement", "offset"):
-        r = 4.5   # other robots' joints: after the base
-    elif p.element == "base":
-        r = 4
-    elif p.kind == "point" and p.element.startswith("A"):
-        r = 5
-    elif p.kind == "point" and p.element.startswith("B"):
-        r = 6
-    else:
-        r = 7
-    if p.element == "base":
-        r = 4
-    return (r, index)
+def model_order(p: Parameter, index: int) -> tuple:
+    """The default preference for holding a parameter at nominal (lower = held first): the base
+    (where the instrument stood) first, then the model's own order.  A robot family passes its
+    own (the IWR's: :func:`iwr_calib.calibrate.errormodels.drop_preference`)."""
+    return (0 if p.element == "base" else 1, index)
 
 
 @dataclass
@@ -143,17 +110,19 @@ def observability_indices(s: np.ndarray, m: int) -> dict:
 
 
 def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8,
-            fixed: list[int] | tuple[int, ...] = (), n_rows: int | None = None) -> Identifiability:
+            fixed: list[int] | tuple[int, ...] = (), n_rows: int | None = None,
+            order: Callable[[Parameter, int], tuple] = model_order) -> Identifiability:
     """Identifiability from the Jacobian ``J (m, n)`` of the weighted residuals.
 
     ``J`` may also be a triangular factor R of the Jacobian (``R^T R = J^T J``, e.g. from a
     chunked QR of many poses) with ``n_rows`` the Jacobian's number of rows: the column norms,
     singular values and right singular vectors are the same.  ``fixed``: parameters known
     beforehand (e.g. a target placement given as known): held at nominal and reported as such,
-    they take no part in the analysis.
+    they take no part in the analysis.  ``order(parameter, index)``: the preference for which
+    parameter of a null-space direction is held at nominal (lower = held first).
     """
     if fixed:
-        return _analyse_with_fixed(J, parameters, rtol, sorted(set(fixed)), n_rows)
+        return _analyse_with_fixed(J, parameters, rtol, sorted(set(fixed)), n_rows, order)
     J = np.array(J, dtype=float)
     m, n = J.shape
     m_rows = m if n_rows is None else int(n_rows)
@@ -171,10 +140,10 @@ def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8
     s_full[: len(s)] = s
     rank = int(np.sum(s_full > rtol * max(s_full[0], 1e-300)))
     null_scaled = Vt[rank:].T                                   # (n, n - rank)
-    order = sorted(range(n), key=lambda i: _drop_rank(parameters[i], i))
+    preference = sorted(range(n), key=lambda i: order(parameters[i], i))
     dropped: list[int] = []
     k = n - rank
-    for i in order:
+    for i in preference:
         if len(dropped) == k:
             break
         trial = dropped + [i]
@@ -196,10 +165,11 @@ def analyse(J: np.ndarray, parameters: tuple[Parameter, ...], rtol: float = 1e-8
                            observability=observability_indices(s_id, m_rows), rtol=rtol)
 
 
-def _analyse_with_fixed(J, parameters, rtol, fixed, n_rows=None) -> Identifiability:
+def _analyse_with_fixed(J, parameters, rtol, fixed, n_rows=None, order=model_order) -> Identifiability:
     n = len(parameters)
     free = [i for i in range(n) if i not in fixed]
-    sub = analyse(np.asarray(J)[:, free], tuple(parameters[i] for i in free), rtol, n_rows=n_rows)
+    sub = analyse(np.asarray(J)[:, free], tuple(parameters[i] for i in free), rtol, n_rows=n_rows,
+                  order=lambda p, i: order(p, free[i]))
     dropped = sorted(fixed + [free[i] for i in sub.dropped])
     N = np.zeros((n, len(dropped)))
     for j, d in enumerate(dropped):

@@ -90,7 +90,7 @@ def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noi
         syn = Dataset(q=cfg.q, legs=cfg.legs, T_M_T=cfg.T_M_T) if per_pose == 6 else \
             Dataset(q=cfg.q, legs=cfg.legs, position=cfg.T_M_T[:, :3, 3])
         syn_obj = Objective(syn, kind, noise)
-        rank = analyse(syn_obj.jacobian(em, em.zero()), em.parameters, rtol=rtol).rank
+        rank = analyse(syn_obj.jacobian(em, em.zero()), em.parameters, rtol=rtol, order=EM.drop_preference).rank
     except (UserError, np.linalg.LinAlgError):
         return None
     return rank, per_pose, rank // per_pose + 1
@@ -171,7 +171,8 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
     data, unclosed = closable_subset(robot.geometry, data, kind)
     em, _, _ = registered_error_model(robot, data, model, register, noise)
     _, fixed = target_prior_and_fixed(em, data)
-    ident = analyse(Objective(data, kind, noise).jacobian(em, em.zero()), em.parameters, rtol=rtol, fixed=fixed)
+    ident = analyse(Objective(data, kind, noise).jacobian(em, em.zero()), em.parameters, rtol=rtol, fixed=fixed,
+                    order=EM.drop_preference)
     ident.gauge = EM.platform_gauge(em)
     ident.notes.update(idle_joint_notes(em, data))
     return ident, kind, unclosed
@@ -211,9 +212,10 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         # the n x n triangular factor of J carries its singular values and right vectors: no
         # (m x n) Jacobian in memory, cost linear in the poses
         ident = analyse(_factor(ModelProblem(obj, em), theta, np.arange(em.n)), em.parameters, rtol=rtol, fixed=fixed,
-                        n_rows=obj.m)
+                        n_rows=obj.m, order=EM.drop_preference)
     else:
-        ident = analyse(obj.jacobian(em, theta), em.parameters, rtol=rtol, fixed=fixed)
+        ident = analyse(obj.jacobian(em, theta), em.parameters, rtol=rtol, fixed=fixed,
+                    order=EM.drop_preference)
     ident.gauge = EM.platform_gauge(em)
     ident.notes.update(idle_joint_notes(em, data))
     idx = ident.identifiable

@@ -136,4 +136,28 @@ def levenberg_marquardt(residuals, jacobian_pieces, x0: np.ndarray, *, max_nfev:
             if lam > 1e16 or np.linalg.norm(D * step) <= xtol * (np.linalg.norm(D * x) + xtol):
                 status = "no further decrease"
                 break
+    if status != "max_nfev":
+        x, cost, R, extra_f, extra_j = _polish(residuals, jacobian_pieces, x, cost, R, k)
+        nfev, njev = nfev + extra_f, njev + extra_j
     return LMResult(x=x, cost=cost, nfev=nfev, njev=njev, R=R, status=status)
+
+
+def _polish(residuals, jacobian_pieces, x, cost, R, k, steps: int = 2):
+    """Undamped Gauss-Newton steps from LM's optimum, to where ``J^T r = 0`` (LM's damping leaves
+    a remainder along weakly determined directions).  A step is kept unless the cost rises by more
+    than its rounding noise (1e-12 relative): at the optimum cost differences are rounding, while
+    the step still moves ``x`` to the point every solver's normal equations define."""
+    nfev = njev = 0
+    for _ in range(steps):
+        step = np.linalg.lstsq(R[:k, :k], -R[:k, k], rcond=None)[0]
+        if not np.all(np.isfinite(step)) or np.max(np.abs(step), initial=0.0) <= 1e-14 * max(np.max(np.abs(x)), 1e-300):
+            break
+        r_new = residuals(x + step)
+        nfev += 1
+        cost_new = 0.5 * float(r_new @ r_new) if np.all(np.isfinite(r_new)) else np.inf
+        if not cost_new <= cost * (1 + 1e-12) + 1e-300:
+            break
+        x, cost = x + step, cost_new
+        R = factor(lambda x=x: jacobian_pieces(x))
+        njev += 1
+    return x, cost, R, nfev, njev

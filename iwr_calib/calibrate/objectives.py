@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate import target_residuals
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.errors import DataError
@@ -58,14 +59,22 @@ def chain_jacobian(geom: Geometry, q: np.ndarray) -> np.ndarray:
     return G
 
 
-def _jr_inv(r: np.ndarray) -> np.ndarray:
-    """Inverse right Jacobian of SO(3) at rotation vectors ``r (..., 3)``."""
-    theta = np.linalg.norm(r, axis=-1)
-    W = se3.skew(r)
-    small = theta < 1e-6
-    ts = np.where(small, 1.0, theta)
-    c = np.where(small, 1 / 12 + theta**2 / 720, 1 / ts**2 - (1 + np.cos(ts)) / (2 * ts * np.sin(np.where(small, 1.0, ts))))
-    return np.eye(3) + 0.5 * W + c[..., None, None] * (W @ W)
+_jr_inv = target_residuals.jr_inv   # kept under its old name
+
+
+def target_twists(eps: np.ndarray, geom: Geometry) -> np.ndarray:
+    """Local twists of the targets of ``geom`` per unit full-tangent entry, ``(N, K, 6, n_tangent)``,
+    from the twists ``eps (N, 6, n_tangent)`` of T (in T); a target's own entries move it directly."""
+    slices = EM.target_slices(geom)
+    out = np.empty(eps.shape[:1] + (len(slices),) + eps.shape[1:])
+    for k, kind in enumerate(geom.target_kinds):
+        xi = np.einsum("ij,njk->nik", adjoint(se3.inv(np.asarray(geom.targets[k]))), eps)
+        if kind == "point":
+            xi[:, :3, slices[k]] += np.eye(3)
+        else:
+            xi[:, :, slices[k]] += np.eye(6)
+        out[:, k] = xi
+    return out
 
 
 @dataclass
@@ -85,6 +94,7 @@ class Objective:
                 raise DataError("the inverse (legs) objective needs the tool frame's own pose; with measured "
                                 "targets use the forward objective")
             self.position_only = not any(t.kind == "frame" for t in self.data.targets.targets)
+            self._measured = self.data.targets
             return
         if self.kind == "inverse" and not self.data.has_pose:
             raise DataError("inverse calibration needs full tool poses (x,y,z,qx,qy,qz,qw or wires); "
@@ -93,6 +103,7 @@ class Objective:
             raise DataError("the data have no measured tool poses or positions")
         if self.kind == "forward" and not self.data.has_pose:
             self.position_only = True
+        self._measured = None if self.kind == "inverse" else tool_as_target(self.data, self.position_only)
 
     @property
     def per_pose(self) -> int:
@@ -104,9 +115,7 @@ class Objective:
     def observed(self) -> np.ndarray:
         """``(m,)`` True where a residual comes from a measured value (unseen targets: False)."""
         if self.data.has_targets:
-            from iwr_calib.calibrate.target_residuals import observed_mask
-
-            return observed_mask(self.data.targets)
+            return target_residuals.observed_mask(self.data.targets)
         return np.ones(self.m, dtype=bool)
 
     @property
@@ -130,19 +139,11 @@ class Objective:
             return r.reshape(r.shape[:-2] + (-1,))
         fk = self.forward_poses(geom)
         if d.has_targets:
-            from iwr_calib.calibrate import target_residuals
-
-            return target_residuals.residuals(fk, geom, d.targets, self.noise)
-        T = fk.T_M_T
-        e_p = (T[..., :3, 3] - d.position) / self.noise.position
-        if self.position_only:
-            out = e_p
+            P = np.asarray(geom.targets)
+            T = fk.T_M_T[..., :, None, :, :] @ P[..., None, :, :, :]            # (..., N, K, 4, 4)
         else:
-            assert d.T_M_T is not None  # full poses unless position_only
-            e_r = se3.log3(np.einsum("nji,...njk->...nik", d.T_M_T[:, :3, :3], T[..., :3, :3])) / self.noise.rotation
-            out = np.concatenate([e_p, e_r], axis=-1)
-        out = np.where(fk.converged[..., None], out, 1e6)  # unclosable poses: a large, finite penalty
-        return out.reshape(out.shape[:-2] + (-1,))
+            T = fk.T_M_T[..., :, None, :, :]                                     # the tool itself
+        return target_residuals.residuals(T, fk.converged, self._measured, self.noise)
 
     # ------------------------------------------------------------------ Jacobian
     def tangent_jacobian(self, geom: Geometry) -> np.ndarray:
@@ -185,16 +186,11 @@ class Objective:
             eps[:, :, EM.T_B.start + 3 * i:EM.T_B.start + 3 * i + 3] = -col[:, :, None] * w_T[:, i, None, :]
             eps[:, :, EM.T_LEG.start + i] = col
         if d.has_targets:
-            from iwr_calib.calibrate import target_residuals
-
-            return target_residuals.tangent_jacobian(T, eps, geom, d.targets, self.noise, _jr_inv)
-        Jp = np.einsum("nij,njk->nik", T[:, :3, :3], eps[:, :3]) / self.noise.position
-        if self.position_only:
-            return Jp.reshape(N * 3, ntan)
-        assert d.T_M_T is not None  # full poses unless position_only
-        r = se3.log3(np.einsum("nji,njk->nik", d.T_M_T[:, :3, :3], T[:, :3, :3]))
-        Jr = np.einsum("nij,njk->nik", _jr_inv(r), eps[:, 3:]) / self.noise.rotation
-        return np.concatenate([Jp, Jr], axis=1).reshape(N * 6, ntan)
+            G = target_twists(eps, geom)
+            Tk = T[:, None] @ np.asarray(geom.targets)[None]
+        else:
+            G, Tk = eps[:, None], T[:, None]
+        return target_residuals.jacobian(Tk, G, self._measured, self.noise)
 
     def jacobian(self, model: EM.ErrorModel, theta: np.ndarray) -> np.ndarray:
         """d(weighted residuals)/d(theta) of an error model, ``(m, n)``."""
@@ -223,3 +219,14 @@ def pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
     if obj.per_pose == 6:
         rr[:, 3:] *= obj.noise.rotation
     return rr
+
+
+def tool_as_target(data: Dataset, position_only: bool):
+    """Measurements of the tool frame T itself as one target at T (a frame, or a point for positions)."""
+    from iwr_calib.measure.targets import TargetData, default_target
+
+    if position_only:
+        return TargetData((default_target(1, "point"),), np.asarray(data.position)[:, None, :],
+                          np.full((data.n, 1, 3, 3), np.nan))
+    assert data.T_M_T is not None  # full poses unless position_only
+    return TargetData((default_target(1, "frame"),), data.T_M_T[:, None, :3, 3], data.T_M_T[:, None, :3, :3])

@@ -1,18 +1,26 @@
-"""Forward residuals of measured targets and their Jacobians (the targets' part of the objective).
+"""Forward residuals of measured targets and their Jacobians, for any robot family.
 
-Per pose, for each target k in order: ``[x, y, z]`` = (predicted - measured position in M) /
-sigma_p, and for a frame target also ``log3(R_meas^T R_pred) / sigma_r``.  The predicted target
-pose is ``T_M_T @ placement_k`` with ``T_M_T`` from the closed-loop forward kinematics.  An
-unseen target (NaN in the data) gives zero residuals and zero Jacobian rows: it neither pulls
-the fit nor counts as a degree of freedom (:func:`observed_mask`).
+The predicted target poses ``T (..., N, K, 4, 4)`` in M come from the family's kinematics (the
+IWR's closed loops, a serial chain); here they meet the measurements
+(:class:`~iwr_calib.measure.targets.TargetData`, NaN where a target was not seen).  Per pose, for
+each target k in order: ``[x, y, z]`` = (predicted - measured position) / sigma_p, and for a
+frame target also ``log3(R_meas^T R_pred) / sigma_r``.  An unseen target gives zero residuals
+and zero Jacobian rows (:func:`observed_mask`).  A pose whose kinematics did not converge gets
+a large finite penalty (1e6) in every row.
+
+Jacobians take the targets' local twists per unit parameter ``G (N, K, 6, n)``
+(``T_k(theta + d) = T_k(theta) exp(G_k d)`` to first order): a position row is ``R_k G_k[:3]``,
+a rotation row the inverse right Jacobian of SO(3) at the residual times ``G_k[3:]``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.model import se3
+
+#: The residual of a pose whose loops (or chain) could not be evaluated.
+UNCLOSED_PENALTY = 1e6
 
 
 def observed_mask(targets) -> np.ndarray:
@@ -22,52 +30,63 @@ def observed_mask(targets) -> np.ndarray:
     return np.concatenate(cols, axis=1).ravel()
 
 
-def residuals(fk, geom, targets, noise) -> np.ndarray:
-    """Weighted residuals ``(..., N * per_pose)`` for forward kinematics ``fk`` of a (population) geometry."""
-    T = fk.T_M_T                                            # (..., N, 4, 4)
-    P = np.asarray(geom.targets)                            # (..., K, 4, 4)
+def rotation_rows(targets) -> np.ndarray:
+    """``(per_pose,)`` True for the rows of one pose that are rotation residuals."""
+    out = []
+    for t in targets.targets:
+        out += [False] * 3 + ([True] * 3 if t.kind == "frame" else [])
+    return np.array(out, dtype=bool)
+
+
+def jr_inv(r: np.ndarray) -> np.ndarray:
+    """Inverse right Jacobian of SO(3) at rotation vectors ``r (..., 3)``."""
+    theta = np.linalg.norm(r, axis=-1)
+    W = se3.skew(r)
+    small = theta < 1e-6
+    ts = np.where(small, 1.0, theta)
+    c = np.where(small, 1 / 12 + theta**2 / 720, 1 / ts**2 - (1 + np.cos(ts)) / (2 * ts * np.sin(np.where(small, 1.0, ts))))
+    return np.eye(3) + 0.5 * W + c[..., None, None] * (W @ W)
+
+
+def residuals(T: np.ndarray, converged: np.ndarray, targets, noise) -> np.ndarray:
+    """Weighted residuals ``(..., N * per_pose)`` of predicted target poses ``T (..., N, K, 4, 4)``."""
     out = []
     for k, t in enumerate(targets.targets):
-        Tk = T @ P[..., None, k, :, :]
+        Tk = T[..., k, :, :]
         meas = targets.position[:, k]
         seen = np.all(np.isfinite(meas), axis=-1)
         e = (Tk[..., :3, 3] - np.where(seen[:, None], meas, 0.0)) / noise.position
-        e = np.where(seen[:, None], e, 0.0)
-        out.append(e)
+        out.append(np.where(seen[:, None], e, 0.0))
         if t.kind == "frame":
             Rm = np.where(seen[:, None, None], targets.rotation[:, k], np.eye(3))
             r = se3.log3(np.einsum("nji,...njk->...nik", Rm, Tk[..., :3, :3])) / noise.rotation
             out.append(np.where(seen[:, None], r, 0.0))
     res = np.concatenate(out, axis=-1)
-    res = np.where(fk.converged[..., None], res, 1e6)
+    res = np.where(np.asarray(converged)[..., None], res, UNCLOSED_PENALTY)
     return res.reshape(res.shape[:-2] + (-1,))
 
 
-def tangent_jacobian(T: np.ndarray, eps: np.ndarray, geom, targets, noise, jr_inv) -> np.ndarray:
-    """d(weighted residuals)/d(full tangent) from the twists ``eps (N, 6, n_tangent)`` of T (in T)."""
-    N = T.shape[0]
-    ntan = eps.shape[-1]
-    slices = EM.target_slices(geom)
+def jacobian(T: np.ndarray, G: np.ndarray, targets, noise) -> np.ndarray:
+    """d(weighted residuals)/d(parameters) ``(N * per_pose, n)`` from the target twists ``G (N, K, 6, n)``."""
+    N, n = T.shape[0], G.shape[-1]
     blocks = []
     for k, t in enumerate(targets.targets):
-        P = np.asarray(geom.targets[k])
-        xi = np.einsum("ij,njk->nik", _adjoint(se3.inv(P)), eps)        # twist of the target, in its frame
-        if t.kind == "point":
-            xi[:, :3, slices[k]] += np.eye(3)
-        else:
-            xi[:, :, slices[k]] += np.eye(6)
-        Tk = T @ P
+        Tk = T[:, k]
         seen = targets.seen[:, k]
-        Jp = np.einsum("nij,njk->nik", Tk[:, :3, :3], xi[:, :3]) / noise.position
+        Jp = np.einsum("nij,njk->nik", Tk[:, :3, :3], G[:, k, :3]) / noise.position
         Jp[~seen] = 0.0
         blocks.append(Jp)
         if t.kind == "frame":
             Rm = np.where(seen[:, None, None], targets.rotation[:, k], np.eye(3))
             r = se3.log3(np.einsum("nji,njk->nik", Rm, Tk[:, :3, :3]))
-            Jr = np.einsum("nij,njk->nik", jr_inv(r), xi[:, 3:]) / noise.rotation
+            Jr = np.einsum("nij,njk->nik", jr_inv(r), G[:, k, 3:]) / noise.rotation
             Jr[~seen] = 0.0
             blocks.append(Jr)
-    return np.concatenate(blocks, axis=1).reshape(N * targets.per_pose, ntan)
+    return np.concatenate(blocks, axis=1).reshape(N * targets.per_pose, n)
 
 
-_adjoint = se3.adjoint
+def physical(r: np.ndarray, targets, noise) -> np.ndarray:
+    """Weighted residuals ``(N * per_pose,)`` in m and rad, ``(N, per_pose)``."""
+    rot = rotation_rows(targets)
+    rr = np.asarray(r, dtype=float).reshape(-1, len(rot))
+    return rr * np.where(rot, noise.rotation, noise.position)

@@ -169,7 +169,7 @@ def build_problem(robot, candidates: Configurations, heldout: Configurations, *,
                     known.append(j)
                 elif t.std is not None:
                     std[j] = t.std[1] if p.unit == "rad" else t.std[0]
-    ident = analyse(np.concatenate([Fc, Ff]).reshape(-1, em.n), em.parameters, rtol=rtol, fixed=known)
+    ident = analyse(np.concatenate([Fc, Ff]).reshape(-1, em.n), em.parameters, rtol=rtol, fixed=known, order=EM.drop_preference)
     idx = np.array(ident.identifiable, dtype=int)
     scale = scaled_blocks(Fc[:, :, idx], candidates.n)
     prior = np.diag(1.0 / (std[idx] * scale) ** 2)            # scaled parameters; 0 where no prior

@@ -172,7 +172,7 @@ def cross_validate_prior_groups(robot: SerialRobot, q, p_targets, R_targets=None
     A_all, b_all = Js.T @ Js, Js.T @ r
     fold_rows = [np.isin(obj.row_of, test) for test in parts]
     fold_ne = [(Js[te].T @ Js[te], Js[te].T @ r[te]) for te in fold_rows]
-    pos = ~obj.is_rotation
+    pos = ~obj.is_rotation & obj.observed
     s1 = default_prior_std(robot, 1.0)[active]
     group = np.array([prior_group(robot, int(i)) or "" for i in active])
     extra = None if extra_std is None else np.asarray(extra_std, dtype=float)[active]
