@@ -4,5 +4,7 @@
 ``geometry`` (plain arrays the kinematics and error models work on) -> ``kinematics``
 (inverse: legs from poses; forward: poses from readings), ``closure`` (the same loops through
 Pinocchio constraints), ``fastkin`` (compiled population kernels), ``workspace`` (sampling),
-``se3`` (rigid-motion helpers).
+``se3`` (rigid-motion helpers); under load: ``cylinders`` (Eq. 26, the legs as springs),
+``stiffness`` (the ten joints' stiffness and its parameters ``s``), ``elastostatics`` (loaded
+poses and their Jacobians; docs/stiffness.md).
 """

@@ -144,10 +144,98 @@ def validate_config(cfg: Any, source: str) -> dict:
     new_hx["home"] = _placement(hx.get("home"), f"{source}: hexapod.home")
     out["hexapod"] = new_hx
     _check_metres(out, source)
+    if cfg.get("stiffness") is not None:
+        out["stiffness"] = validate_stiffness(cfg["stiffness"], source, new_hx["leg_range"])
+    elif "stiffness" in out:
+        del out["stiffness"]           # an empty block: the defaults
     return out
 
 
 _MAX_LENGTH_M = 50.0  # a robot config length beyond this is millimetres read as metres
+
+
+_STIFFNESS_KEYS = ("carriage", "hose_bulk_modulus", "cylinder")
+_CYLINDER_KEYS = {  # key: (lowest plausible, highest plausible, unit, what a value outside suggests)
+    "bore": (0.0, 1.0, "m", "millimetres"), "rod": (0.0, 1.0, "m", "millimetres"),
+    "dead_volume": (0.0, 0.01, "m^3", "litres"),
+    "water_bulk_modulus": (1e6, 1e13, "Pa", "GPa or MPa"), "cylinder_bulk_modulus": (1e6, 1e13, "Pa", "GPa or MPa"),
+    "stroke_zero": (0.0, _MAX_LENGTH_M, "m", "millimetres"), "length": (0.0, _MAX_LENGTH_M, "m", "millimetres"),
+}
+
+
+def _positive(value: Any, where: str, lo: float = 0.0, hi: float = math.inf, unit: str = "",
+              suggests: str = "") -> float:
+    if isinstance(value, str):
+        raise ConfigError(f"{where}: {value!r} is text, not a number (YAML reads 5e7 as text: write 5.0e+7)")
+    x = _number(value, where)
+    if not x > lo:
+        raise ConfigError(f"{where}: {x:g} must be above {lo:g}{' ' + unit if unit else ''}")
+    if not x < hi:
+        raise ConfigError(f"{where}: {x:g} {unit} is not plausible (at most {hi:g} {unit}); the value looks like "
+                          f"{suggests} (configs are SI)")
+    return x
+
+
+def validate_stiffness(block: Any, source: str, leg_range: list[float]) -> dict:
+    """The ``stiffness`` block of a robot config, checked and completed with the defaults.
+
+    Keys (all optional, SI): ``carriage`` {q1..q4: lambda (N/m, N/m, N m/rad, N m/rad)},
+    ``hose_bulk_modulus`` (Pa, one number or six), ``cylinder`` {bore, rod (m), dead_volume (m^3),
+    water_bulk_modulus, cylinder_bulk_modulus (Pa), stroke_zero, length (m)}.  The cylinder's
+    stroke must cover the leg range.  :class:`ConfigError` names the key of a bad value.
+    """
+    from iwr_calib.model.stiffness import spec_from_config
+
+    where = f"{source}: stiffness"
+    if not isinstance(block, dict):
+        raise ConfigError(f"{where}: expected a mapping with {', '.join(_STIFFNESS_KEYS)}")
+    unknown = sorted(set(block) - set(_STIFFNESS_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r} (expected {', '.join(_STIFFNESS_KEYS)})")
+    clean: dict = {}
+    car = block.get("carriage")
+    if car is not None:
+        if not isinstance(car, dict) or not set(car) <= set(CARRIAGE_JOINTS):
+            raise ConfigError(f"{where}.carriage: expected a mapping of q1..q4 to stiffnesses (N/m, N/m, N m/rad, N m/rad)")
+        clean["carriage"] = {k: _positive(v, f"{where}.carriage.{k}") for k, v in car.items()}
+    hose = block.get("hose_bulk_modulus")
+    if hose is not None:
+        values = hose if isinstance(hose, list) else [hose]
+        if len(values) not in (1, 6):
+            raise ConfigError(f"{where}.hose_bulk_modulus: expected one number or six (l1..l6), got {len(values)}")
+        lo, hi, unit, sug = _CYLINDER_KEYS["water_bulk_modulus"]
+        clean["hose_bulk_modulus"] = [_positive(v, f"{where}.hose_bulk_modulus" + (f"[{i}]" if len(values) > 1 else ""),
+                                                lo, hi, unit, sug) for i, v in enumerate(values)]
+        if len(values) == 1:
+            clean["hose_bulk_modulus"] = clean["hose_bulk_modulus"][0]
+    cyl = block.get("cylinder")
+    if cyl is not None:
+        if not isinstance(cyl, dict):
+            raise ConfigError(f"{where}.cylinder: expected a mapping with {', '.join(_CYLINDER_KEYS)}")
+        unknown = sorted(set(cyl) - set(_CYLINDER_KEYS))
+        if unknown:
+            raise ConfigError(f"{where}.cylinder: unknown key {unknown[0]!r} (expected {', '.join(_CYLINDER_KEYS)})")
+        clean["cylinder"] = {}
+        for key, value in cyl.items():
+            lo, hi, unit, sug = _CYLINDER_KEYS[key]
+            if key == "stroke_zero":   # the leg reading at stroke 0: zero or negative is possible
+                x = _positive(value, f"{where}.cylinder.{key}", -math.inf, math.inf)
+                if abs(x) > hi:
+                    raise ConfigError(f"{where}.cylinder.{key}: {x:g} m is not plausible (at most {hi:g} m); the "
+                                      "value looks like millimetres (configs are SI)")
+                clean["cylinder"][key] = x
+                continue
+            clean["cylinder"][key] = _positive(value, f"{where}.cylinder.{key}", lo, hi, unit, sug)
+    try:
+        spec = spec_from_config(clean)
+    except ValueError as err:
+        raise ConfigError(f"{where}.cylinder: {err}") from None
+    c = spec.cylinder
+    lo, hi = leg_range
+    if lo < c.stroke_zero - 1e-9 or hi > c.stroke_zero + c.length + 1e-9:
+        raise ConfigError(f"{where}.cylinder: the stroke [{c.stroke_zero:g}, {c.stroke_zero + c.length:g}] m "
+                          f"(stroke_zero, stroke_zero + length) does not cover hexapod.leg_range [{lo:g}, {hi:g}] m")
+    return spec.to_config()
 
 
 def _check_metres(cfg: dict, source: str) -> None:

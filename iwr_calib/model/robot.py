@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,7 @@ from iwr_calib.model.config import (ACTUATED_JOINTS, CARRIAGE_JOINTS, LEG_JOINTS
                      resolve_config, validate_config)
 from iwr_calib.errors import ConfigError
 from iwr_calib.model.geometry import Geometry
+from iwr_calib.model.stiffness import StiffnessSpec, spec_from_config
 
 PASSIVE_JOINTS = tuple(f"leg{i}_u{k}" for i in range(1, 7) for k in (1, 2)) + ("leg1_s1", "leg1_s2", "leg1_s3")
 
@@ -107,6 +108,8 @@ class Robot:
     geometry: the :class:`Geometry` (base, carriage placements, A_i, B_i, offsets, home).
     ranges: reading ranges per actuated joint (m or rad).
     urdf: the expanded URDF text.
+    stiffness: the nominal stiffness of the ten actuated joints (the config's ``stiffness``
+        block, defaults when absent; :mod:`iwr_calib.model.stiffness`).
     """
 
     name: str
@@ -121,6 +124,7 @@ class Robot:
     urdf: str
 
     actuated: tuple[str, ...] = ACTUATED_JOINTS
+    stiffness: StiffnessSpec = field(default_factory=StiffnessSpec)
 
     @property
     def actuated_idx_q(self) -> np.ndarray:
@@ -164,7 +168,7 @@ class Robot:
         model = geometry.apply_to(self.model)
         return Robot(name=self.name, config=self.config, config_path=self.config_path, model=model,
                      visual_model=self.visual_model, constraints=build_constraints(model, self.loops),
-                     loops=self.loops, geometry=geometry, ranges=self.ranges, urdf=self.urdf)
+                     loops=self.loops, geometry=geometry, ranges=self.ranges, urdf=self.urdf, stiffness=self.stiffness)
 
 
 def build_constraints(model: pin.Model, loops: list[dict]) -> list:
@@ -199,7 +203,7 @@ def robot_from_urdf(urdf: str, cfg: dict, path: Path) -> Robot:
     geometry = Geometry.from_model(model, home)
     return Robot(name=cfg["name"], config=cfg, config_path=path, model=model, visual_model=visual,
                  constraints=build_constraints(model, loops), loops=loops, geometry=geometry,
-                 ranges=_ranges(cfg), urdf=urdf)
+                 ranges=_ranges(cfg), urdf=urdf, stiffness=spec_from_config(cfg.get("stiffness")))
 
 
 def load_robot(config: str | Path = "iwr") -> Robot:

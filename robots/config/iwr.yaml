@@ -43,3 +43,24 @@ hexapod:
   leg_range: [0.350, 0.600]
   # Pose of T in H at the home configuration (all passive joints zero, loops closed).
   home: {xyz: [0.0, 0.0, 0.25994], rpy: [0.0, 0.0, 0.0]}
+# Stiffness of the ten actuated joints under load (docs/stiffness.md; the model of issue 25 after
+# Publication 4, Eqs. 19-27).  The thesis gives no stiffness or cylinder data: these are the
+# project's documented defaults (issue 25), to be replaced by identified values (calibrate).
+# Every key is optional (a missing key or block takes these defaults).  Units SI; write
+# exponents with a dot and a sign (5.0e+7): YAML reads 5e7 as text.
+stiffness:
+  # Equivalent stiffness lambda_j of the carriage joints (Eqs. 19-23): N/m for the prismatic
+  # q1, q2; N m/rad for the revolute q3, q4.
+  carriage: {q1: 5.0e+7, q2: 4.0e+7, q3: 2.0e+7, q4: 1.0e+7}
+  # Effective bulk modulus B_h of each cylinder's hose (Pa; one number or six for l1..l6): the
+  # uncertain part of Eq. 26 (entrained air), identified per cylinder.
+  hose_bulk_modulus: 0.7e+9
+  # The six (identical) water-hydraulic cylinders of Eq. 26.
+  cylinder:
+    bore: 0.063                   # m, piston diameter: A1 = pi bore^2 / 4
+    rod: 0.036                    # m, rod diameter: A2 = pi (bore^2 - rod^2) / 4 (annulus)
+    dead_volume: 2.0e-4           # m^3, hose and dead volume V_h per chamber (0.2 L)
+    water_bulk_modulus: 2.2e+9    # Pa, B_w (water)
+    cylinder_bulk_modulus: 1.5e+10  # Pa, B_c (cylinder wall)
+    stroke_zero: 0.350            # m, the leg READING at stroke x = 0 (fully retracted)
+    length: 0.250                 # m, cylinder length l (full stroke): x = reading - 0.350 in [0, l]
