@@ -279,10 +279,14 @@ def loaded_jacobians(geom: Geometry, q: np.ndarray, legs: np.ndarray, wrench: np
       loads with the geometry (relative size |deflection| x |geometry error| / lever arm; the
       bound measured in tests/test_elastostatics.py and docs/stiffness.md).
 
-    Poses must have converged (:class:`ClosureError` otherwise).
+    ``state`` (from :func:`loaded_readings` with the same ``s`` and ``spec``) and ``poses`` (from
+    :func:`loaded_tool_poses`) reuse computed results.  Poses must have converged
+    (:class:`ClosureError` otherwise).
     """
     if state is None:
         state = loaded_readings(geom, q, legs, wrench, s, spec, T_M_T0=T_M_T0, tol=tol, max_iter=max_iter)
+    elif np.any(np.isnan(state.compliance_ds[:, :4])):
+        raise ValueError("loaded_jacobians needs a state of loaded_readings with s and spec (not a compliance override)")
     spec = StiffnessSpec() if spec is None else spec
     if poses is None:
         poses = loaded_tool_poses(geom, q, legs, wrench, s, spec, state=state, tol=tol, max_iter=max_iter)
