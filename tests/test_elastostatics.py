@@ -154,8 +154,11 @@ def test_s_and_physical_values_round_trip_with_std():
 # ------------------------------------------------------------------------------------- twists
 
 
-def test_actuated_twists_against_central_differences(robot, poses):
-    g = robot.geometry
+@pytest.mark.parametrize("name", ["iwr", "thesis_dh"])
+def test_actuated_twists_against_central_differences(name):
+    rob = load_robot(name)
+    g = rob.geometry
+    poses = WS.sample_configurations(g, rob.ranges, 16, seed=12)
     fk0 = K.tool_poses(g, poses.q, poses.legs)
     r0 = poses.readings()
     Z = E.actuated_twists(g, poses.q, poses.legs)
