@@ -9,7 +9,7 @@ frame M, or positions only ``(N, 3)``.  It is built from a CSV file's
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal, Union, overload
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from iwr_calib.model import se3
 
 if TYPE_CHECKING:
     from iwr_calib.measure.targets import TargetData
+    from iwr_calib.measure.tracker import TrackerNoise
 
 
 @dataclass(frozen=True)
@@ -109,14 +110,42 @@ NOISE_HELP = ("measurement noise: 'laser-tracker' (0.003 mm, 3e-6 rad), 'none', 
               "an explicit SIGMA_LEG also adds noise to the leg readings)")
 
 
-def parse_noise(text: str | None, allow_none: bool = True) -> Noise | None:
-    """``--noise``: ``laser-tracker``, ``none`` (simulation only) or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] (m, rad, m).
+#: ``--noise`` with the tracker form (commands whose objective weighs each row by its own covariance).
+NOISE_HELP_TRACKER = (NOISE_HELP[:-1] + "; or tracker:ALONG,ACROSS[,SIGMA_ROT[,SIGMA_LEG]]: a laser tracker at the "
+                      "origin of each station's frame, ALONG in m along the line of sight, ACROSS in rad (1 um/m = "
+                      "1e-6) across it, e.g. tracker:5e-6,1e-5)")
 
-    With ``allow_none=False`` (a stated uncertainty for a fit) every sigma must be positive.
+#: What :func:`parse_noise` may return: the isotropic sigmas or a laser tracker's anisotropic model.
+AnyNoise = Union[Noise, "TrackerNoise"]
+
+
+@overload
+def parse_noise(text: str | None, allow_none: bool = True, *, tracker: Literal[False] = False) -> Noise | None: ...
+
+
+@overload
+def parse_noise(text: str | None, allow_none: bool = True, *,
+                tracker: bool) -> Noise | TrackerNoise | None: ...
+
+
+def parse_noise(text: str | None, allow_none: bool = True, *, tracker: bool = False) -> Noise | TrackerNoise | None:
+    """``--noise``: ``laser-tracker``, ``none`` (simulation only) or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] (m, rad, m);
+    with ``tracker=True`` also ``tracker:ALONG,ACROSS[,SIGMA_ROT[,SIGMA_LEG]]``
+    (:class:`~iwr_calib.measure.tracker.TrackerNoise`).
+
+    With ``allow_none=False`` (a stated uncertainty for a fit) every sigma must be positive.  A
+    command that cannot yet weigh rows by their own covariance keeps ``tracker=False``: the
+    tracker form is then refused in one line instead of being used as an isotropic sigma.
     Raises :class:`~iwr_calib.errors.UserError` on a bad value.
     """
     from iwr_calib.errors import UserError
 
+    if text is not None and text.strip().startswith("tracker:"):
+        if not tracker:
+            raise UserError(f"--noise {text!r}: this command takes an isotropic noise only ({NOISE_HELP})")
+        from iwr_calib.measure.tracker import parse_tracker
+
+        return parse_tracker(text.strip(), allow_none=allow_none)
     if text is None or text == "laser-tracker":
         return LASER_TRACKER
     if text == "none":
