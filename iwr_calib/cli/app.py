@@ -46,13 +46,13 @@ import sys
 import warnings
 
 from iwr_calib.cli import calibrate, compensate, demo, export, identifiability, predict, report, show, simulate, solidworks
-from iwr_calib.cli import plan, thesis, validate
+from iwr_calib.cli import iso9283, plan, thesis, validate
 from iwr_calib.cli.common import Parser
 from iwr_calib.errors import UserError
 
 #: The command modules, in the order of ``--help``; each has ``add(subparsers)`` and ``run(args)``.
 COMMANDS = [show, simulate, calibrate, predict, compensate, validate, identifiability, plan, export, report, solidworks,
-            demo, thesis]
+            demo, thesis, iso9283]
 
 
 def build_parser() -> argparse.ArgumentParser:
