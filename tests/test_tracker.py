@@ -12,7 +12,7 @@ import pytest
 
 from iwr_calib.errors import UserError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise, parse_noise
-from iwr_calib.measure.tracker import TrackerNoise, parse_tracker
+from iwr_calib.measure.tracker import TrackerNoise, parse_tracker, position_covariance, position_whitening
 from iwr_calib.model import se3
 
 ALONG, ACROSS = 5e-6, 1e-5
@@ -175,3 +175,13 @@ def test_constructor_checks():
         TrackerNoise(1e-6, float("inf"))
     with pytest.raises(ValueError):
         TrackerNoise(1e-6, 1e-5).covariance(np.zeros(3))
+
+
+def test_either_noise_model_gives_covariance_and_whitening():
+    p = np.array([[3.0, 0.0, 0.0], [0.0, 1.0, 2.0]])
+    iso = Noise(position=4e-6)
+    np.testing.assert_array_equal(position_covariance(iso, p), np.broadcast_to(16e-12 * np.eye(3), (2, 3, 3)))
+    np.testing.assert_allclose(position_whitening(iso, p), np.broadcast_to(np.eye(3) / 4e-6, (2, 3, 3)), rtol=1e-15)
+    tn = TrackerNoise(ALONG, ACROSS)
+    np.testing.assert_array_equal(position_covariance(tn, p), tn.covariance(p))
+    np.testing.assert_array_equal(position_whitening(tn, p), tn.whitening(p))

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TrackerNoise", "DEFAULT_DISTANCE", "TRACKER_HELP", "parse_tracker"]
+__all__ = ["TrackerNoise", "DEFAULT_DISTANCE", "TRACKER_HELP", "parse_tracker", "position_covariance",
+           "position_whitening"]
 
 #: Distance (m) from the tracker at which :attr:`TrackerNoise.position` states the isotropic
 #: equivalent until the data are known (:meth:`TrackerNoise.at`): a tracker about 3 m from the
@@ -143,6 +144,25 @@ def _to_station(p_ref, T_ref_station) -> tuple[np.ndarray, np.ndarray]:
     R, t = T[..., :3, :3], T[..., :3, 3]
     p_st = np.einsum("...ji,...j->...i", R, p - t)            # R^T (p - t)
     return np.broadcast_to(R, (len(p), 3, 3)), np.asarray(p_st).reshape(-1, 3)
+
+
+def position_covariance(noise, p) -> np.ndarray:
+    """Covariances ``(N, 3, 3)`` (m^2) of measured positions ``p (N, 3)`` (station frame) for either noise
+    model: a :class:`TrackerNoise`'s, or ``noise.position^2 I`` for the isotropic
+    :class:`~iwr_calib.measure.dataset.Noise`."""
+    if isinstance(noise, TrackerNoise):
+        return noise.covariance(p)
+    n = len(np.asarray(p, dtype=float).reshape(-1, 3))
+    return np.broadcast_to(float(noise.position) ** 2 * np.eye(3), (n, 3, 3)).copy()
+
+
+def position_whitening(noise, p) -> np.ndarray:
+    """Whitening matrices ``(N, 3, 3)`` (1/m) of measured positions for either noise model (``I / position``
+    for the isotropic one): ``W^T W`` is the inverse of :func:`position_covariance`."""
+    if isinstance(noise, TrackerNoise):
+        return noise.whitening(p)
+    n = len(np.asarray(p, dtype=float).reshape(-1, 3))
+    return np.broadcast_to(np.eye(3) / float(noise.position), (n, 3, 3)).copy()
 
 
 def parse_tracker(text: str, allow_none: bool = True) -> TrackerNoise:

@@ -184,7 +184,7 @@ def predict_figures(commanded: Mapping[int, np.ndarray], covariances: Mapping[in
     * ``AP_p`` = ``E|e_k + mean_j r_kj|`` = :func:`expected_norm` of ``Sigma_k + sigma^2 / n I`` (quadrature,
       no sampling); ``AP_p_rms`` = ``sqrt(trace(Sigma_k) + 3 sigma^2 / n)``;
     * ``RP_l`` = :func:`chi3_rp_factor` ``* sigma``: the population value of ``mean(l) + 3 std(l)``.  Over
-      n cycles the sample ``S_l`` is a little smaller on average (by about 1 % for n = 30:
+      n cycles the sample figure is a little smaller on average (0.6 % for n = 30, 5 % for n = 5;
       tests/test_iso9283.py), so this is the conservative figure.
 
     Distance of ``pair`` (to first order in the errors, along ``u`` the unit vector from B to A):
