@@ -388,7 +388,8 @@ def test_calibrate_start_up_imports_only_what_it_uses(tmp_path):
             "sorted(m for m in sys.modules if m.startswith('iwr_calib.serial.')))")
     out = subprocess.run([sys.executable, "-c", code, "calibrate", str(tmp_path / "d.csv"), "--out",
                           str(tmp_path / "cal.json")], capture_output=True, text=True, env=env, check=True)
-    assert out.stdout.strip().splitlines()[-1] == "0 [] ['iwr_calib.serial.family']", out.stdout + out.stderr
+    # the registry resolves the IWR without importing another family's code
+    assert out.stdout.strip().splitlines()[-1] == "0 [] []", out.stdout + out.stderr
 
 
 @pytest.mark.parametrize("command", ["validate", "predict", "report", "export"])

@@ -37,13 +37,15 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from iwr_calib.calibrate.pipeline import calibrate_file
     from iwr_calib.cli.common import out_path, require
+    from iwr_calib.family.registry import resolve
+    from iwr_calib.jobs.calibrate import calibrate_file
     from iwr_calib.measure.dataset import parse_noise
     from iwr_calib.messages import progress_bar
 
     if args.method == "mcmc":
         require("bayes", "--method mcmc")
+    family = resolve(args.robot)
     noise = parse_noise(args.noise, allow_none=False)
     assert noise is not None   # allow_none=False
     command = " ".join(["iwr-calib"] + list(getattr(args, "argv", sys.argv[1:])))
@@ -55,6 +57,6 @@ def run(args) -> int:
                               generations=args.generations, workers=args.workers, samples=args.samples,
                               chains=args.chains, seed=args.seed, force=args.force, progress=de_bar,
                               mcmc_progress=mcmc_bar, provenance={"command": command},
-                              targets=args.targets, tip=args.tip, prior=args.prior)
+                              targets=args.targets, tip=args.tip, prior=args.prior, family=family)
     print("\n".join(run_.lines()))
     return 0

@@ -66,6 +66,11 @@ class Dataset:
         return len(self.q)
 
     @property
+    def readings(self) -> np.ndarray:
+        """All readings of a row, ``(N, n_readings)``: ``q`` then ``legs`` (the IWR's q1..q4, l1..l6)."""
+        return np.concatenate([self.q, self.legs], axis=1) if self.legs.size else self.q
+
+    @property
     def has_targets(self) -> bool:
         """Measured targets (reflectors, probes) rather than the tool frame T itself."""
         return self.targets is not None

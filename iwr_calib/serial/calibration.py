@@ -61,6 +61,7 @@ class SerialCalibration:
     model_name: str = "full"
     active: np.ndarray | None = None    # indices of the error model's parameters in robot.parameters
     prior_std: np.ndarray | None = None  # (n_parameters,) prior std (inf = none), None without priors
+    record: dict = field(default_factory=dict)   # what CAL.json keeps of the data: targets' columns, rows, prior
 
     def __post_init__(self):
         if self.active is None:

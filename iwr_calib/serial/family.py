@@ -61,3 +61,97 @@ def refuse_serial_options(model: str | None = None, **options) -> None:
     if given:
         raise ConfigError(f"{', '.join(given)}: only for serial robots (--robot <example-robot-data name> or "
                           "<file.urdf>)")
+
+
+class SerialFamily:
+    """Plain serial chains of a URDF (example-robot-data names or URDF paths) for the shared jobs.
+
+    Its robots are :class:`~iwr_calib.serial.robot.SerialRobot` s (tip frame, targets, moving
+    joints); their readings are one column per moving joint, named as in the URDF.
+    """
+
+    name = "serial"
+
+    # ------------------------------------------------------------------ robots
+    def claims(self, robot: str) -> bool:
+        text = str(robot)
+        low = text.lower()
+        if low.endswith((".urdf", ".xml")) or text.startswith(ERD_PREFIX):
+            return True
+        return "/" not in text and not low.endswith((".yaml", ".yml")) and _erd_has(text)
+
+    def load_robot(self, robot: str | None, *, tip: str | None = None):
+        if robot is None:
+            raise ConfigError("--robot: give an example-robot-data name or a URDF path")
+        from iwr_calib.serial.load import load_serial
+
+        return load_serial(robot, tip)
+
+    def robot_for(self, robot: str | None, tip: str | None, cal):
+        """The calibration's robot (an explicit ``robot``/``tip`` must match it), else ``robot``/``tip``'s."""
+        if cal is not None:
+            src = cal.data["urdf"]["source"]
+            if robot is not None and robot not in (src, cal.robot.name) and \
+                    str(Path(robot).resolve()) != src and f"{ERD_PREFIX}{robot}" != src:
+                raise ConfigError(f"{cal.path}: the calibration was made for robot {src!r}, not {robot!r} "
+                                  "(--robot); leave out --robot to use the calibration's own")
+            if tip is not None and tip != cal.robot.tool_frame:
+                raise ConfigError(f"{cal.path}: the calibration's tip frame is {cal.robot.tool_frame!r}, not "
+                                  f"{tip!r} (--tip)")
+            return cal.robot
+        return self.load_robot(robot, tip=tip)
+
+    def robot_inputs(self, rob) -> list[Path]:
+        return [Path(rob.source)] if rob.source and not rob.source.startswith(ERD_PREFIX) else []
+
+    def reading_names(self, rob) -> tuple[str, ...]:
+        return tuple(rob.joint_names)
+
+    # ------------------------------------------------------------------ data
+    def read_data(self, rob, path: str, *, units: str = "si", targets=None, need_measurements: bool = True):
+        from iwr_calib.serial.workflow import read_data
+
+        return read_data(rob, path, units=units, targets=targets, need_measurements=need_measurements)
+
+    # ------------------------------------------------------------------ calibrate
+    def check_calibrate_options(self, opts, tip: str | None = None) -> None:
+        from iwr_calib.serial.workflow import check_options
+
+        check_options(opts, tip)
+
+    def calibration_outputs(self, path: Path, opts) -> list[Path]:
+        return []
+
+    def calibrate(self, rob, data, opts):
+        from iwr_calib.serial.workflow import calibrate_robot
+
+        return calibrate_robot(rob, data, opts)
+
+    def divergence(self, cal) -> str | None:
+        from iwr_calib.serial.workflow import divergence
+
+        return divergence(cal)
+
+    def fit_statistics(self, cal) -> dict:
+        return cal.fit
+
+    def has_leg_noise(self, cal) -> bool:
+        return False
+
+    def save_calibration(self, cal, path, *, force: bool, inputs, provenance: dict) -> Path:
+        from iwr_calib.serial.workflow import save_calibration
+
+        return save_calibration(cal, path, force=force, inputs=inputs, provenance=provenance)
+
+    def calibration_summary(self, rob, cal, data, filename: str) -> list[str]:
+        from iwr_calib.serial.workflow import summary_lines
+
+        return summary_lines(cal)
+
+    def load_calibration(self, path):
+        from iwr_calib.serial.calfile import load_serial_calibration
+
+        return load_serial_calibration(path)
+
+
+FAMILY = SerialFamily()

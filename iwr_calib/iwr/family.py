@@ -1,0 +1,123 @@
+"""The IWR family: the 10-DOF hybrid robot (carriage q1..q4 + hexapod legs l1..l6) for the shared jobs.
+
+Its robots are the geometry configs of ``robots/config`` (``iwr``, ``thesis_dh``) or a config YAML
+(:func:`iwr_calib.model.robot.load_robot`); its model room is :mod:`iwr_calib.model` (exact
+closed-loop kinematics), its error models and objectives are in :mod:`iwr_calib.calibrate`.  This
+object is what the jobs (:mod:`iwr_calib.jobs`) call; it imports nothing heavy until a method
+runs, so resolving ``--robot`` stays cheap.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from iwr_calib.errors import ConfigError
+
+#: The reading columns of every IWR file, in order.
+READINGS = ("q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6")
+
+
+class IWRFamily:
+    """The IWR hybrid robot family (see the module docstring)."""
+
+    name = "iwr"
+
+    # ------------------------------------------------------------------ robots
+    def claims(self, robot: str) -> bool:
+        low = str(robot).lower()
+        if low.endswith((".yaml", ".yml")):
+            return True
+        from iwr_calib.model.config import builtin_configs
+
+        return low in builtin_configs()
+
+    def load_robot(self, robot: str | None, *, tip: str | None = None):
+        if tip is not None:
+            raise ConfigError("--tip: only for serial robots (--robot <example-robot-data name> or <file.urdf>)")
+        from iwr_calib.model.robot import load_robot
+
+        return load_robot(robot or "iwr")
+
+    def robot_for(self, robot: str | None, tip: str | None, cal):
+        """The robot of ``--robot`` (default: the calibration's own config, else ``iwr``); an explicit
+        ``robot`` must be the config ``cal`` was made for."""
+        if tip is not None:
+            raise ConfigError("--tip: only for serial robots (--robot <example-robot-data name> or <file.urdf>)")
+        from iwr_calib.model.robot import load_robot_from_dict
+
+        if robot is None and cal is not None:
+            return load_robot_from_dict(cal.robot_config, source=f"{cal.path}: robot_config")
+        r = self.load_robot(robot)
+        if cal is not None and cal.robot_config.get("name") != r.name:
+            raise ConfigError(f"{cal.path}: the calibration was made for robot config "
+                              f"{cal.robot_config.get('name')!r}, not {r.name!r} (--robot {robot}); "
+                              "leave out --robot to use the calibration's own")
+        return r
+
+    def robot_inputs(self, rob) -> list[Path]:
+        path = getattr(rob, "config_path", None)
+        return [Path(path)] if path is not None else []
+
+    def reading_names(self, rob) -> tuple[str, ...]:
+        return READINGS
+
+    # ------------------------------------------------------------------ data
+    def read_data(self, rob, path: str, *, units: str = "si", targets=None, need_measurements: bool = True):
+        """A measurement CSV (:func:`iwr_calib.measure.load.load_dataset`); ``targets``: a target YAML
+        path or declared targets."""
+        from iwr_calib.measure.load import load_dataset
+
+        if isinstance(targets, (str, Path)):
+            from iwr_calib.measure.targets import load_targets
+
+            targets = load_targets(targets)
+        return load_dataset(path, rob, units, need_pose=need_measurements, targets=targets)
+
+    # ------------------------------------------------------------------ calibrate
+    def check_calibrate_options(self, opts, tip: str | None = None) -> None:
+        from iwr_calib.iwr.calibration import check_options
+
+        check_options(opts, tip)
+
+    def calibration_outputs(self, path: Path, opts) -> list[Path]:
+        """Files ``calibrate`` writes besides CAL.json (MCMC: the chain)."""
+        if opts.method != "mcmc":
+            return []
+        from iwr_calib.iwr.calibration import chain_path
+
+        opts.chain_path = chain_path(path)
+        return [opts.chain_path]
+
+    def calibrate(self, rob, data, opts):
+        from iwr_calib.iwr.calibration import calibrate_robot
+
+        return calibrate_robot(rob, data, opts)
+
+    def divergence(self, cal) -> str | None:
+        from iwr_calib.iwr.calibration import divergence
+
+        return divergence(cal)
+
+    def fit_statistics(self, cal) -> dict:
+        return cal.fit
+
+    def has_leg_noise(self, cal) -> bool:
+        return True
+
+    def save_calibration(self, cal, path, *, force: bool, inputs, provenance: dict) -> Path:
+        from iwr_calib.calibrate.calfile import save_calibration
+
+        return save_calibration(cal, path, force=force, inputs=inputs, extra_provenance=provenance)
+
+    def calibration_summary(self, rob, cal, data, filename: str) -> list[str]:
+        from iwr_calib.iwr.calibration import summary_lines
+
+        return summary_lines(rob, cal)
+
+    def load_calibration(self, path):
+        from iwr_calib.calibrate.calfile import load_calibration
+
+        return load_calibration(path)
+
+
+FAMILY = IWRFamily()

@@ -1,0 +1,96 @@
+"""What every job shares: the family of a command, its input files, messages about the data file,
+the checks of a finished fit (divergence, the stated noise), joints that never move.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from iwr_calib.errors import ClosureError, ConfigError, DataError
+
+if TYPE_CHECKING:
+    from iwr_calib.family.protocol import RobotFamily
+
+#: The stated noise is called off when the residuals are more than this factor above or below it.
+NOISE_FACTOR = 3.0
+
+
+def family_of(family: RobotFamily | None, robot=None, calibration=None) -> RobotFamily:
+    """``family`` when the caller resolved it (the command line does, once), else the registry's answer."""
+    if family is not None:
+        return family
+    from iwr_calib.family.registry import resolve
+
+    return resolve(robot, calibration)
+
+
+def input_files(family: RobotFamily, robot, *paths) -> list:
+    """Input files an output must never replace: the given paths and the robot's own files."""
+    out = [p for p in paths if p]
+    out += [p for p in family.robot_inputs(robot) if Path(p).is_file()]
+    return out
+
+
+def load_calibration(family: RobotFamily, path: str | Path | None):
+    """The family's calibration of ``--calibration``, or None without one (an empty path is a mistake)."""
+    if path is None:
+        return None
+    if not str(path).strip():
+        raise ConfigError("--calibration: empty path")
+    return family.load_calibration(path)
+
+
+@contextlib.contextmanager
+def about(path):
+    """Name the data file in the messages of errors about what its data cannot support."""
+    try:
+        yield
+    except (DataError, ClosureError) as err:
+        msg = str(err).strip()
+        if str(path) in msg:
+            raise
+        raise type(err)(f"{path}: {msg}") from None
+
+
+def noise_mismatch(fit: dict, noise=None, legs: bool = True) -> str | None:
+    """A warning when the reduced chi-square says the stated noise is off by more than 3x, else None.
+
+    ``reduced_chi2 = chi2 / dof`` of the weighted residuals (residual / stated sigma) of the poses
+    used; with the right noise it is about 1, so ``sqrt(reduced_chi2)`` is the factor by which the
+    residuals exceed the stated noise (a factor 3 is a reduced chi-square of 9, or of 1/9).  An
+    exact fit (chi-square 0: identical poses, noise-free data) is no evidence about the noise.
+    ``legs``: the robot has leg readings (their sigma is named).
+    """
+    chi2, dof = fit.get("chi2"), fit.get("dof")
+    if chi2 is None or not dof or dof <= 0 or not np.isfinite(chi2) or chi2 <= 0:
+        return None
+    red = float(chi2) / float(dof)
+    factor = float(np.sqrt(red))
+    stated = ""
+    if noise is not None:
+        parts = [f"{noise.position:g} m", f"{noise.rotation:g} rad"]
+        what = "positions, rotations"
+        if legs:
+            parts.append(f"{noise.leg:g} m")
+            what += ", legs"
+        stated = f" ({', '.join(parts)} for {what})"
+    if factor > NOISE_FACTOR:
+        return (f"reduced chi-square {red:.4g} ({int(dof)} degrees of freedom): the residuals are {factor:.3g}x the "
+                f"stated noise{stated}; the noise is stated too small (give --noise) or the model does not fit "
+                "the data; standard deviations are scaled by the fit")
+    if factor < 1.0 / NOISE_FACTOR:
+        return (f"reduced chi-square {red:.4g} ({int(dof)} degrees of freedom): the residuals are {factor:.3g}x the "
+                f"stated noise{stated}; the noise is stated about {1.0 / factor:.3g}x too large (give --noise)")
+    return None
+
+
+def idle_readings(names, readings: np.ndarray) -> list[str]:
+    """Reading columns whose value never changes in the data (their parameters cannot act)."""
+    readings = np.asarray(readings, dtype=float)
+    if readings.ndim != 2 or len(readings) == 0:
+        return []
+    return [n for n, col in zip(names, readings.T) if np.ptp(col) == 0]
