@@ -21,14 +21,15 @@ def add(sub) -> None:
 def run(args) -> int:
     import json
 
-    from iwr_calib.calibrate.pipeline import identifiability_file
+    from iwr_calib.family.registry import resolve
+    from iwr_calib.jobs.identifiability import identifiability_file
     from iwr_calib.measure.dataset import parse_noise
 
     noise = parse_noise(args.noise, allow_none=False)
     assert noise is not None   # allow_none=False
     ident, d = identifiability_file(args.data, robot=args.robot, units=args.units, model=args.model,
                                     objective=args.objective, noise=noise,
-                                    targets=args.targets, tip=args.tip)
+                                    targets=args.targets, tip=args.tip, family=resolve(args.robot))
     if args.json:
         if not args.singular_values:
             d.pop("singular_values", None)

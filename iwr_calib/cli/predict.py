@@ -18,9 +18,11 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from iwr_calib.cli.common import out_path
-    from iwr_calib.deploy.predict import predict_file
+    from iwr_calib.family.registry import resolve
+    from iwr_calib.jobs.predict import predict_file
 
     pred = predict_file(args.input, out_path(args.out), calibration=args.calibration, robot=args.robot,
-                        units=args.units, force=args.force, joints=args.joints, tip=args.tip)
+                        units=args.units, force=args.force, joints=args.joints, tip=args.tip,
+                        family=resolve(args.robot, args.calibration))
     print(f"predicted {pred.n - pred.n_failed} of {pred.n} tool poses (SI: m, quaternion xyzw) -> {pred.path}")
     return 3 if pred.n_failed else 0

@@ -17,16 +17,18 @@ def add(sub) -> None:
 def run(args) -> int:
     import json
 
-    from iwr_calib.calibrate.pipeline import validate_file
+    from iwr_calib.family.registry import resolve
+    from iwr_calib.jobs.validate import validate_file
     from iwr_calib.present.tables import format_before_after, format_targets
 
-    res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units, tip=args.tip)
+    family = resolve(args.robot, args.calibration)
+    res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units, tip=args.tip, family=family)
     if args.json:
         print(json.dumps({k: res[k] for k in ("before", "after", "unclosed_rows")}, indent=1))
     else:
         print(f"validation on {res['n_poses']} poses of {args.data} (before: nominal '{res['robot']}' with the "
               "base registered)")
-        print(format_before_after(res, family=res.get("family", "hybrid")))
+        print(format_before_after(res, family=res["family"]))
         per = (res["after"] or res["before"]).get("targets")
         if per:
             print(format_targets(res))

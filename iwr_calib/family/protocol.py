@@ -48,6 +48,17 @@ class Prediction:
 
 
 @dataclass
+class Readings:
+    """The readings of a file (``predict``'s input): ``readings (N, n_readings)`` in SI, the 1-based
+    data rows, the other columns as read (text or numbers), the file's name."""
+
+    readings: np.ndarray
+    rows: np.ndarray
+    extra: dict = field(default_factory=dict)
+    source: str = ""
+
+
+@dataclass
 class CalibrateOptions:
     """The options of ``iwr-calib calibrate`` a family may use (it refuses the ones it has not)."""
 

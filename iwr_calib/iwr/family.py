@@ -73,6 +73,27 @@ class IWRFamily:
             targets = load_targets(targets)
         return load_dataset(path, rob, units, need_pose=need_measurements, targets=targets)
 
+    # ------------------------------------------------------------------ error models
+    default_model = "full"
+
+    def check_model(self, model: str | None) -> None:
+        from iwr_calib.iwr.calibration import MODELS
+
+        if model == "offsets":
+            raise ConfigError("--model offsets: only for serial robots (--robot <example-robot-data name> or "
+                              "<file.urdf>)")
+        if model is not None and model not in MODELS:
+            raise ConfigError(f"--model {model}: the IWR has the error models {', '.join(MODELS)}")
+
+    def analyse(self, rob, data, *, model, objective, noise):
+        from iwr_calib.iwr.validation import analyse
+
+        return analyse(rob, data, model=model, objective=objective, noise=noise)
+
+    def describe(self, rob) -> dict:
+        """What identifies the robot in a summary besides its name."""
+        return {}
+
     # ------------------------------------------------------------------ calibrate
     def check_calibrate_options(self, opts, tip: str | None = None) -> None:
         from iwr_calib.iwr.calibration import check_options
@@ -113,6 +134,41 @@ class IWRFamily:
         from iwr_calib.iwr.calibration import summary_lines
 
         return summary_lines(rob, cal)
+
+    # ------------------------------------------------------------------ validate
+    def validation_targets(self, cal, targets):
+        from iwr_calib.iwr.validation import validation_targets
+
+        return validation_targets(cal, targets)
+
+    def before_after(self, rob, cal, data, data_path) -> dict:
+        from iwr_calib.iwr.validation import before_after
+
+        return before_after(rob, cal, data, data_path)
+
+    # ------------------------------------------------------------------ predict
+    #: Why a row's pose could not be computed (warnings name the rows).
+    unevaluated = "loops could not be closed (outside the workspace or at a singularity?)"
+
+    def read_readings(self, rob, path: str, *, units: str = "si"):
+        from iwr_calib.iwr.prediction import read_readings
+
+        return read_readings(rob, path, units)
+
+    def predict(self, rob, cal, readings):
+        from iwr_calib.iwr.prediction import predict
+
+        return predict(rob, cal, readings)
+
+    def prediction_columns(self, rob, cal, readings, pred):
+        from iwr_calib.iwr.prediction import prediction_columns
+
+        return prediction_columns(rob, cal, readings, pred)
+
+    def joint_columns(self, rob, cal, rd, ok):
+        from iwr_calib.iwr.prediction import joint_columns
+
+        return joint_columns(rob, cal, rd, ok)
 
     def load_calibration(self, path):
         from iwr_calib.calibrate.calfile import load_calibration

@@ -17,25 +17,23 @@ def _deg(x) -> str:
 BEFORE_AFTER_ROWS = (("RMS position (mm)", "pos_rms_m", "m"), ("Max. position (mm)", "pos_max_m", "m"),
                      ("RMS orientation (deg)", "rot_rms_rad", "rad"), ("Max. orientation (deg)", "rot_max_rad", "rad"),
                      ("RMS leg error (mm)", "legs_rms_m", "m"), ("Max. leg error (mm)", "legs_max_m", "m"))
-#: Statistics a robot family has: the hybrid IWR all of them, serial robots no legs.
-FAMILY_KEYS = {"hybrid": tuple(k for _, k, _ in BEFORE_AFTER_ROWS),
-               "serial": ("pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")}
+#: Families whose table keeps every row of :data:`BEFORE_AFTER_ROWS` (a missing value prints as ``-``):
+#: the IWR (``hybrid`` is its old name here).
+ALL_ROWS = ("iwr", "hybrid")
 
 
-def before_after_rows(ba: dict, family: str = "hybrid") -> list[tuple[str, str, str]]:
-    """The rows of :data:`BEFORE_AFTER_ROWS` that apply to ``family`` (``hybrid`` | ``serial``).
+def before_after_rows(ba: dict, family: str = "iwr") -> list[tuple[str, str, str]]:
+    """The rows of :data:`BEFORE_AFTER_ROWS` that apply to ``family``.
 
-    The hybrid family keeps every row (a missing value prints as ``-``); a serial robot has no leg
-    rows, and no orientation rows when neither before nor after has an orientation (points only).
+    The IWR keeps every row (a missing value prints as ``-``); other families (serial robots) show
+    the rows that have a value before or after (no leg rows; no orientation rows for points only).
     """
-    keys = FAMILY_KEYS.get(family, FAMILY_KEYS["hybrid"])
-    rows = [r for r in BEFORE_AFTER_ROWS if r[1] in keys]
-    if family == "serial":
-        rows = [r for r in rows if any((ba.get(s) or {}).get(r[1]) is not None for s in ("before", "after"))]
-    return rows
+    if family in ALL_ROWS:
+        return list(BEFORE_AFTER_ROWS)
+    return [r for r in BEFORE_AFTER_ROWS if any((ba.get(s) or {}).get(r[1]) is not None for s in ("before", "after"))]
 
 
-def format_before_after(ba: dict, thesis: dict | None = None, family: str = "hybrid") -> str:
+def format_before_after(ba: dict, thesis: dict | None = None, family: str = "iwr") -> str:
     """A Table 9-style text table (mm and degrees) of ``{"before": stats, "after": stats}``.
 
     ``stats`` are :func:`iwr_calib.calibrate.validate.summarize` dicts (SI); ``thesis`` maps the

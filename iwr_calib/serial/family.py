@@ -113,6 +113,26 @@ class SerialFamily:
 
         return read_data(rob, path, units=units, targets=targets, need_measurements=need_measurements)
 
+    # ------------------------------------------------------------------ error models
+    default_model = "full"
+
+    def check_model(self, model: str | None) -> None:
+        from iwr_calib.serial.workflow import MODELS
+
+        if model is not None and model not in MODELS:
+            raise ConfigError(f"--model {model}: serial robots have the error models {', '.join(MODELS)}")
+
+    def analyse(self, rob, data, *, model, objective, noise):
+        if objective not in ("auto", "forward"):
+            raise ConfigError(f"--objective {objective}: serial robots have the forward objective only")
+        from iwr_calib.serial.validation import analyse
+
+        return analyse(rob, data, model=model, objective=objective, noise=noise)
+
+    def describe(self, rob) -> dict:
+        """What identifies the robot in a summary besides its name."""
+        return {"tip": rob.tool_frame}
+
     # ------------------------------------------------------------------ calibrate
     def check_calibrate_options(self, opts, tip: str | None = None) -> None:
         from iwr_calib.serial.workflow import check_options
@@ -147,6 +167,34 @@ class SerialFamily:
         from iwr_calib.serial.workflow import summary_lines
 
         return summary_lines(cal)
+
+    # ------------------------------------------------------------------ validate
+    def validation_targets(self, cal, targets):
+        return None            # the file's own target columns (the calibration's, when given)
+
+    def before_after(self, rob, cal, data, data_path) -> dict:
+        from iwr_calib.serial.validation import before_after
+
+        return before_after(rob, cal, data, data_path)
+
+    # ------------------------------------------------------------------ predict
+    #: Why a row's pose could not be computed (warnings name the rows).
+    unevaluated = "the chain could not be evaluated (non-finite readings?)"
+
+    def read_readings(self, rob, path: str, *, units: str = "si"):
+        from iwr_calib.serial.prediction import read_readings
+
+        return read_readings(rob, path, units)
+
+    def predict(self, rob, cal, readings):
+        from iwr_calib.serial.prediction import predict
+
+        return predict(rob, cal, readings)
+
+    def prediction_columns(self, rob, cal, readings, pred):
+        from iwr_calib.serial.prediction import prediction_columns
+
+        return prediction_columns(rob, cal, readings, pred)
 
     def load_calibration(self, path):
         from iwr_calib.serial.calfile import load_serial_calibration

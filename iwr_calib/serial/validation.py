@@ -122,3 +122,38 @@ def validate_targets(robot: SerialRobot, q, p_targets: np.ndarray, R_targets: np
                      calibration: SerialCalibration | None = None, register: bool = True) -> dict:
     """:func:`validate_serial` for several targets (NaN where unseen): ``{"before", "after"}``."""
     return target_before_after(robot, q, p_targets, R_targets, calibration=calibration, register=register)[0]
+
+
+def before_after(rob: SerialRobot, cal, data, data_path) -> dict:
+    """``{"before", "after", "unclosed_rows"}`` of a serial robot on a measurement file's ``data``
+    (:func:`target_before_after`; a serial chain always evaluates, so no row is unclosed)."""
+    from iwr_calib.errors import ConfigError
+
+    td = data.targets
+    if cal is None and len(td.targets) != rob.n_targets:
+        from iwr_calib.serial.workflow import robot_with_targets
+
+        rob = robot_with_targets(rob.source or rob.name, rob.tool_frame, data)
+    if len(td.targets) != rob.n_targets:
+        raise ConfigError(f"{data_path}: {len(td.targets)} target(s) in the file, the robot/calibration has "
+                          f"{rob.n_targets}")
+    R = td.rotation if np.isfinite(td.rotation).any() else None
+    stats, _ = target_before_after(rob, data.q, td.position, R, calibration=cal)
+    return dict(stats, unclosed_rows={"before": [], "after": [] if cal is not None else None})
+
+
+def analyse(rob: SerialRobot, data, *, model, objective, noise):
+    """``(Identifiability, "forward", [], robot)`` of a serial robot's error model on ``data``."""
+    from iwr_calib.serial.calibration import model_parameters
+    from iwr_calib.serial.objective import SerialObjective, analyse_serial
+    from iwr_calib.serial.workflow import robot_with_targets
+
+    td = data.targets
+    rob = robot_with_targets(rob.source or rob.name, rob.tool_frame, data)
+    fixed = [i for k, t in enumerate(td.targets) if t.known for i in np.arange(rob.n_parameters)[rob.s_targets[k]]]
+    R = td.rotation if np.isfinite(td.rotation).any() else None
+    B = register_serial_base(rob, data.q, td.position)
+    obj = SerialObjective(rob, data.q, noise=noise, base=B, p_targets=td.position, R_targets=R)
+    active = np.setdiff1d(model_parameters(rob, model or "full"), fixed)
+    ident = analyse_serial(obj.jacobian(rob.zero())[:, active], tuple(rob.parameters[i] for i in active))
+    return ident, "forward", [], rob

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from iwr_calib.errors import ConfigError, DataError, UserError
+from iwr_calib.errors import ConfigError, UserError
 
 #: ``--model`` values of serial robots (``full`` first: the default).
 MODELS = ("full", "offsets")

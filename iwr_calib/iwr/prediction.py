@@ -1,0 +1,76 @@
+"""The IWR's part of ``predict``: readings files, forward kinematics, the output columns (a contract).
+
+Columns: the readings ``q1..q4,l1..l6``, the tool pose ``x,y,z`` (m, in M) and ``qx,qy,qz,qw``,
+the targets the geometry carries (``xk,yk,zk`` and ``qxk..qwk`` for frames).  With ``--joints``
+the 15 passive joints of the 25-DOF tree follow (``leg{i}_u1``, ``leg{i}_u2``, ``leg1_s1..s3``,
+rad), so that every joint of the exported URDF / MJCF has a column of its own name.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from iwr_calib.family.protocol import Prediction, Readings
+from iwr_calib.messages import warn_rows
+
+READINGS = ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
+TOOL_POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
+
+
+def read_readings(rob, path: str, units: str = "si") -> Readings:
+    """The readings ``q1..q4,l1..l6`` of a CSV (checked against the robot's ranges)."""
+    from iwr_calib.measure.csvio import read_measurements
+
+    meas = read_measurements(path, units=units, ranges=rob.ranges)
+    assert meas.legs is not None   # read with require_legs=True
+    return Readings(readings=np.concatenate([meas.q, meas.legs], axis=1), rows=np.asarray(meas.rows),
+                    extra=dict(meas.extra), source=meas.source)
+
+
+def geometry_of(rob, cal):
+    """The calibrated geometry, else the nominal one (M = S)."""
+    return cal.geometry if cal is not None else rob.geometry
+
+
+def predict(rob, cal, readings: np.ndarray) -> Prediction:
+    """Tool and target poses in M (forward kinematics by Newton on the legs; no exception for unclosed rows)."""
+    from iwr_calib.model import kinematics as K
+
+    geom = geometry_of(rob, cal)
+    readings = np.asarray(readings, dtype=float)
+    fk = K.tool_poses(geom, readings[:, :4], readings[:, 4:], raise_on_failure=False)
+    P = np.asarray(geom.targets)
+    T = fk.T_M_T[:, None] @ P[None] if len(P) else np.zeros((len(readings), 0, 4, 4))
+    return Prediction(tool=fk.T_M_T, targets=T, converged=np.asarray(fk.converged),
+                      target_names=tuple(geom.target_names), target_kinds=tuple(geom.target_kinds))
+
+
+def prediction_columns(rob, cal, readings: np.ndarray, pred: Prediction) -> tuple[list[str], np.ndarray]:
+    """The output columns and values of ``predict`` (module docstring)."""
+    from iwr_calib.measure.csv_table import target_columns
+    from iwr_calib.model import se3
+
+    geom = geometry_of(rob, cal)
+    bad = ~pred.converged
+    pos = pred.tool[:, :3, 3].copy()
+    quat = se3.matrix_to_quat(pred.tool[:, :3, :3])
+    pos[bad] = np.nan
+    quat[bad] = np.nan
+    tcols, tvals = target_columns(geom, pred.tool, bad)
+    return READINGS + TOOL_POSE + tcols, np.concatenate([readings, pos, quat, tvals], axis=1)
+
+
+def joint_columns(rob, cal, rd: Readings, ok: np.ndarray):
+    """``(q (N, 25), joint names, passive joint names)`` of the exported model (rows ``ok`` only)."""
+    from iwr_calib.deploy.export import exported_robot
+    from iwr_calib.model.jointstate import joint_states
+
+    model_robot = rob if cal is None else exported_robot(cal.geometry, cal.robot_config)
+    readings = np.array(rd.readings, dtype=float)
+    readings[~ok] = np.nan
+    states = joint_states(model_robot, readings)
+    bad = ok & ~states.converged
+    if np.any(bad):
+        warn_rows(rd.source, rd.rows[bad], "the 25-DOF tree could not be closed; joint cells written empty")
+    passive = [n for n in states.names if n not in READINGS]
+    return states.q, list(states.names), passive

@@ -1,0 +1,98 @@
+"""The ``iwr-calib predict`` job, for every robot family: readings in, predicted poses out (CSV).
+
+The output's columns are each family's contract (SI; quaternions xyzw):
+
+* the IWR: the readings ``q1..q4,l1..l6``, the tool pose ``x,y,z,qx,qy,qz,qw`` in M, the targets
+  the calibration knows (``xk,yk,zk[,qxk..qwk]``), then the input's extra columns; ``--joints``
+  adds the 15 passive joints of the exported 25-DOF model;
+* serial robots: the joint readings, the targets (the nominal robot: one frame target, the tip),
+  the tip pose ``tip_x..tip_qw``, then the input's extra columns.
+
+Rows whose kinematics cannot be evaluated (the IWR's loops not closed) keep empty pose cells and
+are named in a warning; the command then exits with status 3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from iwr_calib.errors import UserError
+from iwr_calib.family.protocol import supports
+from iwr_calib.jobs.common import family_of, input_files, load_calibration
+from iwr_calib.messages import warn_rows
+
+
+@dataclass
+class PredictionRun:
+    """What :func:`predict_file` wrote: tool ``(N, 4, 4)`` and target ``(N, K, 4, 4)`` poses in M
+    (NaN where not evaluated), the convergence mask, the data rows, the output path."""
+
+    tool: np.ndarray
+    targets: np.ndarray
+    converged: np.ndarray
+    rows: np.ndarray
+    path: Path
+    q: np.ndarray | None = None                  # --joints: the full configurations
+    joint_names: tuple[str, ...] = ()
+
+    @property
+    def n(self) -> int:
+        return len(self.rows)
+
+    @property
+    def n_failed(self) -> int:
+        return int(np.count_nonzero(~self.converged))
+
+    @property
+    def T_M_T(self) -> np.ndarray:
+        """The tool poses (the IWR's name)."""
+        return self.tool
+
+    @property
+    def T_tip(self) -> np.ndarray:
+        """The tip poses (serial robots' name)."""
+        return self.tool
+
+    @property
+    def T_targets(self) -> np.ndarray:
+        return self.targets
+
+
+def predict_file(input_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
+                 units: str = "si", force: bool = False, joints: bool = False, tip: str | None = None,
+                 family=None) -> PredictionRun:
+    """Predict the poses of the readings in ``input_path`` (nominal robot, or a calibration)."""
+    from iwr_calib.files import check_output_path
+    from iwr_calib.measure.csv_table import write_table
+
+    fam = family_of(family, robot, calibration)
+    if joints and not supports(fam, "joint_columns"):
+        raise UserError(f"--joints: the {fam.name} family has no passive joints to add (the IWR's 25-DOF model has)")
+    cal = load_calibration(fam, calibration)
+    rob = fam.robot_for(robot, tip, cal)
+    inputs = input_files(fam, rob, input_path, calibration)
+    check_output_path(out, inputs=inputs, force=force)
+    rd = fam.read_readings(rob, input_path, units=units)
+    pred = fam.predict(rob, cal, rd.readings)
+    bad = ~pred.converged
+    warn_rows(input_path, rd.rows[bad], f"{fam.unevaluated}; pose written as empty cells")
+    columns, values = fam.prediction_columns(rob, cal, rd.readings, pred)
+    extra = {k: v for k, v in rd.extra.items() if k not in columns}
+    q, names = None, ()
+    if joints:
+        q, names, passive = fam.joint_columns(rob, cal, rd, ~bad)
+        clash = sorted(set(passive) & set(extra))
+        if clash:
+            from iwr_calib.errors import DataError
+
+            raise DataError(f"{input_path}: columns {clash} are joint columns of --joints; rename them")
+        values = np.concatenate([values, q[:, [names.index(n) for n in passive]]], axis=1)
+        columns = columns + passive
+    path = write_table(out, columns, values, extra, force=force, inputs=inputs)
+    tool = np.array(pred.tool, dtype=float)
+    tool[bad] = np.nan
+    return PredictionRun(tool=tool, targets=pred.targets, converged=np.asarray(pred.converged), rows=rd.rows,
+                         path=Path(path), q=q, joint_names=tuple(names))

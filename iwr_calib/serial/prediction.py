@@ -1,0 +1,52 @@
+"""A serial robot's part of ``predict``: readings files, forward kinematics, the output columns.
+
+Columns (a contract): the joint readings, the targets (``xk,yk,zk`` and for frame targets
+``qxk..qwk``; the nominal robot has one frame target, the tip), then the tip pose
+``tip_x..tip_qw``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from iwr_calib.family.protocol import Prediction, Readings
+
+TIP_COLUMNS = ["tip_x", "tip_y", "tip_z", "tip_qx", "tip_qy", "tip_qz", "tip_qw"]
+
+
+def read_readings(rob, path: str, units: str = "si") -> Readings:
+    """The joint readings of a serial CSV (target columns optional)."""
+    from iwr_calib.serial.csvdata import read_serial_csv
+
+    data = read_serial_csv(path, rob, units, need_targets=False)
+    return Readings(readings=data.q, rows=data.rows, extra=dict(data.extra), source=str(path))
+
+
+def model_of(rob, cal):
+    """The calibrated ``pin.Model``, else the nominal one (world frame = M)."""
+    return cal.model if cal is not None else rob.perturbed_model(rob.zero())
+
+
+def predict(rob, cal, readings: np.ndarray) -> Prediction:
+    """Target and tip poses in M."""
+    T = rob.target_poses(readings, model=model_of(rob, cal), tip=True)
+    kinds = tuple(cal.target_kinds) if cal is not None else ("frame",)
+    numbers = cal.target_numbers if cal is not None else [1]
+    return Prediction(tool=T[:, -1], targets=T[:, :-1], converged=np.all(np.isfinite(T), axis=(1, 2, 3)),
+                      target_names=tuple(f"target{k}" for k in numbers), target_kinds=kinds)
+
+
+def prediction_columns(rob, cal, readings: np.ndarray, pred: Prediction) -> tuple[list[str], np.ndarray]:
+    """The output columns and values of ``predict`` (module docstring)."""
+    from iwr_calib.model import se3
+    from iwr_calib.serial.csvdata import target_columns
+
+    numbers = cal.target_numbers if cal is not None else [1]
+    cols, vals = list(rob.joint_names), [readings]
+    for t, kind in enumerate(pred.target_kinds):
+        vals.append(pred.targets[:, t, :3, 3])
+        if kind == "frame":
+            vals.append(se3.matrix_to_quat(pred.targets[:, t, :3, :3]))
+    cols += target_columns(list(numbers), list(pred.target_kinds)) + TIP_COLUMNS
+    vals += [pred.tool[:, :3, 3], se3.matrix_to_quat(pred.tool[:, :3, :3])]
+    return cols, np.concatenate(vals, axis=1)
