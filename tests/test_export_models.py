@@ -189,7 +189,7 @@ def test_pinocchio_mjcf_reader_with_constraints(chain, kind):
 
 
 def test_predict_joints_is_the_python_api(chain, robot, tmp_path):
-    from iwr_calib.deploy.predict import predict_file
+    from iwr_calib.jobs.predict import predict_file
 
     pred = predict_file(str(chain["dir"] / "readings.csv"), str(tmp_path / "p.csv"), joints=True)
     rows = chain["nominal"][1]

@@ -22,7 +22,7 @@ import pytest
 
 from iwr_calib import cli
 from iwr_calib.calibrate.calfile import load_calibration
-from iwr_calib.calibrate.pipeline import noise_mismatch
+from iwr_calib.jobs.common import noise_mismatch
 from iwr_calib.errors import ConfigError, InputError, OutputError
 from iwr_calib.files import atomic_write_text, check_output_path
 from iwr_calib.measure import csvio

@@ -93,7 +93,7 @@ def test_summary_against_forward_kinematics(run):
     assert table["nominal_commands_pos_rms_m"] == pytest.approx(np.sqrt(np.mean(err ** 2)), rel=1e-12)
     assert table["nominal_commands_rot_rms_rad"] is not None and table["units"] == ["rad"] * 6
     # and it is the "before" of validate (nominal robot, base registered) up to the 10 um noise
-    from iwr_calib.serial.jobs import validate_file
+    from iwr_calib.jobs.validate import validate_file
 
     before = validate_file(str(run / "sim" / "validation.csv"), str(run / "cal.json"))["before"]
     assert table["nominal_commands_pos_rms_m"] == pytest.approx(before["pos_rms_m"], rel=0.05)

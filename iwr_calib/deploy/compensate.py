@@ -233,7 +233,8 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     """
     from iwr_calib.calibrate.pipeline import input_files, load_calibration_file, robot_for
     from iwr_calib.deploy.poses import declared_targets, read_poses
-    from iwr_calib.deploy.predict import READINGS, write_table
+    from iwr_calib.iwr.prediction import READINGS
+    from iwr_calib.measure.csv_table import write_table
     from iwr_calib.files import check_output_path
     from iwr_calib.messages import MAX_ROW_WARNINGS, logger, warn, warn_rows
     from iwr_calib.serial.family import refuse_serial_options, robot_family

@@ -161,16 +161,17 @@ def _check_outputs(out: Path, name: str, inputs, force: bool) -> None:
         check_output_path(out / f"{name}{suffix}", inputs=inputs, force=force)
 
 
-def export_nominal(robot: str | Path | None, out_dir: str | Path, *, name: str | None = None, force: bool = False,
+def export_nominal(rob, out_dir: str | Path, *, name: str | None = None, force: bool = False,
                    targets=()) -> list[Path]:
-    """Export the nominal robot of a config (name or path, default ``iwr``): its config as
-    ``<name>.yaml``, and the URDF, loops file and MJCF of the loader's model."""
-    from iwr_calib.calibrate.pipeline import input_files, robot_for
+    """Export a nominal robot (a :class:`~iwr_calib.model.robot.Robot`, or a config name or path): its
+    config as ``<name>.yaml``, and the URDF, loops file and MJCF of the loader's model."""
+    from iwr_calib.model.robot import load_robot
 
-    rob = robot_for(robot)
+    if rob is None or isinstance(rob, (str, Path)):
+        rob = load_robot(rob or "iwr")
     name = _check_name(name, rob.name)
     out = Path(out_dir)
-    inputs = input_files(rob)
+    inputs = [p for p in [rob.config_path] if p is not None and Path(p).is_file()]
     _check_outputs(out, name, inputs, force)
     header = (f"Nominal IWR robot {rob.name} exported by iwr-calib from config {Path(rob.config_path).name}\n"
               f"SI units; load with iwr_calib.load_robot(path)")
@@ -192,37 +193,18 @@ def _check_name(name: str | None, default: str) -> str:
     return name.lstrip("._-") or "iwr_calibrated"
 
 
-def export_calibration(calibration: str | Path | None, out_dir: str | Path, *, name: str | None = None,
-                       force: bool = False, nominal: bool = False, robot: str | None = None,
-                       targets=None) -> list[Path]:
-    """Export a CAL.json (or, with ``nominal``, the nominal robot of ``robot``) to ``out_dir``:
-    ``<name>.yaml`` (config for ``load_robot``), ``<name>.urdf``, ``<name>_loops.yaml``, ``<name>.xml``.
+def export_calibrated(cal, out_dir: str | Path, *, name: str | None = None, force: bool = False,
+                      targets=None) -> list[Path]:
+    """Export a loaded CAL.json to ``out_dir``: ``<name>.yaml`` (config for ``load_robot``), ``<name>.urdf``,
+    ``<name>_loops.yaml``, ``<name>.xml``.
 
-    ``name`` defaults to the calibrated geometry's name (nominal: the config's name).  Every
-    output is checked before any is written.  ``targets`` (``(name, 4x4 placement in T)`` pairs)
-    default to the targets of the calibrated geometry, if it has any.
+    ``name`` defaults to the calibrated geometry's name.  Every output is checked before any is
+    written.  ``targets`` (``(name, 4x4 placement in T)`` pairs) default to the targets of the
+    calibrated geometry, if it has any.
     """
-    from iwr_calib.calibrate.calfile import load_calibration
-    from iwr_calib.errors import UserError
-
-    if nominal:
-        if calibration is not None:
-            raise UserError("give either a calibration file or --nominal, not both")
-        return export_nominal(robot, out_dir, name=name, force=force, targets=targets or ())
-    if calibration is None:
-        raise UserError("give a calibration file (CAL.json) to export, or --nominal for the nominal robot")
-    from iwr_calib.serial.family import robot_family
-
-    if robot_family(None, calibration) == "serial":      # a calibrated URDF: iwr_calib.serial.export
-        from iwr_calib.serial.jobs import export_file
-
-        return export_file(calibration, out_dir, name=name, force=force)
-    if robot is not None:
-        raise UserError("--robot applies to --nominal; a calibration carries its own robot config")
-    cal = load_calibration(calibration)
     name = _check_name(name, cal.data.get("geometry", {}).get("name") or "iwr_calibrated")
     out = Path(out_dir)
-    _check_outputs(out, name, [calibration], force)
+    _check_outputs(out, name, [cal.path], force)
     if targets is None:
         g = cal.geometry
         targets = list(zip(getattr(g, "target_names", ()), getattr(g, "targets", ())))
@@ -230,4 +212,11 @@ def export_calibration(calibration: str | Path | None, out_dir: str | Path, *, n
               f"model {cal.data.get('model')}, method {cal.data.get('method')}; SI units; load with "
               f"iwr_calib.load_robot(path)")
     return export_geometry(cal.geometry, cal.robot_config, out, name, header=header, force=force,
-                           inputs=[calibration], targets=targets)
+                           inputs=[cal.path], targets=targets)
+
+
+def export_calibration(calibration, out_dir, **kw) -> list[Path]:
+    """:func:`iwr_calib.jobs.export.export_calibration` (the job for every family), kept under its old name."""
+    from iwr_calib.jobs.export import export_calibration as job
+
+    return job(calibration, out_dir, **kw)

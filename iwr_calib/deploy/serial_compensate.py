@@ -65,11 +65,12 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     from iwr_calib.files import check_output_path
     from iwr_calib.measure.csv_table import write_table
     from iwr_calib.messages import MAX_ROW_WARNINGS, warn, warn_rows
-    from iwr_calib.serial.jobs import load_calibration, robot_for
+    from iwr_calib.jobs.common import load_calibration
+    from iwr_calib.serial.family import FAMILY
     from iwr_calib.deploy.serial_poses import read_serial_poses
 
-    cal = load_calibration(calibration)
-    rob = robot_for(robot, tip, cal)
+    cal = load_calibration(FAMILY, calibration)
+    rob = FAMILY.robot_for(robot, tip, cal)
     inputs = [p for p in (poses_path, calibration) if p]            # never written over, even with --force
     if rob.source and not rob.source.startswith("example-robot-data:"):
         inputs.append(rob.source)

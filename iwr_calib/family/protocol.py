@@ -10,29 +10,27 @@ Conventions (as everywhere in the package): SI inside (m, rad, N, N m); poses ``
 batches ``(N, 4, 4)``), twists ``[v, w]`` perturbing on the right (``T exp(xi)``); frames M
 (measurement), the robot's tool/tip frame, and targets fixed to it.
 
-* :class:`RobotFamily`: names and claims ``--robot`` values, loads robots and calibration files.
-* :class:`FamilyRobot`: one loaded robot (nominal): its readings (columns, units, ranges), how to
-  read a measurement file, calibrate, predict, simulate, plan, compensate, export and draw.
-* :class:`KinematicState`: the robot at given parameters (nominal, calibrated, true): predicted
-  tool and target poses for readings, with a convergence mask.
-* :class:`FamilyCalibration`: a calibration (fresh or read from CAL.json): its state, parameters,
-  statistics and the family's CAL.json block.
+A family is one object (a strategy): it names and claims ``--robot`` values, loads its robots
+and calibration files, and does for the jobs what differs between kinds of robot: reading its
+columns, calibrating, the statistics of validation, the output columns of ``predict``, inverse
+kinematics, candidate poses of a plan, simulated truths, model files, drawing.  Its robots and
+calibrations are its own objects; the jobs pass them back to it untouched.  What every family
+shares (the fitting engine, the measured-target residuals, outlier search, identifiability, the
+files' safety rules, warnings) is written once below the families.
 
-Capabilities only some families have are optional methods; a job asks ``supports(robot, name)``
-(:func:`supports`) instead of testing the family's name.
+Capabilities only some families have are optional methods; a job asks :func:`supports` instead
+of testing the family's name.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 if TYPE_CHECKING:
-    from iwr_calib.calibrate.identifiability import Identifiability
-    from iwr_calib.calibrate.parameters import Parameter
     from iwr_calib.measure.dataset import Dataset
 
 
@@ -82,105 +80,127 @@ class CalibrateOptions:
     extra: dict = field(default_factory=dict)
 
 
-@runtime_checkable
-class KinematicState(Protocol):
-    """A robot at given parameters: nominal, calibrated or the simulated truth."""
-
-    def predict(self, readings: np.ndarray) -> Prediction:
-        """Tool and target poses in M for readings ``(N, n_readings)`` (SI)."""
-        ...
-
-
-class FamilyCalibration(Protocol):
-    """A calibration of one robot: fresh from :meth:`FamilyRobot.calibrate` or read from CAL.json."""
-
-    @property
-    def robot(self) -> FamilyRobot: ...
-
-    @property
-    def state(self) -> KinematicState:
-        """The calibrated robot."""
-        ...
-
-    @property
-    def path(self) -> Path | None: ...
-
-    def to_json(self, provenance: dict) -> dict:
-        """The CAL.json object (format ``iwr-calib/calibration``, ``robot`` = the family's name)."""
-        ...
-
-
-class FamilyRobot(Protocol):
-    """One loaded robot of a family, nominal (see the module docstring)."""
-
-    @property
-    def family(self) -> RobotFamily: ...
-
-    @property
-    def name(self) -> str: ...
-
-    @property
-    def reading_names(self) -> tuple[str, ...]:
-        """Column names of the readings, in order (the IWR: q1..q4, l1..l6; serial: the joints)."""
-        ...
-
-    @property
-    def input_files(self) -> list[Path]:
-        """Files the robot was read from (a config, a URDF): outputs never replace them."""
-        ...
-
-    def reading_ranges(self) -> dict[str, tuple[float, float]]:
-        """Allowed interval of each reading (SI) for sampling and checks."""
-        ...
-
-    def nominal(self) -> KinematicState: ...
-
-    def read_data(self, path: str, *, units: str = "si", targets=None, need_measurements: bool = True) -> Dataset:
-        """A measurement CSV in SI (readings, measured tool/targets, loads, stations)."""
-        ...
-
-    def calibrate(self, data: Dataset, options: CalibrateOptions) -> FamilyCalibration: ...
-
-    def registered_nominal(self, data: Dataset) -> KinematicState:
-        """The nominal robot with the measurement frame (and unknown target placements) fitted to
-        ``data`` in closed form: the "before" of validation."""
-        ...
-
-
 class RobotFamily(Protocol):
-    """A kind of robot (module docstring)."""
+    """A kind of robot (module docstring).  ``rob`` is one of the family's own robot objects (from
+    :meth:`load_robot`), ``cal`` one of its calibrations (fresh from :meth:`calibrate` or read by
+    :meth:`load_calibration`), ``data`` a :class:`~iwr_calib.measure.dataset.Dataset` from
+    :meth:`read_data`; the jobs pass them back untouched."""
 
     #: The family's name: ``robot`` in its CAL.json files (``iwr``, ``serial``).
     name: str
+    #: The error model used when ``--model`` is not given.
+    default_model: str
+    #: Why a row's poses could not be computed (warnings of ``predict`` name the rows).
+    unevaluated: str
 
+    # -- robots and files
     def claims(self, robot: str) -> bool:
         """Whether ``--robot`` names one of this family's robots; cheap (no Pinocchio, no file parsing)."""
         ...
 
-    def load_robot(self, robot: str | None, *, tip: str | None = None) -> FamilyRobot:
-        """The robot of ``--robot`` (and ``--tip``), nominal."""
+    def load_robot(self, robot: str | None, *, tip: str | None = None) -> Any:
+        """The nominal robot of ``--robot`` (and ``--tip``, which a family without tips refuses)."""
         ...
 
-    def load_calibration(self, path: str | Path) -> FamilyCalibration:
-        """A CAL.json of this family, checked field by field (one-line errors naming the field)."""
-        ...
-
-    def robot_for(self, robot: str | None, tip: str | None, calibration: FamilyCalibration | None) -> FamilyRobot:
+    def robot_for(self, robot: str | None, tip: str | None, cal: Any) -> Any:
         """The robot of a command: the calibration's (an explicit ``robot``/``tip`` must match it), else
         ``robot``'s."""
         ...
 
+    def robot_inputs(self, rob: Any) -> list[Path]:
+        """Files the robot was read from (a config, a URDF): outputs never replace them."""
+        ...
 
-def supports(obj: object, capability: str) -> bool:
-    """Whether a family, robot or calibration offers an optional capability (a method of that name)."""
-    return callable(getattr(obj, capability, None))
+    def reading_names(self, rob: Any) -> tuple[str, ...]:
+        """Column names of the readings, in order (the IWR: q1..q4, l1..l6; serial: the joints)."""
+        ...
+
+    def read_data(self, rob: Any, path: str, *, units: str = "si", targets=None,
+                  need_measurements: bool = True) -> Dataset:
+        """A measurement CSV in SI: readings, measured tool or targets (``targets``: a target YAML)."""
+        ...
+
+    def read_readings(self, rob: Any, path: str, *, units: str = "si") -> Readings:
+        """The readings of a CSV (``predict``'s input)."""
+        ...
+
+    def load_calibration(self, path: str | Path) -> Any:
+        """A CAL.json of this family, checked field by field (one-line errors naming the field)."""
+        ...
+
+    # -- calibrate
+    def check_model(self, model: str | None) -> None:
+        """Refuse an error model the family has not (one line)."""
+        ...
+
+    def check_calibrate_options(self, opts: CalibrateOptions, tip: str | None = None) -> None:
+        """Refuse ``calibrate`` options the family has not (one line naming them)."""
+        ...
+
+    def calibration_outputs(self, path: Path, opts: CalibrateOptions) -> list[Path]:
+        """Files ``calibrate`` writes besides CAL.json (checked before anything is computed)."""
+        ...
+
+    def calibrate(self, rob: Any, data: Dataset, opts: CalibrateOptions) -> Any:
+        """A fresh calibration (registration, identifiability, the shared engine's fit)."""
+        ...
+
+    def divergence(self, cal: Any) -> str | None:
+        """Why the fitted parameters are not a robot's errors (a gross error in the data), or None."""
+        ...
+
+    def fit_statistics(self, cal: Any) -> dict:
+        """The ``fit`` record: ``chi2``, ``dof``, residual statistics (SI), ``unclosed_rows``..."""
+        ...
+
+    def has_leg_noise(self, cal: Any) -> bool:
+        """Whether the stated noise has a leg sigma worth naming in the noise check."""
+        ...
+
+    def save_calibration(self, cal: Any, path: Path, *, force: bool, inputs, provenance: dict) -> Path:
+        """Write CAL.json atomically (format ``iwr-calib/calibration``, ``robot`` = :attr:`name`)."""
+        ...
+
+    def calibration_summary(self, rob: Any, cal: Any, data: Dataset, filename: str) -> list[str]:
+        """The console lines of a fresh calibration (mm for lengths)."""
+        ...
+
+    # -- validate, identifiability
+    def validation_targets(self, cal: Any, targets) -> Any:
+        """The targets a validation file is read with (the calibration's, else ``--targets``)."""
+        ...
+
+    def before_after(self, rob: Any, cal: Any, data: Dataset, data_path: str) -> dict:
+        """``{"before", "after", "unclosed_rows"}``: statistics with the keys of
+        :data:`iwr_calib.calibrate.validate.KEYS` (SI)."""
+        ...
+
+    def analyse(self, rob: Any, data: Dataset, *, model: str | None, objective: str, noise) -> tuple:
+        """``(Identifiability, objective kind, unclosed rows, robot)`` at the registered nominal."""
+        ...
+
+    def describe(self, rob: Any) -> dict:
+        """What identifies the robot in a summary besides its name (serial: its tip)."""
+        ...
+
+    # -- predict, export
+    def predict(self, rob: Any, cal: Any, readings: np.ndarray) -> Prediction:
+        """Tool and target poses in M of readings ``(N, n_readings)`` (nominal robot when ``cal`` is None)."""
+        ...
+
+    def prediction_columns(self, rob: Any, cal: Any, readings: np.ndarray,
+                           pred: Prediction) -> tuple[list[str], np.ndarray]:
+        """``predict``'s output columns and values (each family's contract)."""
+        ...
+
+    def export(self, rob: Any, cal: Any, out_dir, *, name: str | None = None, force: bool = False,
+               targets=None) -> list[Path]:
+        """Model files of the calibrated (or, ``cal`` None, nominal) robot; the paths written."""
+        ...
 
 
-def identifiability_of(cal: Any) -> Identifiability:
-    """The identifiability analysis a calibration carries."""
-    return cal.identifiability
+def supports(family: object, capability: str) -> bool:
+    """Whether a family offers an optional capability (a method of that name, e.g. ``joint_columns``)."""
+    return callable(getattr(family, capability, None))
 
 
-def parameters_of(cal: Any) -> tuple[Parameter, ...]:
-    """The parameters a calibration carries."""
-    return tuple(cal.parameters)

@@ -170,6 +170,15 @@ class IWRFamily:
 
         return joint_columns(rob, cal, rd, ok)
 
+    # ------------------------------------------------------------------ export
+    def export(self, rob, cal, out_dir, *, name=None, force: bool = False, targets=None) -> list[Path]:
+        """Config YAML, URDF, loops file and MJCF of the calibrated (``cal``) or nominal robot."""
+        from iwr_calib.deploy.export import export_calibrated, export_nominal
+
+        if cal is None:
+            return export_nominal(rob, out_dir, name=name, force=force, targets=targets or ())
+        return export_calibrated(cal, out_dir, name=name, force=force, targets=targets)
+
     def load_calibration(self, path):
         from iwr_calib.calibrate.calfile import load_calibration
 

@@ -24,7 +24,7 @@ def read_readings(rob, path: str, units: str = "si") -> Readings:
     meas = read_measurements(path, units=units, ranges=rob.ranges)
     assert meas.legs is not None   # read with require_legs=True
     return Readings(readings=np.concatenate([meas.q, meas.legs], axis=1), rows=np.asarray(meas.rows),
-                    extra=dict(meas.extra), source=meas.source)
+                    extra=dict(meas.extra), source=meas.source or str(path))
 
 
 def geometry_of(rob, cal):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ import pinocchio as pin
 from iwr_calib.errors import ConfigError, OutputError, UserError
 from iwr_calib.files import atomic_write_text, check_output_path
 from iwr_calib.serial.load import source_urdf
-from iwr_calib.serial.robot import _se3
+from iwr_calib.serial.robot import SerialRobot, _se3
 
 ROOT = "measurement_frame"
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
@@ -116,19 +117,39 @@ def calibrated_urdf(cal) -> str:
         ET.SubElement(jt, "child", link=nm)
         _set_origin(jt, Ft.placement.inverse() * X)
     ET.indent(tree, space="  ")
-    head = (f"<?xml version=\"1.0\"?>\n<!-- {rob.name} calibrated by iwr-calib ({cal.path.name}): world = measurement "
+    what = f"calibrated by iwr-calib ({cal.path.name})" if cal.path is not None else "nominal, exported by iwr-calib"
+    head = (f"<?xml version=\"1.0\"?>\n<!-- {rob.name} {what}: world = measurement "
             f"frame M; targets {', '.join(rob.target_frame_names())}; SI units -->\n")
     return head + ET.tostring(root, encoding="unicode") + "\n"
 
 
+@dataclass
+class NominalCalibration:
+    """The nominal robot in the shape of a calibration (``theta`` zero, world frame = M), for export."""
+
+    robot: SerialRobot
+    path: Path | None = None
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.robot.zero()
+
+    @property
+    def base_registered(self) -> np.ndarray:
+        return np.eye(4)
+
+
 def export_serial(cal, out_dir, *, name: str | None = None, force: bool = False) -> list[Path]:
-    """Write ``<out_dir>/<name>.urdf`` (name default ``<robot>_calibrated``); return the path."""
+    """Write ``<out_dir>/<name>.urdf`` (name default ``<robot>_calibrated``, nominal: ``<robot>_nominal``);
+    return the path.  ``cal``: a loaded serial calibration or a :class:`NominalCalibration`."""
     if name is not None and not _NAME.fullmatch(name):
         raise UserError(f"--name {name!r}: give a plain file name stem (letters, digits, '_', '-', '.'; no directory)")
-    name = name or re.sub(r"[^A-Za-z0-9_.-]", "_", f"{cal.robot.name}_calibrated").lstrip("._-")
+    suffix = "calibrated" if cal.path is not None else "nominal"
+    name = name or re.sub(r"[^A-Za-z0-9_.-]", "_", f"{cal.robot.name}_{suffix}").lstrip("._-")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: exists and is not a directory (--out names the output directory)")
-    inputs = [cal.path] + ([cal.robot.source] if not cal.robot.source.startswith("example-robot-data:") else [])
+    inputs = ([cal.path] if cal.path is not None else []) + \
+        ([cal.robot.source] if not cal.robot.source.startswith("example-robot-data:") else [])
     path = check_output_path(out / f"{name}.urdf", inputs=inputs, force=force)
     return [atomic_write_text(path, calibrated_urdf(cal), force=force, inputs=inputs)]

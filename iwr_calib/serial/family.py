@@ -196,6 +196,15 @@ class SerialFamily:
 
         return prediction_columns(rob, cal, readings, pred)
 
+    # ------------------------------------------------------------------ export
+    def export(self, rob, cal, out_dir, *, name=None, force: bool = False, targets=None) -> list[Path]:
+        """The calibrated (or nominal) URDF: world = M, the target frames added."""
+        from iwr_calib.serial.export import NominalCalibration, export_serial
+
+        if targets is not None:
+            raise ConfigError("export: a serial calibration carries its own targets")
+        return export_serial(cal if cal is not None else NominalCalibration(rob), out_dir, name=name, force=force)
+
     def load_calibration(self, path):
         from iwr_calib.serial.calfile import load_serial_calibration
 
