@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -83,7 +84,7 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     extra = {k: v for k, v in rd.extra.items() if k not in columns}
     q, names = None, ()
     if joints:
-        q, names, passive = getattr(fam, "joint_columns")(rob, cal, rd, ~bad)   # an optional capability
+        q, names, passive = cast(Any, fam).joint_columns(rob, cal, rd, ~bad)   # an optional capability
         clash = sorted(set(passive) & set(extra))
         if clash:
             from iwr_calib.errors import DataError
