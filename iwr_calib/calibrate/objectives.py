@@ -77,6 +77,35 @@ def target_twists(eps: np.ndarray, geom: Geometry) -> np.ndarray:
     return out
 
 
+def forward_tangent(geom: Geometry, q: np.ndarray, fk: K.ForwardResult) -> np.ndarray:
+    """Local twists of T (in T) per unit full-tangent entry, ``(N, 6, n_tangent)``, at the closed
+    poses ``fk`` of readings with carriage ``q`` (the implicit-function theorem on the six leg
+    equations: chain errors move H, joint centres and leg offsets move the legs).  The columns of
+    the joint and leg offsets are the twists per unit reading."""
+    N = len(q)
+    ntan = EM.n_tangent(geom)
+    G = chain_jacobian(geom, q)                       # (N, 6, 40)
+    X = fk.T_H_T
+    B_H = se3.transform_points(X, geom.B)
+    dv = B_H - geom.A
+    u_H = dv / np.linalg.norm(dv, axis=-1, keepdims=True)
+    w_T = np.einsum("nji,nkj->nki", X[:, :3, :3], u_H)
+    JX = np.concatenate([w_T, np.cross(np.broadcast_to(geom.B, w_T.shape), w_T)], axis=-1)   # (N,6,6)
+    JXinv = np.linalg.inv(JX)
+    eps = np.zeros((N, 6, ntan))
+    eps[:, :, :EM.N_CHAIN] = adjoint(se3.inv(X)) @ G
+    for i in range(6):
+        col = JXinv[:, :, i]                                                  # (N, 6)
+        eps[:, :, EM.T_A.start + 3 * i:EM.T_A.start + 3 * i + 3] = col[:, :, None] * u_H[:, i, None, :]
+        eps[:, :, EM.T_B.start + 3 * i:EM.T_B.start + 3 * i + 3] = -col[:, :, None] * w_T[:, i, None, :]
+        eps[:, :, EM.T_LEG.start + i] = col
+    return eps
+
+
+#: Full-tangent columns of the ten readings q1..q4, l1..l6 (model value = reading + offset).
+READING_COLUMNS = list(EM.T_OFFSET) + list(range(EM.T_LEG.start, EM.T_LEG.stop))
+
+
 @dataclass
 class Objective:
     """Weighted residuals of a dataset for geometries; ``kind`` is inverse or forward."""
@@ -170,21 +199,7 @@ class Objective:
                 J[:, i, EM.T_LEG.start + i] = -1.0
             return (-J / self.noise.leg).reshape(N * 6, ntan)
         fk = self.forward_poses(geom, raise_on_failure=True)
-        X = fk.T_H_T
-        T = fk.T_M_T
-        B_H = se3.transform_points(X, geom.B)
-        dv = B_H - geom.A
-        u_H = dv / np.linalg.norm(dv, axis=-1, keepdims=True)
-        w_T = np.einsum("nji,nkj->nki", X[:, :3, :3], u_H)
-        JX = np.concatenate([w_T, np.cross(np.broadcast_to(geom.B, w_T.shape), w_T)], axis=-1)   # (N,6,6)
-        JXinv = np.linalg.inv(JX)
-        eps = np.zeros((N, 6, ntan))
-        eps[:, :, :EM.N_CHAIN] = adjoint(se3.inv(X)) @ G
-        for i in range(6):
-            col = JXinv[:, :, i]                                                  # (N, 6)
-            eps[:, :, EM.T_A.start + 3 * i:EM.T_A.start + 3 * i + 3] = col[:, :, None] * u_H[:, i, None, :]
-            eps[:, :, EM.T_B.start + 3 * i:EM.T_B.start + 3 * i + 3] = -col[:, :, None] * w_T[:, i, None, :]
-            eps[:, :, EM.T_LEG.start + i] = col
+        T, eps = fk.T_M_T, forward_tangent(geom, d.q, fk)
         if d.has_targets:
             G = target_twists(eps, geom)
             Tk = T[:, None] @ np.asarray(geom.targets)[None]
