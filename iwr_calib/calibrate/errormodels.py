@@ -11,6 +11,12 @@ perturbed Pinocchio model (:meth:`ErrorModel.perturbed_robot`).  Models:
   42 / 24 of the hexapod; ``dh36`` has no A_i errors).  Needs a config with a ``dh`` table.
 * ``poe60``: the thesis' POE model (Ch. 3.2.2; 18 twist components of the carriage joints in S,
   normalised to unit axes / orthogonal moments as in Ch. 4.3, plus the 42 hexapod errors).
+* ``dh54-linear``: THE THESIS' FIRST-ORDER APPROXIMATION of ``dh54`` (Eqs. 24-25, 28-29), the one
+  model that linearises: :mod:`iwr_calib.calibrate.dh_first_order`.
+
+The tangent layout and the :class:`ErrorModel` base live in :mod:`iwr_calib.calibrate.tangent`
+(re-exported here); each model class builds itself (``build``), :func:`make_error_model` picks it
+by name, so the model modules do not import this one.
 
 Derivatives: every model provides :meth:`ErrorModel.tangent_jacobian`, the derivative of the
 geometry w.r.t. theta expressed in the ``full`` tangent (right twists of placements, offsets,
@@ -30,193 +36,24 @@ from iwr_calib.errors import UserError
 from iwr_calib.model.geometry import Geometry
 from iwr_calib.calibrate.parameters import Parameter
 
-PLACEMENT_AXES = ("tx", "ty", "tz", "rx", "ry", "rz")
-XYZ = ("x", "y", "z")
-
-
-def full_parameters() -> tuple[Parameter, ...]:
-    """The 82 parameters of the ``full`` model (also the tangent layout of every model)."""
-    ps = [Parameter("base", "placement", a) for a in PLACEMENT_AXES]
-    for k in range(1, 5):
-        ps += [Parameter(f"q{k}", "placement", a) for a in PLACEMENT_AXES]
-        ps.append(Parameter(f"q{k}", "offset"))
-    ps += [Parameter("tip", "placement", a) for a in PLACEMENT_AXES]
-    ps += [Parameter(f"A{i}", "point", a) for i in range(1, 7) for a in XYZ]
-    ps += [Parameter(f"B{i}", "point", a) for i in range(1, 7) for a in XYZ]
-    ps += [Parameter(f"l{i}", "offset") for i in range(1, 7)]
-    return tuple(ps)
-
-
-FULL = full_parameters()
-N_TANGENT = len(FULL)
-# slices of the tangent vector
-T_BASE = slice(0, 6)
-T_JOINT = [slice(6 + 7 * k, 12 + 7 * k) for k in range(4)]
-T_OFFSET = [6 + 7 * k + 6 for k in range(4)]
-T_TIP = slice(34, 40)
-T_A = slice(40, 58)
-T_B = slice(58, 76)
-T_LEG = slice(76, 82)
-N_CHAIN = 40  # base, joints (placement + offset), tip
-
-# Measured targets extend the tangent after the 82 robot entries: a point target by a shift
-# (x, y, z in T, m), a frame target by a right twist of its placement (tx..rz), in target order.
-TARGET_DIM = {"point": 3, "frame": 6}
-
-
-def target_parameters(g: Geometry) -> list[Parameter]:
-    """Parameters of the (unknown) targets of ``g``: element = target name."""
-    ps: list[Parameter] = []
-    for name, kind in zip(g.target_names, g.target_kinds):
-        axes = XYZ if kind == "point" else PLACEMENT_AXES
-        ps += [Parameter(name, "point" if kind == "point" else "placement", a) for a in axes]
-    return ps
-
-
-def n_tangent(g: Geometry) -> int:
-    """Length of the full tangent of ``g``: 82 robot entries and the targets' entries."""
-    return N_TANGENT + sum(TARGET_DIM[k] for k in g.target_kinds)
-
-
-def target_slices(g: Geometry) -> list[slice]:
-    """Tangent slice of each target of ``g``."""
-    out, start = [], N_TANGENT
-    for k in g.target_kinds:
-        out.append(slice(start, start + TARGET_DIM[k]))
-        start += TARGET_DIM[k]
-    return out
-
-
-def _perturb_targets(g: Geometry, delta_t: np.ndarray, lead: tuple) -> np.ndarray:
-    """Target placements ``(lead, K, 4, 4)`` moved by their tangent entries ``delta_t (lead, nt)``."""
-    P = np.array(np.broadcast_to(np.asarray(g.targets, dtype=float), lead + np.shape(g.targets)))
-    j = 0
-    for k, kind in enumerate(g.target_kinds):
-        d = TARGET_DIM[kind]
-        if kind == "point":
-            P[..., k, :3, 3] += delta_t[..., j:j + 3]
-        else:
-            P[..., k, :, :] = P[..., k, :, :] @ se3.exp6(delta_t[..., j:j + 6])
-        j += d
-    return P
-
-
-def with_targets(g: Geometry, nominal: Geometry, delta_t: np.ndarray | None = None) -> Geometry:
-    """``g`` (a robot geometry, possibly a population) carrying ``nominal``'s targets, moved by ``delta_t``."""
-    if not nominal.n_targets:
-        return g
-    lead = np.shape(g.base)[:-2]
-    nt = n_tangent(nominal) - N_TANGENT
-    delta_t = np.zeros(lead + (nt,)) if delta_t is None else delta_t
-    return g.copy(targets=_perturb_targets(nominal, delta_t, lead), target_kinds=nominal.target_kinds,
-                  target_names=nominal.target_names)
-
-
-def _stack(theta: np.ndarray) -> np.ndarray:
-    theta = np.asarray(theta, dtype=float)
-    if theta.ndim not in (1, 2):
-        raise ValueError("theta must be (n,) or (P, n)")
-    return theta
-
-
-def apply_tangent(g: Geometry, delta: np.ndarray) -> Geometry:
-    """Geometry perturbed by a ``full`` tangent vector ``delta (n_tangent,)`` or ``(P, n_tangent)``."""
-    delta = _stack(delta)
-    lead = delta.shape[:-1]
-
-    def bc(x):
-        return np.broadcast_to(np.asarray(x, dtype=float), lead + np.shape(x))
-
-    base = np.asarray(g.base) @ se3.exp6(delta[..., T_BASE])
-    placements = np.stack([np.asarray(g.placements[k]) @ se3.exp6(delta[..., T_JOINT[k]]) for k in range(4)], axis=-3)
-    offsets = bc(g.joint_offsets) + np.stack([delta[..., i] for i in T_OFFSET], axis=-1)
-    tip = np.asarray(g.tip) @ se3.exp6(delta[..., T_TIP])
-    A = bc(g.A) + delta[..., T_A].reshape(lead + (6, 3))
-    B = bc(g.B) + delta[..., T_B].reshape(lead + (6, 3))
-    legs = bc(g.leg_offsets) + delta[..., T_LEG]
-    out = Geometry(base=base, placements=placements, axes=g.axes, kinds=g.kinds, joint_offsets=offsets, tip=tip,
-                   A=A, B=B, leg_offsets=legs, home=g.home, axis_names=g.axis_names)
-    return with_targets(out, g, delta[..., N_TANGENT:])
-
-
-def tangent_between(g0: Geometry, g1: Geometry) -> np.ndarray:
-    """The ``full`` tangent ``delta`` with ``apply_tangent(g0, delta) == g1`` (g0 unstacked)."""
-    lead = np.shape(g1.base)[:-2]
-    d = np.zeros(lead + (n_tangent(g0),))
-    d[..., T_BASE] = se3.log6(se3.inv(g0.base) @ g1.base)
-    for k in range(4):
-        d[..., T_JOINT[k]] = se3.log6(se3.inv(g0.placements[k]) @ g1.placements[..., k, :, :])
-        d[..., T_OFFSET[k]] = g1.joint_offsets[..., k] - g0.joint_offsets[k]
-    d[..., T_TIP] = se3.log6(se3.inv(g0.tip) @ g1.tip)
-    d[..., T_A] = (g1.A - g0.A).reshape(lead + (18,))
-    d[..., T_B] = (g1.B - g0.B).reshape(lead + (18,))
-    d[..., T_LEG] = g1.leg_offsets - g0.leg_offsets
-    for k, (kind, sl) in enumerate(zip(g0.target_kinds, target_slices(g0))):
-        if kind == "point":
-            d[..., sl] = g1.targets[..., k, :3, 3] - g0.targets[k, :3, 3]
-        else:
-            d[..., sl] = se3.log6(se3.inv(g0.targets[k]) @ g1.targets[..., k, :, :])
-    return d
-
-
-@dataclass(eq=False)
-class ErrorModel:
-    """Base class: ``parameters``, a nominal geometry, and ``geometry(theta)``."""
-
-    name: str
-    parameters: tuple[Parameter, ...]
-    nominal: Geometry
-
-    @property
-    def n(self) -> int:
-        return len(self.parameters)
-
-    @property
-    def n_robot(self) -> int:
-        """Parameters of the robot (the targets' follow them)."""
-        return self.n - (n_tangent(self.nominal) - N_TANGENT)
-
-    def robot_geometry(self, theta: np.ndarray) -> Geometry:  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def geometry(self, theta: np.ndarray) -> Geometry:
-        """The geometry of ``theta (n,)`` or a population ``(P, n)``, targets included."""
-        theta = _stack(theta)
-        nr = self.n_robot
-        return with_targets(self.robot_geometry(theta[..., :nr]), self.nominal, theta[..., nr:])
-
-    def zero(self) -> np.ndarray:
-        """The parameter vector of the nominal robot."""
-        return np.zeros(self.n)
-
-    def scales(self) -> np.ndarray:
-        """Typical magnitudes (1 mm, 1 mrad) used to scale columns and DE bounds."""
-        return np.array([1e-3 for _ in self.parameters])
-
-    def tangent_jacobian(self, theta: np.ndarray, step: float = 1e-6) -> np.ndarray:
-        """d(full tangent)/d(theta), ``(n_tangent, n)``, at ``geometry(theta)`` (central differences)."""
-        theta = np.asarray(theta, dtype=float)
-        h = step * self.scales()
-        pop = np.concatenate([theta + np.diag(h), theta - np.diag(h)])
-        g0 = self.geometry(theta)
-        tang = tangent_between(g0, self.geometry(pop))
-        return ((tang[: self.n] - tang[self.n:]) / (2 * h[:, None])).T
-
-    def index(self, p: Parameter) -> int:
-        return self.parameters.index(p)
-
-    def with_nominal(self, nominal: Geometry) -> "ErrorModel":
-        """The same model around another nominal geometry (e.g. after registering the base)."""
-        return make_error_model(self.name, nominal, config=getattr(self, "config", None))
-
-    def perturbed_robot(self, robot, theta: np.ndarray):
-        """A :class:`~iwr_calib.model.robot.Robot` whose Pinocchio model carries ``geometry(theta)``."""
-        return robot.with_geometry(self.geometry(np.asarray(theta, dtype=float)))
+from iwr_calib.calibrate.tangent import (  # noqa: F401  (the tangent layout, re-exported)
+    PLACEMENT_AXES, XYZ, full_parameters, FULL, N_TANGENT, T_BASE, T_JOINT, T_OFFSET, T_TIP, T_A, T_B, T_LEG,
+    N_CHAIN, TARGET_DIM, target_parameters, n_tangent, target_slices, _perturb_targets, with_targets, _stack,
+    apply_tangent, tangent_between, ErrorModel,
+)
+from iwr_calib.calibrate.thesis_models import (  # noqa: F401  (the thesis' models, re-exported)
+    DH_PARAMS, DHModel, POEModel, poe_reference, _dh_matrix, _dh_table, _hexapod_parameters,
+)
+from iwr_calib.calibrate.dh_first_order import DHFirstOrderModel  # noqa: F401
 
 
 @dataclass(eq=False)
 class FullModel(ErrorModel):
     """``full``: every placement, offset and joint centre (82 parameters)."""
+
+    @classmethod
+    def build(cls, name: str, nominal: Geometry, config: dict | None = None) -> "FullModel":
+        return cls(name="full", parameters=FULL + tuple(target_parameters(nominal)), nominal=nominal)
 
     def robot_geometry(self, theta: np.ndarray) -> Geometry:
         return apply_tangent(self.nominal.copy(targets=np.zeros((0, 4, 4)), target_kinds=(), target_names=()),
@@ -236,31 +73,18 @@ class FullModel(ErrorModel):
         return J
 
 
-MODEL_NAMES = ("full", "dh54", "dh36", "poe60")
+#: The error models by name: the class that builds each (:meth:`ErrorModel.build`).
+MODEL_CLASSES: dict[str, type[ErrorModel]] = {"full": FullModel, "dh54": DHModel, "dh36": DHModel,
+                                              "poe60": POEModel, "dh54-linear": DHFirstOrderModel}
+MODEL_NAMES = tuple(MODEL_CLASSES)
 
 
 def make_error_model(name: str, nominal: Geometry, config: dict | None = None) -> ErrorModel:
-    """Build error model ``name`` (one of ``full, dh54, dh36, poe60``) around ``nominal``."""
-    from iwr_calib.calibrate.thesis_models import DH_PARAMS, DHModel, POEModel, _dh_table, _hexapod_parameters, poe_reference
-
-    tp = tuple(target_parameters(nominal))
-    if name == "full":
-        return FullModel(name="full", parameters=FULL + tp, nominal=nominal)
-    if name in ("dh54", "dh36"):
-        with_A = name == "dh54"
-        params = [Parameter(link, "dh", axis) for link, axis in DH_PARAMS] + _hexapod_parameters(with_A)
-        return DHModel(name=name, parameters=tuple(params) + tp, nominal=nominal, dh=_dh_table(config), with_A=with_A,
-                       config=config)
-    if name == "poe60":
-        twists, frames0, G0 = poe_reference(nominal)
-        params = []
-        for k in range(4):
-            axes = ("vx", "vy", "vz") if nominal.kinds[k] == "prismatic" else ("wx", "wy", "wz", "vx", "vy", "vz")
-            params += [Parameter(f"q{k + 1}", "twist", a) for a in axes]
-        params += _hexapod_parameters(True)
-        return POEModel(name="poe60", parameters=tuple(params) + tp, nominal=nominal, twists=twists, frames0=frames0,
-                        G0=G0, config=config)
-    raise UserError(f"unknown error model {name!r}; choose one of {', '.join(MODEL_NAMES)}")
+    """Build error model ``name`` (one of :data:`MODEL_NAMES`) around ``nominal``."""
+    cls = MODEL_CLASSES.get(name)
+    if cls is None:
+        raise UserError(f"unknown error model {name!r}; choose one of {', '.join(MODEL_NAMES)}")
+    return cls.build(name, nominal, config)
 
 
 def platform_gauge(em: ErrorModel) -> np.ndarray | None:
@@ -303,12 +127,3 @@ def platform_gauge(em: ErrorModel) -> np.ndarray | None:
                 if j is not None:
                     G[j, c] = val
     return G
-
-
-def __getattr__(name: str):
-    # the thesis' models live in thesis_models; their names stay reachable from here
-    if name in ("DHModel", "POEModel", "DH_PARAMS", "poe_reference", "_dh_matrix", "_dh_table", "_hexapod_parameters"):
-        from iwr_calib.calibrate import thesis_models
-
-        return getattr(thesis_models, name)
-    raise AttributeError(f"module 'iwr_calib.calibrate.errormodels' has no attribute {name!r}")

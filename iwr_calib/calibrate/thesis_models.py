@@ -1,5 +1,7 @@
 """The thesis' error models: the DH hybrid model (``dh54``/``dh36``, Ch. 3.1.2) and the POE model
-(``poe60``, Ch. 3.2.2), as :class:`~iwr_calib.calibrate.errormodels.ErrorModel` subclasses."""
+(``poe60``, Ch. 3.2.2), as :class:`~iwr_calib.calibrate.tangent.ErrorModel` subclasses (exact: the
+perturbed geometry is used by the same exact kinematics; the thesis' first-order DH model is
+:mod:`iwr_calib.calibrate.dh_first_order`)."""
 
 from __future__ import annotations
 
@@ -7,24 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from iwr_calib.calibrate.errormodels import XYZ, ErrorModel, _stack
+from iwr_calib.calibrate.tangent import XYZ, ErrorModel, _stack, target_parameters
 from iwr_calib.calibrate.parameters import Parameter
 from iwr_calib.errors import ConfigError
 from iwr_calib.model import se3
 from iwr_calib.model.geometry import Geometry
+from iwr_calib.model.first_order import dh_matrix as _dh_matrix  # noqa: F401  (re-exported)
 from iwr_calib.model.kinematics import joint_motions
-
-
-def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
-    """Rz(theta) Tz(d) Tx(a) Rx(alpha), broadcast over leading dimensions."""
-    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (theta, d, a, alpha)))
-    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    T = np.zeros(theta.shape + (4, 4))
-    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
-    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
-    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
-    T[..., 3, 3] = 1.0
-    return T
 
 
 DH_PARAMS = (("link1", "theta"), ("link1", "alpha"), ("link2", "theta"), ("link2", "alpha"),
@@ -43,6 +34,14 @@ class DHModel(ErrorModel):
     dh: np.ndarray = None  # type: ignore[assignment]  # required; set by the factory. (4, 4) rows: theta, d, a, alpha (constant parts)
     with_A: bool = True
     config: dict | None = None
+
+    @classmethod
+    def build(cls, name: str, nominal: Geometry, config: dict | None = None) -> "DHModel":
+        """``dh54`` (with the A_i errors) or ``dh36`` (without) around ``nominal``; ``config`` has the DH table."""
+        with_A = name != "dh36"
+        params = [Parameter(link, "dh", axis) for link, axis in DH_PARAMS] + _hexapod_parameters(with_A)
+        return cls(name=name, parameters=tuple(params) + tuple(target_parameters(nominal)), nominal=nominal,
+                   dh=_dh_table(config), with_A=with_A, config=config)
 
     def robot_geometry(self, theta: np.ndarray) -> Geometry:
         theta = _stack(theta)
@@ -81,6 +80,18 @@ class POEModel(ErrorModel):
     frames0: np.ndarray = None  # type: ignore[assignment]  # set by the factory; (4, 4, 4) nominal pre-motion joint frames in S at q = 0
     G0: np.ndarray = None  # type: ignore[assignment]  # set by the factory; pose of H in S at q = 0
     config: dict | None = None
+
+    @classmethod
+    def build(cls, name: str, nominal: Geometry, config: dict | None = None) -> "POEModel":
+        """``poe60`` around ``nominal``: its twists, joint frames and pose of H at q = 0 come from ``nominal``."""
+        twists, frames0, G0 = poe_reference(nominal)
+        params = []
+        for k in range(4):
+            axes = ("vx", "vy", "vz") if nominal.kinds[k] == "prismatic" else ("wx", "wy", "wz", "vx", "vy", "vz")
+            params += [Parameter(f"q{k + 1}", "twist", a) for a in axes]
+        params += _hexapod_parameters(True)
+        return cls(name="poe60", parameters=tuple(params) + tuple(target_parameters(nominal)), nominal=nominal,
+                   twists=twists, frames0=frames0, G0=G0, config=config)
 
     def robot_geometry(self, theta: np.ndarray) -> Geometry:
         theta = _stack(theta)

@@ -34,7 +34,7 @@ def count(low: int, what: str = "number", high: int | None = None):
 
 
 #: ``--model`` choices: the hybrid error models, and ``offsets`` of serial robots (``full`` is both's).
-MODELS = ("full", "dh54", "dh36", "poe60", "offsets")
+MODELS = ("full", "dh54", "dh36", "poe60", "dh54-linear", "offsets")
 
 
 def add_common(sp, robot: bool = True, units: bool = True, force: bool = True, tip: bool = False) -> None:

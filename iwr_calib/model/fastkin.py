@@ -65,7 +65,8 @@ def leg_lengths_population(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray, eng
     single = np.ndim(geom.base) == 2
     P = 1 if single else np.shape(geom.base)[0]
     n_poses = int(np.shape(np.atleast_2d(q))[0])
-    if engine == "numpy" or (engine == "auto" and P * n_poses < MIN_COMPILED_WORK):
+    if engine == "numpy" or (engine == "auto" and P * n_poses < MIN_COMPILED_WORK) \
+            or getattr(geom, "dh_errors", None) is not None:      # the first-order model: numpy (Eq. 29)
         return K.leg_lengths(geom, q, T_M_T)
     kernel = _kernel()
     if kernel is None:  # pragma: no cover

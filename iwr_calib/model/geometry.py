@@ -76,7 +76,7 @@ class Geometry:
         values = {f.name: getattr(self, f.name) for f in dataclass_fields(self)}
         values = {k: (np.array(v, dtype=float) if isinstance(v, np.ndarray) else v) for k, v in values.items()}
         values.update(changes)
-        return Geometry(**values)
+        return type(self)(**values)   # a subclass (model.first_order) keeps its kind
 
     # ---------------------------------------------------------------- Pinocchio exchange
     @staticmethod

@@ -73,8 +73,13 @@ def leg_vectors(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
 def leg_lengths(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
     """Leg readings ``(..., N, 6)`` (m) that put the tool at ``T_M_T (N, 4, 4)`` (inverse kinematics).
 
-    Reading = |A_i B_i| - leg offset.
+    Reading = |A_i B_i| - leg offset.  A :class:`~iwr_calib.model.first_order.FirstOrderGeometry`
+    (model ``dh54-linear``) gives the thesis' first-order legs (Eq. 29) instead.
     """
+    if getattr(geom, "dh_errors", None) is not None:
+        from iwr_calib.model.first_order import leg_lengths as first_order_legs
+
+        return first_order_legs(geom, q, T_M_T)  # type: ignore[arg-type]  # a FirstOrderGeometry
     return np.linalg.norm(leg_vectors(geom, q, T_M_T), axis=-1) - geom.leg_offsets[..., None, :]
 
 
@@ -192,6 +197,12 @@ def tool_poses(geom: Geometry, q: np.ndarray, legs: np.ndarray, T_M_T0: np.ndarr
     ``raise_on_failure`` a :class:`ClosureError` names the poses (0-based) whose loops could not
     be closed; otherwise inspect ``result.converged``.
     """
+    if getattr(geom, "dh_errors", None) is not None:
+        from iwr_calib.errors import DataError
+
+        raise DataError("model dh54-linear (the thesis' first-order DH model, Eqs. 25/29) has no forward "
+                        "kinematics: it is fitted by the inverse objective (legs from measured full poses); "
+                        "use its calibration file (exact kinematics) or model dh54")
     T_M_H = carriage_poses(geom, q)
     X0 = None if T_M_T0 is None else se3.inv(T_M_H) @ T_M_T0
     res = solve_platform(geom, legs, X0, tol=tol, max_iter=max_iter)
