@@ -5,8 +5,11 @@
   the carriage joints, hexapod point and leg errors).
 
 Values are transcribed from the thesis (mm and degrees there); Table 8's b_t6z nominal 231.6
-is a copy error for 0 (data README) and does not affect the errors.  The A_5, A_6 rows of
-Table 3 are missing from the transcribed text; they are taken from Table 8 (same errors).
+is a copy error for 0 (data README) and does not affect the errors.  Table 3's rows 25-54 (the
+A_5, A_6, B_i and leg rows), absent from the transcribed thesis text, are printed in full in
+Publication 6, Table 1 and Publication 1, Table 3 (``data/publication6_table1.csv``,
+``data/publication1_tables_2_3.csv``): the same errors as Table 8 and as here, on all 54 rows
+(``tests/test_publications.py``).
 """
 
 from __future__ import annotations

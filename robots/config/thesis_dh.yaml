@@ -1,7 +1,7 @@
 # The numbers printed in thesis Ch. 3.1: DH Table 1 (Paul convention
 # A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha); q1 = d1, q2 = d2, q3 = theta3, q4 = theta4),
-# hexapod A_i in DH frame {4} and B_i in {5} (the tool frame) from Table 3 (rows for A_5, A_6
-# are not in the transcribed text; they follow from the hexapod's symmetry, as in Table 8),
+# hexapod A_i in DH frame {4} and B_i in {5} (the tool frame) from Table 3 (its rows for A_5, A_6,
+# lost in the transcribed thesis text, are printed in Publication 1, Table 3: the values below),
 # leg length = 0.350 m + stroke; joint ranges from Publication 4.
 # Units: SI (m, rad).
 format: iwr-calib/robot
