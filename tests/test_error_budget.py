@@ -46,7 +46,7 @@ def test_carriage_share_is_the_error_of_H_carried_to_the_tool():
     g0, lim, rng_ = robot.geometry, EB.PUBLICATION4["limits"], EB.PUBLICATION4["ranges"]
     rng = np.random.default_rng(seed)
     z = res["settings"]["platform_height_m"]
-    q = np.column_stack([rng.uniform(*rng_[f"q{k}"], poses) for k in range(1, 5)])
+    q = np.column_stack([rng.uniform(rng_[f"q{k}"][0], rng_[f"q{k}"][1], size=poses) for k in range(1, 5)])
     X = np.tile(np.eye(4), (poses, 1, 1))
     X[:, :3, :3] = euler_zyx_to_matrix(np.column_stack([rng.uniform(a, b, poses) for a, b in rng_["euler_zyx"]]))
     X[:, 2, 3] = z

@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 
 from iwr_calib.model import config
-from iwr_calib.thesis import explain, solidworks
+from iwr_calib.thesis import explain, publications, solidworks
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -34,8 +34,9 @@ def _shipped(path: Path) -> bool:
 
 def test_every_runtime_file_is_package_data():
     files = [config.XACRO_PATH, config.LOOPS_PATH, *sorted(config.CONFIG_DIR.glob("*.yaml")),
-             solidworks.DATA_PATH, solidworks.THESIS_TABLES_PATH, explain.TABLE2_PATH]
-    assert len(files) >= 6
+             solidworks.DATA_PATH, solidworks.THESIS_TABLES_PATH, explain.TABLE2_PATH,
+             *publications.TABLES.values()]
+    assert len(files) >= 9
     for f in files:
         assert f.is_file(), f
         assert _shipped(f), f"{f} is read at run time but not shipped (pyproject package-data)"

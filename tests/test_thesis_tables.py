@@ -132,23 +132,27 @@ def test_de_thesis_preset_strategy_and_stop_rule():
     assert len(stopped) == int(np.argmax(ss < threshold)) + 1 <= 5
 
 
-def test_figure11_subsets_from_different_regions_reach_the_rounding_floor(tmp_path):
-    """Five 15-pose subsets in disjoint q2 bands; LM on noise-free data reaches SS ~ 1e-24 mm^2 in each
-    (the double-precision floor of 90 leg residuals of ~0.5 m: (90 * (1e-16 m)^2) = 9e-31 m^2 order)."""
-    from iwr_calib.model.robot import load_robot
+def test_figure11_is_the_thesis_experiment(tmp_path, result):
+    """Figure 11 as the thesis made it: dh54, five sets of 15 consecutive poses (1-15, 16-30, ...); LM on
+    noise-free data reaches SS ~ 1e-24 mm^2 in each (the double-precision floor of 90 leg residuals of
+    ~0.5 m: 90 * (1e-16 m)^2 = 9e-31 m^2 order); the command's rows are that computation."""
     from iwr_calib.thesis.figures import _plot11, figure11
 
-    f = figure11(load_robot("iwr"), generations=3, population=20)
+    f = figure11(generations=3, population=20)
     subs = f["subsets"]
-    assert [len(s["poses"]) for s in subs] == [15] * 5
-    assert len({p for s in subs for p in s["poses"]}) == 75
-    for a, b in zip(subs, subs[1:]):
-        assert a["q2_range_m"][1] <= b["q2_range_m"][0]          # disjoint, ordered regions of q2
+    assert f["model"] == "dh54"
+    assert [s["poses"] for s in subs] == [list(range(15 * k + 1, 15 * k + 16)) for k in range(5)]
     for s in subs:
         assert s["lm_ss_mm2"] < 1e-20 and len(s["de_ss_mm2"]) == 3
         assert s["de_ss_mm2"][-1] <= s["de_ss_mm2"][0]             # DE keeps its best
     _plot11(f, tmp_path / "f11.png")
     assert (tmp_path / "f11.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    full = result["figure11"]
+    assert full["generations"] == 120 and full["population"] == 60
+    for a, b in zip(full["subsets"], subs):                         # the same poses and the same LM optimum
+        assert a["poses"] == b["poses"] and a["lm_ss_mm2"] < 1e-20
+    rows = [r for r in result["rows"] if r["table"] == "Fig. 11"]
+    assert [r["de_ss_mm2"] for r in rows] == [s["de_ss_mm2"][-1] for s in full["subsets"]]
 
 
 def test_table13_side_by_side_names_the_identifiable_directions(result):
@@ -238,7 +242,13 @@ def test_explanations_tables_2_3_5_8(result):
     assert ex["table8"]["table2"]["err_hexapod_m"] < 2 * ex["table8_thesis_err_hexapod_m"]
     sc = ex["sd_scale"]
     assert sc["m_median"] == pytest.approx(sc["rad_median"], rel=0.1) and sc["rad_median"] < 0.02
-    assert sc["table5_over_table3_median"] == pytest.approx(1.0, abs=0.1)
+    # Tables 3 (dh54) and 5 (dh36) are different models: their std ratios spread (issue 28: 0.41-8.56); the
+    # like-for-like Table 4 (dh36, no noise) is Table 5 / 10.0 on all 34 rows printed in both (9.6-10.4)
+    sr = ex["std_ratios"]
+    t53, t54 = sr["table5_over_table3"], sr["table5_over_table4"]
+    assert (t53["n"], round(t53["min"], 2), round(t53["max"], 2)) == (7, 0.41, 8.56)
+    assert (t54["n"], round(t54["median"], 1), round(t54["min"], 1), round(t54["max"], 1)) == (34, 10.0, 9.6, 10.4)
+    assert sr["table5_over_table4_with_publication6"]["n"] == 36
 
 
 def test_figure18_is_table5s_posterior_with_its_four_parameters():
@@ -251,3 +261,116 @@ def test_figure18_is_table5s_posterior_with_its_four_parameters():
     got = [truth[post.index(n)] for n in FIGURE18_PARAMETERS]
     np.testing.assert_allclose(got, [-0.4451e-3, math.radians(0.0345), 0.0581e-3, -0.0736e-3], rtol=1e-9)
     assert f18["n_samples"] == 2000 and f18["max_rhat"] > 1.0 and f18["min_ess"] > 0
+
+
+# The catalog lists every table of the thesis and of the publications (the thesis text's captions)
+EXPECTED_TABLES = {"thesis": [str(k) for k in range(1, 16)], "P1": ["1", "2", "3"], "P2": ["1"], "P3": ["1"],
+                   "P4": ["1", "Figs. 5-6"], "P5": ["1"], "P6": ["1", "2", "3"], "P7": ["I", "II", "III"]}
+
+
+def test_catalog_lists_every_table_with_a_status(result):
+    from iwr_calib.thesis.catalog import STATUSES
+
+    cat = result["catalog"]
+    got: dict = {}
+    for e in cat:
+        got.setdefault(e["source"], []).append(e["table"])
+        assert e["status"] in STATUSES and e["why"]
+    assert got == EXPECTED_TABLES
+    labels = {r["table"] for r in result["rows"]}
+    for e in cat:                                      # every row label it points to exists
+        assert set(e["rows"]) <= labels, (e["source"], e["table"], set(e["rows"]) - labels)
+
+
+def test_catalog_against_the_thesis_text():
+    """Where the thesis text is available, its table captions are exactly the catalog's (thesis and P1-P7)."""
+    import re
+
+    seed = Path("/work/shared/seeds/000_10320e037574aad4.txt")
+    if not seed.is_file():
+        pytest.skip("the thesis text is not on this machine")
+    text = seed.read_text(encoding="utf-8")
+    part2 = text.index("PART II: PUBLICATIONS")
+    thesis = sorted({int(m) for m in re.findall(r"^Table (\d+)\. ", text[:part2], flags=re.M)})
+    assert [str(k) for k in thesis] == EXPECTED_TABLES["thesis"]
+
+
+def test_publication7_table_I_is_the_cad_robot():
+    """P7 Table I: P3 = (0, 0, -628), P4 = (0, -313, -376), l3 = 252, l5 = 116.84, l6 = 259.93 mm (the catalog's claim)."""
+    from iwr_calib.calibrate.thesis_models import poe_reference
+    from iwr_calib.model.robot import load_robot
+
+    g = load_robot("iwr").geometry
+    _, frames, G0 = poe_reference(g)
+    np.testing.assert_allclose(frames[2][:3, 3] * 1e3, [0, 0, -628], atol=0.8)
+    np.testing.assert_allclose(frames[3][:3, 3] * 1e3, [0, -313, -376], atol=0.8)
+    assert (frames[3][:3, 3] - frames[2][:3, 3])[2] * 1e3 == pytest.approx(252, abs=1e-9)
+    assert g.tip[2, 3] * 1e3 == pytest.approx(116.84, abs=1e-9) and -G0[2, 3] * 1e3 == pytest.approx(259.93, abs=0.02)
+
+
+def test_second_pass_rows(result):
+    """The first-order model, the publications, the error budget and the thesis' inconsistencies are rows with
+    their numbers (the values are asserted against independent computations in their own test files)."""
+    n = result["numbers"]
+    labels = [r["table"] for r in result["rows"]]
+    for label in ("3.1.2", "3.2.2", "Ch. 6", "1/4/5", "13/14", "P1 T2/3", "P2 T1", "P4 F5", "P4 F6", "P6 T1", "4/5"):
+        assert label in labels, label
+    assert n["exact_da4_break_max_m"] < 1e-14 < 1e-7 < n["first_order_da4_break_max_m"]
+    assert abs(n["first_order_exact_robot_da4_error_m"]) > 1e-3 and n["first_order_own_data_link4_error_max"] < 1e-12
+    assert n["carriage_identifiable_poe60"] == 12 and n["carriage_identifiable_dh54"] == 8
+    # Ch. 6 against Table 15 (its 'after' against Table 12): 0.128 deg RMS, 0.573 deg max, 0.23 mm RMS
+    assert (round(math.degrees(n["ch6_table15_rot_rms_rad"]), 3), round(math.degrees(n["ch6_table15_rot_max_rad"]), 3),
+            round(n["ch6_table15_pos_rms_m"] * 1e3, 2)) == (0.128, 0.573, 0.23)
+    # the Solidworks frame offset: its x part is the thesis' 1 mm assembly error of q2
+    assert n["solidworks_frame_difference_m"][0] == pytest.approx(-1.04e-3, abs=0.01e-3)
+    assert n["solidworks_frame_difference_norm_m"] == pytest.approx(1.48e-3, abs=0.01e-3)
+    assert n["budget_position_max_m"] < 10e-3 and n["budget_carriage_share_position"] > 0.8
+    c = result["table9"]["thesis_consistency"]
+    assert all(c[k]["mean_abs_possible"] and c[k]["sqrt_sum_over_n_possible"] for k in c)
+
+
+def test_second_pass_quotes_in_docs(result):
+    """docs/thesis.md's figures of the second pass (Figure 11, the first-order model, the publications, the error
+    budget, the std ratios, the inconsistencies), formatted from the code's numbers, appear verbatim."""
+    n = result["numbers"]
+    text = " ".join(DOCS.read_text().split())
+    lm, de = n["figure11_lm_ss_mm2"], n["figure11_de_ss_mm2"]
+    d = [v * 1e3 for v in n["solidworks_frame_difference_m"]]
+    t54, t53 = n["table5_over_table4_std"], n["table5_over_table3_std"]
+    t9 = result["table9"]["settings"]
+    phrases = [
+        f"SS of {min(lm):.1e} to {max(lm):.1e} mm^2", f"end at {min(de):.1f} to {max(de):.1f} mm^2",
+        "(" + ", ".join(f"{v:.3f}" for v in d) + ") mm", f"the {n['solidworks_frame_difference_norm_m'] * 1e3:.2f} mm offset",
+        f"Its x part, {-d[0]:.2f} mm", f"the rest, {math.hypot(d[1], d[2]):.2f} mm in y and z",
+        f"from {t53[0]:.2f} to {t53[1]:.2f} over the {t53[2]} identifiable DH rows",
+        f"{t54[0]:.1f} times ({t54[1]:.1f}-{t54[2]:.1f}) on all {t54[3]} rows",
+        f"changes the exact legs by {n['exact_da4_break_max_m']:.1e} m",
+        f"first-order legs by {n['first_order_da4_break_max_m']:.1e} m max ({n['first_order_da4_break_rms_m']:.1e} m rms)",
+        f"link 4's to {n['first_order_own_data_link4_error_max']:.1e}", f"da4 to {n['publication1_da4_error_m']:.1e} m",
+        f"{n['first_order_model_error_preset_max_m']:.1e} m max and {n['first_order_model_error_preset_rms_m']:.1e} m rms",
+        f"leaves {n['first_order_exact_robot_legs_rms_m']:.1e} m rms of model error",
+        f"da4 off by {n['first_order_exact_robot_da4_error_m'] * 1e3:.2f} mm and dd4 by "
+        f"{n['first_order_exact_robot_dd4_error_m'] * 1e3:.2f} mm",
+        f"correlate at {n['publication2_rho_a4_a1x']:.3f}", f"by up to {n['publication2_vs_6_null_group_max_mm']:.1g} mm",
+        f"agree to {n['publication2_vs_6_other_max_mm']:.0e} mm",
+        f"give {n['budget_carriage_share_position']:.3f} of the whole robot's mean position error "
+        f"({n['budget_carriage_share_position_variance']:.3f} of the variance",
+        f"largest position error is {n['budget_position_max_m'] * 1e3:.2f} mm",
+        f"differ by at most {n['budget_first_order_vs_exact_max_m'] * 1e3:.3f} mm",
+        f"the carriage gives {n['budget_carriage_share_orientation']:.3f} of the mean",
+        f"give {math.degrees(n['ch6_table15_rot_rms_rad']):.3f} deg RMS ({math.degrees(n['ch6_table15_rot_max_rad']):.3f} "
+        f"deg max) and {n['ch6_table15_pos_rms_m'] * 1e3:.2f} mm RMS",
+        f"lies up to {n['alpha_signs_H_position_difference_max_m'] * 1e3:.0f} mm away",
+        f"finds {n['carriage_identifiable_poe60']} of its 18 twist components",
+        f"carriage errors give {n['carriage_identifiable_dh54']}",
+    ]
+    for key, name in (("random", "before_nominal"), ("random", "after"), ("preset", "before_nominal"),
+                      ("preset", "before_registered"), ("preset", "after")):
+        r = t9[key][name]
+        fmt = ".3f" if name != "after" and key == "random" else ".2f"
+        if name == "after":
+            phrases.append(f"| {r['pos_mean_m'] * 1e3:.4f} |")
+        else:
+            phrases.append(f"| {r['pos_max_m'] * 1e3:{fmt}} | {r['pos_mean_m'] * 1e3:{fmt}} |")
+    for ph in phrases:
+        assert ph in text, ph

@@ -24,8 +24,8 @@ evaluate with Eq. 29.  In :func:`iwr_calib.calibrate.identify.calibrate` (``cali
 dh54-linear``) the residuals are therefore Eq. 29's, while the Jacobian is the exact model's at the
 same theta (the objective has no other way in): both agree at theta = 0, where identifiability is
 analysed (so the same four parameters are held as for dh54), and differ by O(|theta|) at the
-optimum, which moves the least-squares point by a few per cent of a standard deviation (1.7 % in
-``tests/test_dh_first_order.py``, against LM with :meth:`DHFirstOrderModel.leg_jacobian`, the
+optimum, which moves the least-squares point by less than 5 % of a standard deviation
+(``tests/test_dh_first_order.py``, against LM with :meth:`DHFirstOrderModel.leg_jacobian`, the
 model's own analytic Jacobian).
 The forward objective is refused (the thesis defines no forward kinematics for this model).
 """

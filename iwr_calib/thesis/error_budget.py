@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -31,10 +32,11 @@ __all__ = ["PUBLICATION4", "error_budget", "publication4_robot"]
 
 MM, DEG = 1e-3, math.pi / 180
 #: Publication 4's nominal values that differ from thesis_dh, its error limits and its ranges (SI).
-PUBLICATION4 = {"a1": 0.091, "d3": 0.331,
-                "limits": {"leg": 0.5 * MM, "point": 0.1 * MM, "angle": 0.1 * DEG, "length": 0.5 * MM},
-                "ranges": {"q1": (0.0, 0.8), "q2": (0.0, 0.3), "q3": (0.0, math.pi), "q4": (0.0, math.pi / 2),
-                           "euler_zyx": ((0.0, 15 * DEG), (0.0, 15 * DEG), (0.0, 10 * DEG))}}
+PUBLICATION4: dict[str, Any] = {"a1": 0.091, "d3": 0.331,
+                                "limits": {"leg": 0.5 * MM, "point": 0.1 * MM, "angle": 0.1 * DEG, "length": 0.5 * MM},
+                                "ranges": {"q1": (0.0, 0.8), "q2": (0.0, 0.3), "q3": (0.0, math.pi),
+                                           "q4": (0.0, math.pi / 2),
+                                           "euler_zyx": ((0.0, 15 * DEG), (0.0, 15 * DEG), (0.0, 10 * DEG))}}
 
 
 def publication4_robot():
@@ -106,7 +108,7 @@ def error_budget(robots: int = 20, poses: int = 100, seed: int = 0, figure: bool
     rng = np.random.default_rng(seed)
     lo, hi = robot.ranges["l1"]
     z = _mid_stroke_height(g0, lo, hi)
-    q = np.column_stack([rng.uniform(*rng_[f"q{k}"], poses) for k in range(1, 5)])
+    q = np.column_stack([rng.uniform(rng_[f"q{k}"][0], rng_[f"q{k}"][1], size=poses) for k in range(1, 5)])
     X = np.tile(np.eye(4), (poses, 1, 1))
     X[:, :3, :3] = euler_zyx_to_matrix(np.column_stack([rng.uniform(a, b, poses) for a, b in rng_["euler_zyx"]]))
     X[:, 2, 3] = z

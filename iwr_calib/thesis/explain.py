@@ -1,4 +1,4 @@
-"""Why our Tables 2, 3, 5 and 8 differ from the thesis', by computation (``iwr-calib thesis``).
+"""Why our Tables 2, 3, 4, 5 and 8 differ from the thesis', by computation (``iwr-calib thesis``).
 
 * **Table 2** prints 38 of its 100 simulated poses (rows 1-37 and 100; ``data/thesis_table2.csv``).
   :func:`table2_legs` computes their leg lengths by inverse kinematics (nominal robot, tool pose
@@ -12,8 +12,12 @@
 * **Tables 3 and 5, standard deviations**: :func:`thesis_sd_scale` divides the thesis' printed
   standard deviations by the linearised ones on its own (Table 2) poses with its stated noise.
   The factor is the same for lengths (mm) and angles (rad), so it is no unit slip: the thesis'
-  deviations are those of a noise about 1/factor times smaller than stated; and they are equal
-  without noise (Table 3) and with noise (Table 5), so they do not come from the data.
+  deviations are those of a noise about 1/factor times smaller than stated.
+* **Tables 3, 4 and 5 against each other**: :func:`std_ratios`.  Table 3 is dh54 (no noise) and
+  Table 5 dh36 (noise): different models, their ratios spread widely.  The like-for-like pair is
+  Table 4 (dh36, no noise) against Table 5 (dh36, noise): one factor on every row, so the printed
+  deviations do depend on the noise (by a factor the stated noise does not explain: without noise
+  a posterior has no width at all).
 
 All values SI (m, rad) unless a key ends in ``_mm``/``_deg``.
 """
@@ -27,7 +31,8 @@ import numpy as np
 
 from iwr_calib.model.config import DATA_DIR
 
-__all__ = ["TABLE2_PATH", "load_table2", "table2_legs", "pose_effect", "thesis_sd_scale", "explanations"]
+__all__ = ["TABLE2_PATH", "load_table2", "table2_legs", "pose_effect", "thesis_sd_scale", "std_ratios",
+           "explanations"]
 
 TABLE2_PATH = DATA_DIR / "thesis_table2.csv"
 _DEG = math.pi / 180
@@ -53,6 +58,20 @@ THESIS_TABLE5 = {
     "l1.offset": (-0.3794, -0.38249, 1.5735e-5), "l2.offset": (-0.0895, -0.092193, 1.3539e-5),
     "l3.offset": (0.1650, 0.16235, 1.3171e-5), "l4.offset": (-0.3048, -0.3082, 1.6392e-5),
     "l5.offset": (0.3233, 0.31997, 1.6464e-5), "l6.offset": (0.0774, 0.074825, 1.3081e-5)}
+#: Thesis Table 4 (dh36, no noise), posterior standard deviations as printed (mm / rad), all 36 rows.
+THESIS_TABLE4_SD = {
+    "link1.dh.alpha": 2.2777e-9, "link2.dh.alpha": 2.7999e-9, "link3.dh.alpha": 2.6991e-9, "link4.dh.alpha": 2.3243e-9,
+    "link3.dh.a": 8.8467e-7, "link4.dh.a": 1.039e-6, "link3.dh.d": 2.613e-6, "link4.dh.d": 1.4035e-6,
+    "link1.dh.theta": 2.6084e-9, "link2.dh.theta": 1.2234e-9, "link3.dh.theta": 3.2017e-9, "link4.dh.theta": 1.6873e-9,
+    "B1.point.x": 2.5743e-6, "B1.point.y": 1.362e-6, "B1.point.z": 1.3075e-6, "B2.point.x": 2.5714e-6,
+    "B2.point.y": 1.3262e-6, "B2.point.z": 1.1825e-6, "B3.point.x": 2.6619e-6, "B3.point.y": 1.4087e-6,
+    "B3.point.z": 9.956e-7, "B4.point.x": 2.8469e-6, "B4.point.y": 1.3211e-6, "B4.point.z": 9.9319e-7,
+    "B5.point.x": 2.982e-6, "B5.point.y": 1.0043e-6, "B5.point.z": 1.0054e-6, "B6.point.x": 2.7734e-6,
+    "B6.point.y": 1.03e-6, "B6.point.z": 9.6405e-7, "l1.offset": 1.584e-6, "l2.offset": 1.372e-6,
+    "l3.offset": 1.3435e-6, "l4.offset": 1.6412e-6, "l5.offset": 1.5983e-6, "l6.offset": 1.3004e-6}
+#: The two standard deviations of Table 5 whose exponent the transcribed thesis lost, as Publication 6,
+#: Table 3 (the same table) prints them (rad).
+PUBLICATION6_TABLE3_SD = {"link3.dh.alpha": 2.697e-8, "link4.dh.theta": 1.6977e-8}
 #: Thesis Table 3 (dh54, no noise), standard deviations of the identifiable DH rows (mm / rad).
 THESIS_TABLE3_SD = {"link1.dh.alpha": 2.352e-8, "link2.dh.alpha": 3.1528e-9, "link3.dh.a": 2.2333e-5,
                     "link3.dh.d": 2.7881e-5, "link1.dh.theta": 2.6166e-8, "link2.dh.theta": 2.2173e-8,
@@ -154,6 +173,32 @@ def thesis_sd_scale(cal_table2, em) -> dict:
             "table5_over_table3_median": float(np.median(t53)), "table5_over_table3": [float(x) for x in t53]}
 
 
+def std_ratios() -> dict:
+    """Ratios of the thesis' printed standard deviations (Table 5 over Tables 4 and 3), per row and summarised.
+
+    ``table5_over_table4``: the rows printed in both (34 in the thesis text; 36 with Publication 6's
+    Table 3 for the two lost exponents).  ``table5_over_table3``: the 7 identifiable DH rows printed in
+    the thesis' Table 3 text, and all rows of both tables that are identifiable in dh54 with
+    Publication 6's Table 1 (the thesis' Table 3 in full).
+    """
+    from iwr_calib.thesis.publications import load_table
+
+    t5 = {k: v[2] for k, v in THESIS_TABLE5.items() if v[2] is not None}
+    t5_full = {**t5, **PUBLICATION6_TABLE3_SD}
+    t3_full = {r["parameter"]: r["posterior_std"] for r in load_table("publication6_table1")}
+    unidentifiable = [k for k in t3_full if k.startswith(("A", "link4"))]
+
+    def summary(num: dict, den: dict, keys) -> dict:
+        r = np.array([num[k] / den[k] for k in keys])
+        return {"n": len(r), "median": float(np.median(r)), "min": float(r.min()), "max": float(r.max())}
+
+    return {"table5_over_table4": summary(t5, THESIS_TABLE4_SD, t5),
+            "table5_over_table4_with_publication6": summary(t5_full, THESIS_TABLE4_SD, t5_full),
+            "table5_over_table3": summary(t5, THESIS_TABLE3_SD, [k for k in THESIS_TABLE3_SD if k in t5]),
+            "table5_over_table3_with_publication6": summary(
+                t5_full, t3_full, [k for k in t5_full if k in t3_full and k not in unidentifiable])}
+
+
 def thesis_table5_errors() -> dict:
     """RMS of (posterior mean - assumed) in Table 5: lengths (m) and angles (rad)."""
     length = [m - a for k, (a, m, _) in THESIS_TABLE5.items() if not k.endswith(("alpha", "theta"))]
@@ -180,4 +225,5 @@ def explanations(seed: int = 0) -> dict:
     t8 = pose_effect(iwr, "poe60", seed)
     t8.pop("_cal_table2")
     return {"table2_legs": table2_legs(dh, "dh36"), "table5": t5, "table5_thesis": thesis_table5_errors(),
-            "sd_scale": scale, "table8": t8, "table8_thesis_err_hexapod_m": thesis_table8_error(iwr), "seed": seed}
+            "sd_scale": scale, "std_ratios": std_ratios(), "table8": t8,
+            "table8_thesis_err_hexapod_m": thesis_table8_error(iwr), "seed": seed}

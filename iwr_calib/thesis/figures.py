@@ -1,11 +1,13 @@
-"""Thesis figures with data, reproduced as PNGs by ``iwr-calib thesis`` (not in ``--quick``).
+"""Thesis figures with data, reproduced as PNGs by ``iwr-calib thesis`` (not in ``--quick``; Figure 11's
+numbers are computed in both).
 
-* :func:`figure11` -- Figure 11: DE fitness against generations for five 15-pose subsets of
-  100 noise-free poses (thesis preset errors, model ``poe60``), each subset from a different
-  workspace region: the 100 poses sorted by the carriage reading q2 and cut into five blocks of
-  20, the first 15 of each.  The thesis finds that all subsets reach about the same fitness.
-  DE here is the whitened DE of :class:`iwr_calib.calibrate.de.DEOptions` (a short run), and the
-  LM optimum of each subset is given too.  Fitness: the thesis' SS in mm^2.
+* :func:`figure11` -- Figure 11 as the thesis made it (Ch. 4.1, step 6): the DH hybrid model
+  (``dh54`` on robot ``thesis_dh``, Table 3's preset errors), 100 random noise-free poses, and five
+  data sets of 15 consecutive poses ("data set 1: pose number 1 to number 15; data set 2: pose
+  number 16 to number 30, etc."); per set the fitness against generations.  The thesis finds that
+  all sets reach about the same small fitness (1e-22).  DE here is the whitened DE of
+  :class:`iwr_calib.calibrate.de.DEOptions` (a short run), and the LM optimum of each set is given
+  too.  Fitness: the thesis' SS in mm^2.  (Publication 1's Fig. 7 is the same experiment.)
 * :func:`figure18` -- Figure 18: 2-D marginals of the posterior of the refined 36-parameter model
   with laser-tracker noise (Table 5: ``dh36`` on robot ``thesis_dh``, 100 poses), for the thesis'
   four parameters da4, dtheta4, db1x, db6z; adaptive Metropolis of
@@ -23,31 +25,32 @@ import numpy as np
 __all__ = ["figure11", "figure18", "write_figures"]
 
 
-def figure11(robot, seed: int = 0, generations: int = 120, population: int = 60) -> dict:
-    """Five region subsets: per subset the DE fitness history (mm^2), the LM optimum and the q2 range (m)."""
+def figure11(robot=None, seed: int = 0, generations: int = 120, population: int = 60) -> dict:
+    """Five sets of 15 consecutive poses: per set the DE fitness history (mm^2), the LM optimum and the poses."""
     from iwr_calib.calibrate.de import DEOptions
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.measure.dataset import LASER_TRACKER
     from iwr_calib.measure.simulate import simulate
+    from iwr_calib.model.robot import load_robot
 
-    ex = simulate(robot, model="poe60", errors="thesis", n_identification=100, n_validation=1, noise=None, seed=seed)
+    robot = robot or load_robot("thesis_dh")
+    ex = simulate(robot, model="dh54", errors="thesis", n_identification=100, n_validation=1, noise=None, seed=seed)
     data = ex.identification
-    order = np.argsort(data.q[:, 1], kind="stable")
     out = []
     for k in range(5):
-        rows = np.sort(order[20 * k:20 * k + 15])
+        rows = np.arange(15 * k, 15 * k + 15)
         sub = data.subset(rows)
         hist: list = []
         opts = DEOptions(population=population, maxiter=generations, seed=seed + k)
-        calibrate(robot, sub, model="poe60", method="de", de=opts, register=False, reject_outliers=False,
-                        progress=lambda g, n, f, h=hist: h.append(f))
-        lm = calibrate(robot, sub, model="poe60", method="lm", register=False, reject_outliers=False)
+        calibrate(robot, sub, model="dh54", method="de", de=opts, register=False, reject_outliers=False,
+                  progress=lambda g, n, f, h=hist: h.append(f))
+        lm = calibrate(robot, sub, model="dh54", method="lm", register=False, reject_outliers=False)
         leg2 = LASER_TRACKER.leg ** 2     # weighted cost -> SS in m^2 (calibrate's default noise)
-        out.append({"subset": k + 1, "poses": rows.tolist(), "q2_range_m": [float(sub.q[:, 1].min()),
-                                                                             float(sub.q[:, 1].max())],
+        out.append({"subset": k + 1, "poses": (rows + 1).tolist(), "q2_range_m": [float(sub.q[:, 1].min()),
+                                                                                   float(sub.q[:, 1].max())],
                     "de_ss_mm2": [float(f * leg2 * 1e6) for f in hist],
                     "lm_ss_mm2": float(lm.fit["chi2"] * leg2 * 1e6)})
-    return {"subsets": out, "generations": generations, "population": population, "seed": seed}
+    return {"subsets": out, "generations": generations, "population": population, "seed": seed, "model": "dh54"}
 
 
 def _plot11(fig11: dict, path: Path) -> None:
@@ -60,13 +63,12 @@ def _plot11(fig11: dict, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
     for s in fig11["subsets"]:
-        lo, hi = s["q2_range_m"]
         line, = ax.semilogy(np.arange(1, len(s["de_ss_mm2"]) + 1), s["de_ss_mm2"],
-                            label=f"set {s['subset']}: q2 {lo * 1e3:.0f}..{hi * 1e3:.0f} mm")
+                            label=f"set {s['subset']}: poses {s['poses'][0]}-{s['poses'][-1]}")
         ax.axhline(max(s["lm_ss_mm2"], 1e-30), color=line.get_color(), ls=":", lw=0.8)
     ax.set_xlabel("generation")
     ax.set_ylabel("SS (mm$^2$)")
-    ax.set_title("Figure 11: DE on five 15-pose subsets from different workspace regions (dotted: LM)", fontsize=9)
+    ax.set_title("Figure 11: dh54, DE on five sets of 15 consecutive poses (dotted: LM)", fontsize=9)
     ax.legend(fontsize=8)
     _save(fig, path, 120)
     plt.close(fig)
@@ -104,23 +106,21 @@ def figure18(seed: int = 0, n_samples: int = 200_000, n_chains: int = 8, n_poses
     return post, truth, summary
 
 
-def write_figures(out_dir, robot=None, seed: int = 0, force: bool = False) -> tuple[list[Path], dict, dict]:
-    """Write ``figure11.png`` and ``figure18.png`` into ``out_dir``; returns the paths, Figure 11's data and
-    Figure 18's convergence summary."""
+def write_figures(out_dir, f11: dict, budget_figure=None, seed: int = 0, force: bool = False) -> tuple[list[Path], dict]:
+    """Write ``figure11.png`` (from :func:`figure11`'s data ``f11``), ``figure18.png`` (computed here, the slow
+    part) and, given, ``publication4_budget.png`` (Publication 4's Figs. 5-6) into ``out_dir``; returns the
+    paths and Figure 18's convergence summary."""
     from iwr_calib.files import check_output_path
-    from iwr_calib.model.robot import load_robot
     from iwr_calib.present.mcmc_plots import plot_corner
     from iwr_calib.thesis.demo import limit_blas_threads
 
-    robot = robot or load_robot("iwr")
     out = Path(out_dir)
-    paths = [out / "figure11.png", out / "figure18.png"]
+    paths = [out / "figure11.png", out / "figure18.png"] + ([out / "publication4_budget.png"] if budget_figure else [])
     for p in paths:
         check_output_path(p, force=force)
     out.mkdir(parents=True, exist_ok=True)
+    _plot11(f11, paths[0])
     with limit_blas_threads(1):
-        f11 = figure11(robot, seed=seed)
-        _plot11(f11, paths[0])
         post, truth, f18 = figure18(seed=seed)
     import matplotlib.pyplot as plt
 
@@ -130,4 +130,7 @@ def write_figures(out_dir, robot=None, seed: int = 0, force: bool = False) -> tu
     full_scale[sel] = scale
     fig = plot_corner(post, list(FIGURE18_PARAMETERS), truth=truth, scale=full_scale, path=paths[1])
     plt.close(fig)
-    return paths, f11, f18
+    if budget_figure is not None:
+        budget_figure.savefig(paths[2], dpi=120)
+        plt.close(budget_figure)
+    return paths, f18

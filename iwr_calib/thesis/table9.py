@@ -1,10 +1,12 @@
 """Thesis Table 9 (POE model, laser tracker, 25 validation poses) in both definitions and both error settings.
 
-The thesis' "RMS" of Table 9 behaves like ``sqrt(sum_j |e_j|^2) / N`` (the true RMS divided by
-``sqrt(N)``): only that definition makes its 3.797 mm maximum consistent with its 0.3604 mm
-"RMS" over 25 poses, since a true RMS is at least ``max / sqrt(N)`` while ``sqrt(sum)/N`` lies
-between ``max / N`` and ``max / sqrt(N)``.  :func:`table9` computes both definitions from the
-per-pose errors (independently, not one from the other) for
+The thesis' "RMS" of Table 9 is not a true RMS: a true RMS over 25 poses is at least
+``max / sqrt(N)``, and its 3.797 mm maximum would need at least 0.7594 mm against the printed
+0.3604 mm.  Two other statistics fit all four printed pairs: ``sqrt(sum_j |e_j|^2) / N`` (the
+true RMS divided by ``sqrt(N)``; it lies between ``max / N`` and ``max / sqrt(N)``) and the mean
+``|e|`` (between ``max / N`` and ``max``); the thesis does not say which it computed, and neither
+is called its definition here.  :func:`table9` computes the true RMS, ``sqrt(sum)/N`` and the mean
+from the per-pose errors (independently, not one from another) for
 
 * ``preset``: the thesis' preset errors of Tables 7/8 (model ``poe60``), and
 * ``random``: random errors uniform within the manufacturing tolerances
@@ -35,18 +37,22 @@ THESIS_TABLE9_SI = {"pos_rms_m": (0.3604e-3, 0.001e-3), "pos_max_m": (3.797e-3, 
 def definitions(pos: np.ndarray, rot: np.ndarray) -> dict:
     """Both "RMS" definitions of per-pose position (m) and rotation (rad) errors ``(N,)``.
 
-    ``*_rms_*`` is the true RMS ``sqrt(mean e^2)``; ``*_thesis_*`` is ``sqrt(sum e^2) / N``.
+    ``*_rms_*`` is the true RMS ``sqrt(mean e^2)``; ``*_thesis_*`` is ``sqrt(sum e^2) / N`` (the key
+    keeps its first name; it is one of the two statistics that fit the thesis' numbers) and
+    ``*_mean_*`` the mean ``|e|``, the other.
     """
     pos, rot = np.asarray(pos, float), np.asarray(rot, float)
     n = len(pos)
     return {"pos_rms_m": float(np.sqrt(np.mean(pos**2))), "pos_thesis_m": float(np.sqrt(np.sum(pos**2)) / n),
-            "pos_max_m": float(np.max(pos)), "rot_rms_rad": float(np.sqrt(np.mean(rot**2))),
-            "rot_thesis_rad": float(np.sqrt(np.sum(rot**2)) / n), "rot_max_rad": float(np.max(rot)), "n_poses": n}
+            "pos_mean_m": float(np.mean(np.abs(pos))), "pos_max_m": float(np.max(pos)),
+            "rot_rms_rad": float(np.sqrt(np.mean(rot**2))), "rot_thesis_rad": float(np.sqrt(np.sum(rot**2)) / n),
+            "rot_mean_rad": float(np.mean(np.abs(rot))), "rot_max_rad": float(np.max(rot)), "n_poses": n}
 
 
 def consistency(n: int = 25) -> dict:
-    """Which definition the thesis' own Table 9 rows satisfy: for each (quantity, column), the
-    bounds ``max/sqrt(N)`` (least true RMS) and ``max/N`` (least sqrt(sum)/N) against the printed value."""
+    """Which statistics the thesis' own Table 9 rows can be: for each (quantity, column), the bounds
+    ``max/sqrt(N)`` (least true RMS), ``max/N`` (least sqrt(sum)/N and least mean |e|), ``max/sqrt(N)``
+    (largest sqrt(sum)/N) and ``max`` (largest mean |e|) against the printed value."""
     out = {}
     for q in ("pos", "rot"):
         unit = "m" if q == "pos" else "rad"
@@ -55,7 +61,8 @@ def consistency(n: int = 25) -> dict:
             out[f"{q}_{col}"] = {"printed": rms, "max": mx, "least_true_rms": mx / math.sqrt(n),
                                  "least_sqrt_sum_over_n": mx / n,
                                  "true_rms_possible": rms >= mx / math.sqrt(n) - 1e-15,
-                                 "sqrt_sum_over_n_possible": mx / n <= rms <= mx / math.sqrt(n) + 1e-15}
+                                 "sqrt_sum_over_n_possible": mx / n <= rms <= mx / math.sqrt(n) + 1e-15,
+                                 "mean_abs_possible": mx / n <= rms <= mx + 1e-15}
     return out
 
 

@@ -10,19 +10,11 @@ holds the SI values the README and docs quote (``docs/thesis_numbers.json``).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from iwr_calib.thesis.rowutil import DEG, MM, UNIT as _UNIT, row as _row, sort_key
+
 __all__ = ["thesis_tables", "format_tables", "quoted_numbers"]
-
-MM, DEG = 1e3, 180.0 / math.pi
-_UNIT = {"m": ("mm", MM), "rad": ("deg", DEG)}
-
-
-def _row(table: str, item: str, thesis, ours, unit: str, reason: str, **extra) -> dict:
-    diff = None if thesis is None or ours is None else ours - thesis
-    return dict(table=table, item=item, unit=unit, thesis=thesis, ours=ours, difference=diff, reason=reason, **extra)
 
 
 def _box_rows() -> list[dict]:
@@ -53,15 +45,17 @@ def _table9_rows(t9: dict) -> list[dict]:
             c = cons[f"{q}_{col}"]
             rnd, pre = s["random"][ours_key], s["preset"][ours_key]
             verdict = ("as a true RMS it is impossible (max/sqrt(25) = "
-                       f"{c['least_true_rms'] * f:.4g} {u} > printed); as sqrt(sum)/N it fits "
-                       f"({c['least_sqrt_sum_over_n'] * f:.4g} <= printed <= {c['least_true_rms'] * f:.4g})") \
-                if not c["true_rms_possible"] and c["sqrt_sum_over_n_possible"] else \
-                f"consistent with both definitions (max/sqrt(25) = {c['least_true_rms'] * f:.4g} {u})"
+                       f"{c['least_true_rms'] * f:.4g} {u} > printed); sqrt(sum)/N and mean |e| both fit "
+                       f"({c['least_sqrt_sum_over_n'] * f:.4g} <= printed <= {c['least_true_rms'] * f:.4g}, resp. "
+                       f"<= {c['max'] * f:.4g})") \
+                if not c["true_rms_possible"] and c["sqrt_sum_over_n_possible"] and c["mean_abs_possible"] else \
+                f"consistent with a true RMS, sqrt(sum)/N and mean |e| (max/sqrt(25) = {c['least_true_rms'] * f:.4g} {u})"
             rows.append(_row("9", f"{'position' if q == 'pos' else 'orientation'} 'RMS' {col}", th[f"{q}_rms_{unit}"][k] * f,
                              rnd[f"{q}_thesis_{unit}"] * f, u,
-                             "thesis inconsistency: " + verdict + "; ours = random tolerance errors, sqrt(sum)/N"
-                             + (", nominal frame" if col == "before" else ""),
-                             ours_true_rms=rnd[f"{q}_rms_{unit}"] * f, preset_thesis_def=pre[f"{q}_thesis_{unit}"] * f,
+                             "thesis inconsistency: " + verdict + "; ours = random tolerance errors, sqrt(sum)/N "
+                             f"(mean |e| {rnd[f'{q}_mean_{unit}'] * f:.4g})" + (", nominal frame" if col == "before" else ""),
+                             ours_true_rms=rnd[f"{q}_rms_{unit}"] * f, ours_mean_abs=rnd[f"{q}_mean_{unit}"] * f,
+                             preset_thesis_def=pre[f"{q}_thesis_{unit}"] * f,
                              preset_true_rms=pre[f"{q}_rms_{unit}"] * f))
             rows.append(_row("9", f"{'position' if q == 'pos' else 'orientation'} max {col}", th[f"{q}_max_{unit}"][k] * f,
                              rnd[f"{q}_max_{unit}"] * f, u,
@@ -84,8 +78,9 @@ def _solidworks_rows(sw) -> list[dict]:
             if col == "before" and key.startswith("rot") and sw.thesis["before"][key] == 0.0:
                 why = "the thesis' 'before' orientations are Table 12's (zero by construction)"
             elif col == "before":
-                why = ("ours: nominal model with the measurement frame registered (the frame offset is not a robot "
-                       "error); in the thesis' own frame see the row 'thesis' nominal frame'")
+                why = ("ours: nominal model with the measurement frame registered (which absorbs the thesis' 1 mm "
+                       "q2 assembly error with the frame offset, row 13/14); in the thesis' own frame see the row "
+                       "'thesis' nominal frame'")
             else:
                 fk = {"legs_rms_m": "legs_rms_m", "pos_rms_m": "pos_rms_m", "rot_rms_rad": "rot_rms_rad"}.get(key)
                 why = (f"ours at the wire-rounding noise floor ({floor[fk] * f:.4g} {u})" if fk else
@@ -164,15 +159,15 @@ def _explanation_rows(ex: dict) -> list[dict]:
                      [round(sc["m_median"], 5), round(sc["rad_median"], 5)], "",
                      f"the same factor for lengths ({sc['m_min']:.3g}-{sc['m_max']:.3g}) and angles "
                      f"({sc['rad_min']:.3g}-{sc['rad_max']:.3g}): no unit slip; the thesis' std are those of a noise "
-                     f"~{1 / sc['rad_median']:.0f}x smaller than its stated 0.003 mm / 3e-6 rad; Table 5 (noise) / "
-                     f"Table 3 (no noise) std = {sc['table5_over_table3_median']:.2f} (median): they do not depend on "
-                     "the data's noise; the cause of the factor is not found"))
+                     f"~{1 / sc['rad_median']:.0f}x smaller than its stated 0.003 mm / 3e-6 rad; the cause of the "
+                     "factor is not found (Tables 3, 4, 5 against each other: rows 3/5, 4/5)"))
     return rows
 
 
 _STATUS = [  # tables without a number computed here: what they are and where they are used
     ("1", "nominal DH parameters", "input: robots/config (not recomputed)"),
-    ("4/5/6", "DH identification (DE, MCMC)", "notebooks 02-03; Tables 2, 3, 5, 8: see the rows 2, 3/5, 5 and 8"),
+    ("4/5/6", "DH identification (DE, MCMC)", "notebooks 02-03; Tables 2-5, 8: see the rows 2, 3/5, 4/5, 5, 8 and "
+     "3.1.2 (the first-order model)"),
     ("8", "b_t6z nominal 231.6", "erratum: a copy error for 0 (data README); errors unaffected"),
     ("10", "P_e2 = (-130.92, -60) mm", "erratum: (-103.92, -60) mm (data README)"),
     ("11", "leg numbering", "erratum: Table 11's leg i is Table 8's leg i+2 (data README)"),
@@ -195,6 +190,7 @@ def quoted_numbers(t9: dict, sw, frame: dict, t13: dict, ex: dict) -> dict:
         "table9_random_after_pos_thesis_m": rnd["after"]["pos_thesis_m"],
         "solidworks_frame_offset_m": list(sw.base_xyz_m),
         "solidworks_after_legs_rms_m": sw.after["legs_rms_m"],
+        "solidworks_after_pos_rms_m": sw.after["pos_rms_m"],
         "solidworks_noise_floor_legs_rms_m": sw.noise_floor["legs_rms_m"],
         "solidworks_thesis_after_legs_rms_m": sw.thesis["after"]["legs_rms_m"],
         "solidworks_thesis_after_legs_max_m": sw.thesis["after"]["legs_max_m"],
@@ -226,22 +222,69 @@ def quoted_numbers(t9: dict, sw, frame: dict, t13: dict, ex: dict) -> dict:
 def _figure_rows(f11: dict) -> list[dict]:
     rows = []
     for s in f11["subsets"]:
-        lo, hi = s["q2_range_m"]
-        rows.append(_row("Fig. 11", f"15-pose subset {s['subset']} (q2 {lo * MM:.0f}..{hi * MM:.0f} mm): LM SS", 1e-22,
-                         s["lm_ss_mm2"], "mm^2",
-                         f"the same small value for every region, as the thesis; our DE (whitened, "
-                         f"{f11['generations']} generations, NP {f11['population']}) is at {s['de_ss_mm2'][-1]:.3g} mm^2, "
-                         "the thesis' DE needed hours"))
+        a, b = s["poses"][0], s["poses"][-1]
+        rows.append(_row("Fig. 11", f"dh54, 15 consecutive poses {a}-{b}: LM SS", 1e-22, s["lm_ss_mm2"], "mm^2",
+                         f"the same small value for every set, as the thesis; our DE (whitened, "
+                         f"{f11['generations']} generations, NP {f11['population']}) goes from {s['de_ss_mm2'][0]:.3g} "
+                         f"to {s['de_ss_mm2'][-1]:.3g} mm^2, the thesis' DE needed hours", de_ss_mm2=s["de_ss_mm2"][-1]))
     return rows
 
 
+def fidelity_numbers(fo: dict, pub: dict, eb: dict, incon: dict, f11: dict, ex: dict) -> dict:
+    """The SI numbers of the second fidelity pass that the README/docs/notebooks quote."""
+    sr, p1, p2 = ex["std_ratios"], pub["publication1"], pub["publication2"]
+    a4 = next(r for r in fo["symmetry_break"] if r["parameter"] == "link4.dh.a")
+    real = fo["fits"]["exact"]
+    return {
+        "table5_over_table4_std": [sr["table5_over_table4"][k] for k in ("median", "min", "max", "n")],
+        "table5_over_table3_std": [sr["table5_over_table3"][k] for k in ("min", "max", "n")],
+        "table9_random_before_nominal_pos_mean_m": None,       # filled by thesis_tables
+        "first_order_da4_break_max_m": a4["first_order"]["max_m"], "first_order_da4_break_rms_m": a4["first_order"]["rms_m"],
+        "exact_da4_break_max_m": a4["exact"]["max_m"],
+        "first_order_model_error_preset_max_m": fo["model_error"]["preset"]["max_m"],
+        "first_order_model_error_preset_rms_m": fo["model_error"]["preset"]["rms_m"],
+        "first_order_own_data_link4_error_max": max(abs(v) for v in fo["fits"]["first_order"]["link4_error"].values()),
+        "first_order_exact_robot_da4_error_m": real["link4_error"]["link4.dh.a"],
+        "first_order_exact_robot_dd4_error_m": real["link4_error"]["link4.dh.d"],
+        "first_order_exact_robot_legs_rms_m": real["legs_rms_m"],
+        "publication1_da4_error_m": p1["publication_da4_error_m"],
+        "publication2_rho_a4_a1x": p2["rho_a4_a1x"],
+        "publication2_vs_6_null_group_max_mm": p2["p2_vs_p6_null_group_max_mm"],
+        "publication2_vs_6_other_max_mm": p2["p2_vs_p6_other_max_mm"],
+        "alpha_signs_H_position_difference_max_m": incon["alpha"]["H_position_difference_max_m"],
+        "budget_carriage_share_position": eb["position"]["exact"]["carriage_share_of_mean"],
+        "budget_carriage_share_position_variance": eb["position"]["exact"]["carriage_share_of_variance"],
+        "budget_carriage_share_orientation": eb["orientation"]["exact"]["carriage_share_of_mean"],
+        "budget_position_max_m": eb["position"]["exact"]["robot"]["max"],
+        "budget_position_mean_m": eb["position"]["exact"]["robot"]["mean"],
+        "budget_first_order_vs_exact_max_m": eb["position"]["first_order_vs_exact_max"],
+        "ch6_table15_rot_rms_rad": incon["conclusions"]["table15_rot_rms_rad"],
+        "ch6_table15_rot_max_rad": incon["conclusions"]["table15_rot_max_rad"],
+        "ch6_table15_pos_rms_m": incon["conclusions"]["table15_pos_rms_m"],
+        "carriage_identifiable_poe60": incon["carriage"]["poe60"]["identifiable"],
+        "carriage_identifiable_dh54": incon["carriage"]["dh54"]["identifiable"],
+        "solidworks_frame_difference_m": incon["frame_offset"]["difference_m"],
+        "solidworks_frame_difference_norm_m": incon["frame_offset"]["norm_m"],
+        "figure11_lm_ss_mm2": [s["lm_ss_mm2"] for s in f11["subsets"]],
+        "figure11_de_ss_mm2": [s["de_ss_mm2"][-1] for s in f11["subsets"]],
+    }
+
+
 def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool = False) -> dict:
-    """All rows and the quoted numbers (JSON-ready).  Without ``quick`` and with ``out_dir``, also
-    Figures 11 and 18 as PNGs in ``out_dir`` (and Figure 11's rows); ``quick`` changes no number."""
+    """All rows, the catalog of every table and the quoted numbers (JSON-ready).  Without ``quick`` and with
+    ``out_dir``, also Figures 11 and 18 and Publication 4's Figs. 5-6 as PNGs in ``out_dir`` (and Figure 18's
+    row); ``quick`` changes no number."""
     from iwr_calib.model.robot import load_robot
     from iwr_calib.thesis.demo import limit_blas_threads
     from iwr_calib.calibrate.objectives import Noise
+    from iwr_calib.thesis import fidelity_rows as FR
+    from iwr_calib.thesis import inconsistencies as INC
+    from iwr_calib.thesis.catalog import catalog
+    from iwr_calib.thesis.error_budget import error_budget
     from iwr_calib.thesis.explain import explanations
+    from iwr_calib.thesis.figures import figure11
+    from iwr_calib.thesis.first_order import first_order_side_by_side
+    from iwr_calib.thesis.publications import publication_summaries
     from iwr_calib.thesis.solidworks import load_solidworks, reproduce
     from iwr_calib.thesis.table13 import nominal_frame_before, table13, thesis_frame
     from iwr_calib.thesis.table9 import table9
@@ -257,20 +300,36 @@ def thesis_tables(seed: int = 0, quick: bool = False, out_dir=None, force: bool 
         t13 = table13(robot, data, Noise(leg=fl["legs_rms_m"], position=fl["pos_rms_m"],
                                          rotation=max(fl["rot_rms_rad"], 1e-6)))
         ex = explanations(seed)
+        fo = first_order_side_by_side(seed=seed)
+        pub = publication_summaries(fo, seed=seed)
+        f11 = figure11(seed=seed)
+    eb, budget_fig = error_budget(seed=seed, figure=not quick and out_dir is not None)
+    incon = {"conclusions": INC.conclusions_vs_table15(sw), "alpha": INC.alpha_signs(seed=seed),
+             "carriage": INC.carriage_identifiable(seed=seed), "frame_offset": INC.frame_offset(sw, frame)}
     rows = _box_rows() + _table9_rows(t9) + _solidworks_rows(sw) + _thesis_frame_rows(sw, frame) + _table13_rows(t13)
-    rows += _explanation_rows(ex)
+    rows += _explanation_rows(ex) + FR.std_ratio_rows(ex["std_ratios"]) + FR.first_order_rows(fo)
+    rows += FR.publication_rows(pub) + FR.budget_rows(eb)
+    rows += FR.inconsistency_rows(incon["conclusions"], incon["alpha"], incon["carriage"], incon["frame_offset"])
     rows += [_row(t, item, None, None, "", why) for t, item, why in _STATUS]
-    rows.sort(key=lambda r: [int(x) for x in r["table"].split("/")[0:1]])
-    out: dict = {"rows": rows, "table9": t9, "table13": t13, "solidworks_thesis_frame": frame,
-                 "explanations": ex,
-                 "numbers": quoted_numbers(t9, sw, frame, t13, ex), "seed": seed, "quick": quick, "figures": []}
+    rows.sort(key=lambda r: sort_key(r["table"]))
+    rows += _figure_rows(f11)
+    numbers = quoted_numbers(t9, sw, frame, t13, ex)
+    numbers.update(fidelity_numbers(fo, pub, eb, incon, f11, ex))
+    numbers["table9_random_before_nominal_pos_mean_m"] = t9["settings"]["random"]["before_nominal"]["pos_mean_m"]
+    for r in pub["publication1"]["rows"]:
+        r.pop("symbol", None)
+    for f in fo["fits"].values():
+        f.pop("theta", None)
+    out: dict = {"rows": rows, "catalog": catalog(), "table9": t9, "table13": t13, "solidworks_thesis_frame": frame,
+                 "explanations": ex, "first_order": fo, "publications": pub, "error_budget": eb,
+                 "inconsistencies": incon, "figure11": f11, "numbers": numbers, "seed": seed, "quick": quick,
+                 "figures": []}
     if not quick and out_dir is not None:
         from iwr_calib.thesis.figures import write_figures
 
-        paths, f11, f18 = write_figures(out_dir, robot, seed=seed, force=force)
+        paths, f18 = write_figures(out_dir, f11, budget_fig, seed=seed, force=force)
         out["figures"] = [str(p) for p in paths]
-        out["figure11"], out["figure18"] = f11, f18
-        out["rows"] += _figure_rows(f11)
+        out["figure18"] = f18
         out["rows"].append(_row("Fig. 18", "dh36 posterior, 100 noisy poses: max R-hat / min ESS (36 parameters)", None,
                                 [round(f18["max_rhat"], 4), round(f18["min_ess"])], "",
                                 f"{f18['n_samples']} samples in {f18['n_chains']} chains, {f18['seconds']:.0f} s; "
@@ -296,16 +355,18 @@ def format_tables(res: dict) -> str:
                      f"{_fmt(r['ours']):>10s} {_fmt(r['difference']):>10s}  {r['reason']}")
     t9 = res["table9"]
     lines += ["", "Table 9 side by side (25 validation poses vs the true poses; mm): RMS = sqrt(mean e^2), "
-              "thesis = sqrt(sum e^2)/N = RMS/5", f"{'setting':8s} {'column':18s} {'RMS':>10s} {'thesis def':>10s} "
-              f"{'max':>10s}"]
+              "sqrt(sum)/N = sqrt(sum e^2)/N = RMS/5, mean = mean |e| (the thesis' 'RMS' fits the last two)",
+              f"{'setting':8s} {'column':18s} {'RMS':>10s} {'sqrt(sum)/N':>11s} {'max':>10s} {'mean':>10s}"]
     th = t9["thesis"]
-    lines.append(f"{'thesis':8s} {'before':18s} {'-':>10s} {th['pos_rms_m'][0] * MM:10.4g} {th['pos_max_m'][0] * MM:10.4g}")
-    lines.append(f"{'thesis':8s} {'after':18s} {'-':>10s} {th['pos_rms_m'][1] * MM:10.4g} {th['pos_max_m'][1] * MM:10.4g}")
+    lines.append(f"{'thesis':8s} {'before':18s} {'-':>10s} {th['pos_rms_m'][0] * MM:11.4g} {th['pos_max_m'][0] * MM:10.4g} "
+                 f"{'(same)':>10s}")
+    lines.append(f"{'thesis':8s} {'after':18s} {'-':>10s} {th['pos_rms_m'][1] * MM:11.4g} {th['pos_max_m'][1] * MM:10.4g} "
+                 f"{'(same)':>10s}")
     for name in ("preset", "random"):
         for col in ("before_nominal", "before_registered", "after", "after_vs_measured"):
             d = t9["settings"][name][col]
-            lines.append(f"{name:8s} {col:18s} {d['pos_rms_m'] * MM:10.4g} {d['pos_thesis_m'] * MM:10.4g} "
-                         f"{d['pos_max_m'] * MM:10.4g}")
+            lines.append(f"{name:8s} {col:18s} {d['pos_rms_m'] * MM:10.4g} {d['pos_thesis_m'] * MM:11.4g} "
+                         f"{d['pos_max_m'] * MM:10.4g} {d['pos_mean_m'] * MM:10.4g}")
     t13 = res.get("table13")
     if t13:
         lines += ["", "Table 13 side by side (poe60 on Solidworks poses 1-25; mm, axis components unitless; Table 8's "
@@ -318,6 +379,10 @@ def format_tables(res: dict) -> str:
                          f"{r['difference']:9.4f}  {r['status']}")
         lines += [f"rank {t13['rank']} of {t13['n_parameters']}; the directions the 25 poses do not determine:"]
         lines += ["  " + u for u in t13["unidentifiable"]]
+    if res.get("catalog"):
+        from iwr_calib.thesis.catalog import format_catalog
+
+        lines += format_catalog(res["catalog"])
     for f in res.get("figures", []):
         lines.append(f"wrote {f}")
     return "\n".join(lines)
