@@ -374,3 +374,27 @@ def test_second_pass_quotes_in_docs(result):
             phrases.append(f"| {r['pos_max_m'] * 1e3:{fmt}} | {r['pos_mean_m'] * 1e3:{fmt}} |")
     for ph in phrases:
         assert ph in text, ph
+
+
+def test_readme_second_pass_quotes(result):
+    """The README's thesis/fidelity statements of the second pass, formatted from the code's numbers."""
+    n = result["numbers"]
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    d = n["solidworks_frame_difference_m"]
+    for ph in (f"delta a4 to {n['publication1_da4_error_m']:.1e} m",
+               f"puts delta a4 off by {n['first_order_exact_robot_da4_error_m'] * 1e3:.2f} mm",
+               f"{n['carriage_identifiable_poe60']} of the carriage's 18 twist components",
+               f"searches only the {42 + n['carriage_identifiable_poe60']} identifiable of the 60 parameters",
+               f'as a mean |e| our "before" is {n["table9_random_before_nominal_pos_mean_m"] * 1e3:.2f} mm',
+               f"{n['table5_over_table4_std'][0]:.1f} times those without (Table 4, the same dh36) on all "
+               f"{n['table5_over_table4_std'][3]} rows",
+               f"{n['solidworks_frame_difference_norm_m'] * 1e3:.2f} mm apart, {-d[0] * 1e3:.2f} mm of it",
+               f"Table 15 gives {math.degrees(n['ch6_table15_rot_rms_rad']):.3f} deg and "
+               f"{n['ch6_table15_pos_rms_m'] * 1e3:.2f} mm RMS",
+               f"the carriage gives {n['budget_carriage_share_position']:.3f} of the mean tool position error",
+               f"the largest is {n['budget_position_max_m'] * 1e3:.2f} mm",
+               f"to {n['table9_preset_after_pos_rms_m'] * 1e3:.4f} mm RMS with laser-tracker data",
+               f"to {n['solidworks_after_pos_rms_m'] * 1e3:.3f} mm RMS with the Solidworks wire data",
+               f"the wire rounding alone gives {n['solidworks_noise_floor_pos_rms_m'] * 1e3:.3f} mm",
+               f"rho = {n['publication2_rho_a4_a1x']:.3f}"):
+        assert ph in readme, ph

@@ -191,6 +191,7 @@ def quoted_numbers(t9: dict, sw, frame: dict, t13: dict, ex: dict) -> dict:
         "solidworks_frame_offset_m": list(sw.base_xyz_m),
         "solidworks_after_legs_rms_m": sw.after["legs_rms_m"],
         "solidworks_after_pos_rms_m": sw.after["pos_rms_m"],
+        "solidworks_noise_floor_pos_rms_m": sw.noise_floor["pos_rms_m"],
         "solidworks_noise_floor_legs_rms_m": sw.noise_floor["legs_rms_m"],
         "solidworks_thesis_after_legs_rms_m": sw.thesis["after"]["legs_rms_m"],
         "solidworks_thesis_after_legs_max_m": sw.thesis["after"]["legs_max_m"],
