@@ -76,13 +76,19 @@ def test_table9_two_definitions_differ_by_sqrt_n(result):
     assert setting["n_identification"] == 50
 
 
-def test_thesis_table9_fits_only_sqrt_sum_over_n(result):
-    """Closed form: 3.797 mm max over 25 poses needs a true RMS >= 0.7594 mm > 0.3604 printed."""
+def test_thesis_table9_is_no_true_rms(result):
+    """Closed form: 3.797 mm max over 25 poses needs a true RMS >= 0.7594 mm > 0.3604 printed; sqrt(sum)/N
+    (max/25 .. max/5) and the mean |e| (max/25 .. max) both allow every printed pair (issue 28: say both)."""
     c = result["table9"]["thesis_consistency"]["pos_before"]
     assert c["least_true_rms"] == pytest.approx(3.797e-3 / 5)
-    assert not c["true_rms_possible"] and c["sqrt_sum_over_n_possible"]
+    assert not c["true_rms_possible"] and c["sqrt_sum_over_n_possible"] and c["mean_abs_possible"]
     for k in ("pos_after", "rot_before", "rot_after"):
         assert result["table9"]["thesis_consistency"][k]["sqrt_sum_over_n_possible"]
+        assert result["table9"]["thesis_consistency"][k]["mean_abs_possible"]
+    # the mean of the per-pose errors is computed independently: between max/N and the true RMS
+    for setting in result["table9"]["settings"].values():
+        d = setting["after"]
+        assert d["pos_max_m"] / 25 <= d["pos_mean_m"] <= d["pos_rms_m"]
 
 
 def test_rows_cover_the_tables_and_state_reasons(result):

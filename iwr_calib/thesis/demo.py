@@ -247,9 +247,10 @@ def run_demo(out_dir="out", seed: int = 0, force: bool = True, quick: bool = Fal
     p(f"  The preset twist errors of Table 7 tilt both prismatic carriage axes (q1 and q2) by 0.02 rad (1.15 deg): "
       f"up to {strokes['q1'] * math.sin(0.02) * 1e3:.0f} mm over q1's {strokes['q1']:g} m stroke and "
       f"{strokes['q2'] * math.sin(0.02) * 1e3:.0f} mm over q2's {strokes['q2']:g} m here; our before RMS "
-      f"{b['pos_rms_m'] * 1e3:.3f} mm vs the thesis' 0.3604 mm. The thesis' 'RMS' is sqrt(sum e^2)/N (a max of "
-      f"3.797 mm over 25 poses needs a true RMS of at least {3.797 / math.sqrt(25):.3f} mm) and its errors were "
-      f"tolerance-level, not Table 7's: `iwr-calib thesis` shows Table 9 in both definitions and both settings.")
+      f"{b['pos_rms_m'] * 1e3:.3f} mm vs the thesis' 0.3604 mm. The thesis' 'RMS' is no true RMS (a max of "
+      f"3.797 mm over 25 poses needs a true RMS of at least {3.797 / math.sqrt(25):.3f} mm; sqrt(sum e^2)/N and "
+      f"the mean |e| both fit it) and its errors were tolerance-level, not Table 7's: `iwr-calib thesis` shows "
+      f"Table 9 in those statistics and both settings.")
     p(f"  After calibration the error is at the tracker's noise level ({noise.position * 1e3:g} mm per axis), "
       f"as in the thesis.")
     p("")
