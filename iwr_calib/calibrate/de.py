@@ -72,7 +72,9 @@ class DEOptions:
         Storn's DE code (the thesis' Matlab source) writes rand-to-best/1 as
         ``x_i + F (best - x_i) + F (r1 - r2)``: that is scipy's ``currenttobest1bin`` (scipy's
         ``randtobest1bin`` starts from a random member r0 instead of x_i).  The thesis' SS is in
-        mm^2 (its leg lengths are in mm): 1e-23 mm^2 = 1e-29 m^2.
+        mm^2 (its leg lengths are in mm): 1e-23 mm^2 = 1e-29 m^2.  Two differences from the thesis'
+        DE remain (:func:`_de`): only the identifiable parameters are searched (54 of poe60's 60 on
+        random full poses), and the start (the nominal robot) is a member of the initial population.
         """
         return DEOptions(strategy="currenttobest1bin", mutation=0.75, recombination=0.95, population=600,
                          maxiter=40000, tol=0.0, atol=0.0, bound="thesis", whiten=False, stop_ss=THESIS_STOP_SS)
