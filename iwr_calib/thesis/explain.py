@@ -160,7 +160,8 @@ def pose_effect(robot, model: str, seed: int = 0) -> dict:
 
 def thesis_sd_scale(cal_table2, em) -> dict:
     """Thesis Table 5 std / our linearised std on Table 2's poses (stated noise), per unit: median, min, max;
-    and Table 5 std / Table 3 std for the identifiable DH rows (noise vs no noise)."""
+    and Table 5 std / Table 3 std for the identifiable DH rows (two models: dh36 with noise, dh54 without;
+    :func:`std_ratios` compares the tables)."""
     names = [p.name for p in em.parameters]
     ratios: dict[str, list] = {"m": [], "rad": []}
     for name, (_, _, sd) in THESIS_TABLE5.items():
