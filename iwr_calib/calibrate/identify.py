@@ -235,7 +235,7 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
         prior_std = np.asarray(prior, dtype=float)
     if target_std is not None:
         prior_std = target_std if prior_std is None else np.where(np.isfinite(target_std), target_std, prior_std)
-    problem = ModelProblem(obj, em)
+    problem = problem_of(obj, em)
     start = None
     if method in ("de", "de+lm"):
         opts = de or DEOptions(maxiter=DE_LM_GENERATIONS if method == "de+lm" else 3000)
@@ -305,3 +305,10 @@ def idle_joint_notes(em: EM.ErrorModel, data: Dataset) -> dict:
 def error_model_of(cal: Calibration) -> EM.ErrorModel:
     """The error model of a calibration, around its (registered) nominal geometry."""
     return EM.make_error_model(cal.model, cal.nominal, cal.robot_config)
+
+
+def problem_of(objective: Objective, em: EM.ErrorModel):
+    """The calibration problem of an objective and an error model: the model's own when it has one
+    (``dh54-linear``: Eq. 29's legs), else :class:`~iwr_calib.calibrate.problem.ModelProblem`."""
+    own = getattr(em, "problem", None)
+    return own(objective) if callable(own) else ModelProblem(objective, em)

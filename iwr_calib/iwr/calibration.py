@@ -17,7 +17,7 @@ from iwr_calib.errors import ConfigError
 #: ``--method`` values of the IWR.
 METHODS = ("lm", "de", "de+lm", "mcmc")
 #: ``--model`` values of the IWR (``full`` first: the default).
-MODELS = ("full", "dh54", "dh36", "poe60")
+MODELS = ("full", "dh54", "dh36", "poe60", "dh54-linear")
 #: A fitted error beyond these (m, rad) is a diverged fit, not a robot's manufacturing error.
 MAX_ERROR = {"m": 0.1, "rad": 0.5}
 
