@@ -1,4 +1,4 @@
-"""Measurement CSV cells: numbers, extra columns, unit plausibility, reading ranges, quaternions.
+"""Measurement CSV cells: numbers, extra columns, unit plausibility, quaternions.
 
 Messages name the file, the row (1-based, after the header) and the column."""
 
@@ -7,20 +7,15 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from iwr_calib.errors import InputError
-from iwr_calib.measure.csv_columns import (
-    _ANGLES,
-    _L,
-    _NONFINITE,
-    _NUMBER,
-    _P,
-    _R,
-    _RANGE_KEYS,
-    _cell,
-)
+from iwr_calib.measure.csv_columns import _NONFINITE, _NUMBER, _cell
+
+if TYPE_CHECKING:
+    from iwr_calib.measure.reading_columns import ReadingColumns
 
 # Plausibility limits (SI) used to detect a wrong unit system.
 _MAX_LEG_M = 5.0  # a leg longer than 5 m: millimetres read as metres
@@ -65,30 +60,6 @@ def _extra_column(cells: list[str]) -> np.ndarray:
     return arr
 
 
-def _unit(name: str, units: str) -> str:
-    if name in _ANGLES:
-        return "deg" if units == "mm-deg" else "rad"
-    return "mm" if units == "mm-deg" else "m"
-
-
-def _to_file_units(name: str, value: float, units: str) -> float:
-    if units == "si":
-        return value
-    return math.degrees(value) if name in _ANGLES else value * 1000.0
-
-
-def _check_ranges_arg(ranges: Mapping[str, tuple[float, float]] | None) -> None:
-    if ranges is None:
-        return
-    for key, bounds in ranges.items():
-        if key not in _RANGE_KEYS:
-            raise ValueError(f"ranges key {key!r} is not one of {', '.join(_RANGE_KEYS)}")
-        lo, hi = bounds
-        if not (lo <= hi):
-            raise ValueError(f"ranges[{key!r}] = {bounds!r} is not a (low, high) pair")
-
-
-
 def _first(
     mask_by_col: list[tuple[str, np.ndarray]], known: Mapping[str, int]
 ) -> tuple[int, str] | None:
@@ -110,16 +81,12 @@ def _check_units(
     raw: Mapping[str, np.ndarray],
     rows: np.ndarray,
     known: Mapping[str, int],
+    spec: ReadingColumns,
 ) -> None:
-    legs = [c for c in _L if c in si]
+    """InputError when the values look like another unit system than ``units`` (``spec``'s checks)."""
     if units == "si":
-        checks = (
-            ("leg length", legs, _MAX_LEG_M),
-            ("position", [c for c in _P if c in si], _MAX_LENGTH_M),
-            ("wire length", [c for c in _R if c in si], _MAX_LENGTH_M),
-            ("carriage position", ["q1", "q2"], _MAX_LENGTH_M),
-        )
-        for what, cols, limit in checks:
+        for what, names, limit in spec.plausible:
+            cols = [c for c in names if c in si]
             hit = _first([(c, np.abs(si[c]) > limit) for c in cols], known)
             if hit:
                 i, c = hit
@@ -128,7 +95,7 @@ def _check_units(
                     f"{what} (above {limit:g} m); the file looks like millimetres; "
                     "use --units mm-deg"
                 )
-        hit = _first([(c, np.abs(si[c]) > _MAX_ANGLE_RAD) for c in ("q3", "q4")], known)
+        hit = _first([(c, np.abs(si[c]) > _MAX_ANGLE_RAD) for c in spec.turns if c in si], known)
         if hit:
             i, c = hit
             raise InputError(
@@ -136,38 +103,14 @@ def _check_units(
                 "(2*pi); the angles look like degrees (--units mm-deg reads millimetres and "
                 "degrees)"
             )
-    elif legs:
+        return
+    legs = [c for c in spec.metre_check if c in si]
+    if legs:
         largest = max(float(np.max(np.abs(raw[c]))) for c in legs)
         if largest < _MIN_LEG_MM:
             raise InputError(
                 f"{src}: columns {','.join(legs)}: all leg lengths are below {_MIN_LEG_MM:g} mm "
                 f"(largest {largest:.6g} mm); the file looks like metres; use --units si"
-            )
-
-
-def _check_ranges(
-    src: str,
-    units: str,
-    si: Mapping[str, np.ndarray],
-    raw: Mapping[str, np.ndarray],
-    rows: np.ndarray,
-    ranges: Mapping[str, tuple[float, float]],
-    tol: float,
-) -> None:
-    for name in _RANGE_KEYS:  # q1..q4 then l1..l6
-        if name not in ranges or name not in si:
-            continue
-        lo, hi = (float(b) for b in ranges[name])
-        v = si[name]
-        bad = np.flatnonzero((v < lo - tol) | (v > hi + tol))
-        if bad.size:
-            i = int(bad[0])
-            unit = _unit(name, units)
-            what = "the leg stroke" if name in _L else "the joint range"
-            flo, fhi = _to_file_units(name, lo, units), _to_file_units(name, hi, units)
-            raise InputError(
-                f"{src}: row {rows[i]}, column {name}: {raw[name][i]:.6g} {unit} is outside "
-                f"{what} [{flo:.6g}, {fhi:.6g}] {unit}"
             )
 
 

@@ -1,4 +1,6 @@
-"""Measurement CSV columns: the known names, and mapping a header line to columns.
+"""Measurement CSV columns: the known names and the reserved ones (:func:`is_measurement_column`).
+
+Mapping a header line to columns is :mod:`iwr_calib.measure.csv_header`.
 
 The format is described in :mod:`iwr_calib.measure.csvio`."""
 
@@ -18,12 +20,36 @@ _L = ("l1", "l2", "l3", "l4", "l5", "l6")
 _P = ("x", "y", "z")
 _O = ("qx", "qy", "qz", "qw")
 _R = ("r1", "r2", "r3", "r4", "r5", "r6")
-_KNOWN = _Q + _L + _P + _O + _R
+_KNOWN = _Q + _L + _P + _O + _R    # the IWR's columns read as numbers (readings, pose, wires)
 _RANGE_KEYS = _Q + _L
 _ANGLES = frozenset(("q3", "q4"))
 
+#: The wrench on the tool (IWR) or tip (serial robot) frame T: force (N) and moment about T's origin
+#: (N m), components in T; all six columns or none, never unit-converted.
+WRENCH: tuple[str, ...] = ("fx", "fy", "fz", "mx", "my", "mz")
+#: The tracker station a row is measured from (integers or names, kept as text).
+STATION = "station"
+#: Indexed target columns ``xk,yk,zk`` (position, m) and ``qxk..qwk`` (orientation) of target k >= 1.
+TARGET_COLUMN = re.compile(r"(x|y|z|qx|qy|qz|qw)([1-9][0-9]*)")
+_MEASUREMENT_COLUMN = re.compile(
+    r"(?:x|y|z|qx|qy|qz|qw)(?:[1-9][0-9]*)?|tip_(?:x|y|z|qx|qy|qz|qw)|fx|fy|fz|mx|my|mz|station")
+#: The names :func:`is_measurement_column` reserves, as said in messages.
+MEASUREMENT_COLUMNS_TEXT = "x,y,z, qx..qw, xk..qwk, tip_x..tip_qw, fx..mz, station"
+
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.ASCII | re.IGNORECASE)
+
+
+def is_measurement_column(name: str) -> bool:
+    """True when ``name`` is a column a measurement, readings or prediction file of any robot family
+    gives a meaning to besides the readings: the measured pose ``x,y,z,qx..qw``, a target's
+    ``xk..qwk``, predict's ``tip_x..tip_qw``, the wrench ``fx..mz`` or ``station``.
+
+    A robot's reading (joint) may not have such a name: its column would be read as a coordinate,
+    a load or a station, or clash with one (serial robots refuse such joint names when loaded or
+    when a file is read for them).  The IWR's own reading and wire names are fixed (``q1..q4``,
+    ``l1..l6``, ``r1..r6``) and are not included."""
+    return _MEASUREMENT_COLUMN.fullmatch(name) is not None
 
 
 def _cell(text: str, limit: int = 40) -> str:
@@ -46,75 +72,6 @@ def _suggest(unknown: list[str], wanted: Iterable[str]) -> str:
         if close:
             hints.append(f"column {_cell(name)} is not known; did you mean {close[0]!r}?")
     return ("; " + "; ".join(hints)) if hints else ""
-
-
-def _map_header(
-    src: str, header: list[str], line: int, require_legs: bool
-) -> tuple[dict[str, int], dict[str, int], tuple[int, ...]]:
-    """Map known names and extra names to column indices; check groups are complete.
-
-    Also returns the (0-based) indices of the columns without a name: their cells must be empty
-    (the reader checks each row, see :func:`unnamed_with_data`).
-    """
-    names = [c.strip() for c in header]
-    if all(_NUMBER.fullmatch(n) or _NONFINITE.fullmatch(n) for n in names):
-        raise InputError(
-            f"{src}: line {line}: the first line holds numbers, not column names; "
-            "a header line (q1,q2,q3,q4,l1,...) is required"
-        )
-    seen: dict[str, int] = {}
-    unnamed: list[int] = []
-    for j, name in enumerate(names):
-        if name == "":
-            unnamed.append(j)
-            continue
-        if name in seen:
-            raise InputError(
-                f"{src}: header: column {_cell(name)} appears twice "
-                f"(columns {seen[name] + 1} and {j + 1})"
-            )
-        seen[name] = j
-    known = {name: j for name, j in seen.items() if name in _KNOWN}
-    extra = {name: j for name, j in seen.items() if name not in _KNOWN}
-    unknown = list(extra)
-
-    def missing_message(missing: list[str], what: str) -> str:
-        cols = ", ".join(missing)
-        verb = "is" if len(missing) == 1 else "are"
-        msg = f"{src}: header: {what} column{'s' if len(missing) > 1 else ''} {cols} {verb} missing"
-        hint = _suggest(unknown, missing)
-        if not hint and len(names) == 1 and len(names[0]) > 4:
-            hint = (f"; the header is a single column {_cell(names[0])}: "
-                    "separate the columns with ',' (or ';')")
-        return msg + hint
-
-    required = list(_Q) + (list(_L) if require_legs else [])
-    missing = [c for c in required if c not in known]
-    if missing:
-        raise InputError(missing_message(missing, "required"))
-
-    groups = (("leg", _L), ("position", _P), ("orientation", _O), ("wire", _R))
-    for what, group in groups:
-        present = [c for c in group if c in known]
-        if present and len(present) < len(group):
-            missing = [c for c in group if c not in known]
-            msg = missing_message(missing, what)
-            raise InputError(msg + f" (give all of {','.join(group)} or none)")
-        if not present:
-            # An absent group whose names appear with another case or punctuation ('X', 'Q_W')
-            # would be dropped silently: say so instead.
-            for name in unknown:
-                match = [c for c in group if _norm_name(name) == c]
-                if match:
-                    raise InputError(
-                        f"{src}: header: column {_cell(name)} is not known; did you mean "
-                        f"{match[0]!r}? (column names are case-sensitive)"
-                    )
-    if "qx" in known and "x" not in known:
-        raise InputError(
-            f"{src}: header: orientation columns qx,qy,qz,qw need the position columns x,y,z"
-        )
-    return known, extra, tuple(unnamed)
 
 
 def unnamed_with_data(src: str, unnamed: tuple[int, ...], cells: list[str]) -> None:

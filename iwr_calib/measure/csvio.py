@@ -48,7 +48,6 @@ from iwr_calib.measure.csv_cells import (  # noqa: F401
     _MIN_LEG_MM,
     _QUAT_EXACT,
     _QUAT_TOL,
-    _check_ranges,
     _check_units,
     _extra_column,
     _normalize_quaternions,
@@ -65,10 +64,13 @@ from iwr_calib.measure.csv_columns import (  # noqa: F401
     _Q,
     _R,
     _RANGE_KEYS,
+    STATION,
     UNITS,
+    WRENCH,
     _cell,
-    _map_header,
+    is_measurement_column,
 )
+from iwr_calib.measure.csv_header import map_header as _map_header  # noqa: F401
 from iwr_calib.measure.csv_read import (  # noqa: F401
     MAX_BYTES,
     MAX_ROWS,
@@ -76,14 +78,21 @@ from iwr_calib.measure.csv_read import (  # noqa: F401
     _sniff_delimiter,
     read_measurements,
 )
+from iwr_calib.measure.reading_columns import IWR_COLUMNS, ReadingColumns, iwr_columns  # noqa: F401
 from iwr_calib.measure.csv_write import _format_value, write_measurements  # noqa: F401
 from iwr_calib.measure.measurements import Measurements
 
 __all__ = [
+    "IWR_COLUMNS",
     "MAX_BYTES",
     "MAX_ROWS",
+    "STATION",
     "UNITS",
+    "WRENCH",
     "Measurements",
+    "ReadingColumns",
+    "is_measurement_column",
+    "iwr_columns",
     "read_measurements",
     "write_measurements",
 ]

@@ -37,7 +37,12 @@ LASER_TRACKER = Noise()
 
 @dataclass
 class Dataset:
-    """Calibration data in SI units; ``T_M_T`` full poses or ``position`` only (N, 3)."""
+    """Calibration data in SI units; ``T_M_T`` full poses or ``position`` only (N, 3).
+
+    ``wrench (N, 6)``: the load ``fx, fy, fz, mx, my, mz`` on the tool frame T per row (N, N m,
+    components in T, moment about T's origin; zero = no load), None when the file has none;
+    ``station (N,)``: each row's tracker station label (str), None when the file has none.
+    """
 
     q: np.ndarray
     legs: np.ndarray
@@ -49,6 +54,8 @@ class Dataset:
     extra: dict = field(default_factory=dict)
     wires: np.ndarray | None = None
     targets: TargetData | None = None   # TargetData (iwr_calib.measure.targets) when targets are measured
+    wrench: np.ndarray | None = None
+    station: np.ndarray | None = None
 
     def __post_init__(self):
         self.q = np.atleast_2d(np.asarray(self.q, dtype=float))
@@ -60,6 +67,10 @@ class Dataset:
             self.position = np.atleast_2d(np.asarray(self.position, dtype=float))
         if self.rows is None:
             self.rows = np.arange(1, len(self.q) + 1)
+        if self.wrench is not None:
+            self.wrench = np.asarray(self.wrench, dtype=float).reshape(len(self.q), 6)
+        if self.station is not None:
+            self.station = np.asarray(self.station, dtype=str).reshape(len(self.q))
 
     @property
     def n(self) -> int:
@@ -85,7 +96,9 @@ class Dataset:
                        source=self.source, sha256=self.sha256,
                        extra={k: np.asarray(v)[idx] for k, v in self.extra.items()},
                        wires=None if self.wires is None else self.wires[idx],
-                       targets=None if self.targets is None else self.targets.subset(idx))
+                       targets=None if self.targets is None else self.targets.subset(idx),
+                       wrench=None if self.wrench is None else self.wrench[idx],
+                       station=None if self.station is None else self.station[idx])
 
     @staticmethod
     def from_measurements(meas, wire_system=None) -> "Dataset":
@@ -102,7 +115,8 @@ class Dataset:
             T = pose_from_wires(wire_system or load_wire_system(), meas.wires)
         return Dataset(q=meas.q, legs=meas.legs, T_M_T=T, position=pos, rows=np.asarray(meas.rows),
                        source=meas.source, sha256=meas.sha256, extra=dict(getattr(meas, "extra", {}) or {}),
-                       wires=getattr(meas, "wires", None))
+                       wires=getattr(meas, "wires", None), wrench=getattr(meas, "wrench", None),
+                       station=getattr(meas, "station", None))
 
 
 NOISE_HELP = ("measurement noise: 'laser-tracker' (0.003 mm, 3e-6 rad), 'none', or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] "

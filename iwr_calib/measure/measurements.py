@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from iwr_calib.measure.csv_cells import _QUAT_EXACT
-from iwr_calib.measure.csv_columns import _KNOWN
+from iwr_calib.measure.csv_columns import STATION, WRENCH
+from iwr_calib.measure.reading_columns import IWR_COLUMNS, ReadingColumns
 
 __all__ = ["Measurements"]
 
@@ -25,12 +26,13 @@ def _float_array(name: str, value: Any, ncols: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False, repr=False)
 class Measurements:
-    """Measured configurations, SI units (m, rad), one row per configuration.
+    """Measured configurations, SI units (m, rad, N), one row per configuration.
 
     Attributes
     ----------
     q : (N, 4) float
-        Carriage joint readings q1..q4 (m, m, rad, rad).
+        Carriage joint readings q1..q4 (m, m, rad, rad); for another robot family the readings of
+        ``columns``' first group (a serial robot: one column per moving joint, m or rad).
     legs : (N, 6) float or None
         Leg length readings l1..l6 (m); ``None`` only when read with ``require_legs=False``
         from a file without leg columns.
@@ -46,11 +48,22 @@ class Measurements:
         k-th line after the header).  Defaults to ``1..N``.
     extra : dict[str, ndarray]
         The other columns, by header name, each of length N: int64 or float64 when every cell
-        is a number, else an object array of the (stripped) strings.  Never unit-converted.
+        is a number, else an object array of the (stripped) strings.  Target columns
+        (``xk..qwk``; a serial robot's plain ``x..qw`` too) are float64, NaN for an empty cell
+        (not seen).  Never unit-converted.
     source : str or None
         The path the data were read from.
     sha256 : str or None
         SHA-256 (hex) of the source file's bytes as read.
+    wrench : (N, 6) float or None
+        The load ``fx, fy, fz, mx, my, mz`` on the tool (tip) frame T: N and N m, components in
+        T, moment about T's origin, never unit-converted; a row without load is zero.  None
+        when the file has no wrench columns.
+    station : (N,) str or None
+        The tracker station of each row (its label as written: an integer or a name), or None.
+    columns : ReadingColumns
+        The reading columns the file was read with (default: the IWR's,
+        :data:`~iwr_calib.measure.reading_columns.IWR_COLUMNS`).
 
     Arrays are copied on construction and read-only.
     """
@@ -64,13 +77,20 @@ class Measurements:
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     source: str | None = None
     sha256: str | None = None
+    wrench: np.ndarray | None = None
+    station: np.ndarray | None = None
+    columns: ReadingColumns = None  # type: ignore[assignment]  # __post_init__ sets it (default: the IWR's)
 
     def __post_init__(self) -> None:
         put = object.__setattr__
-        q = _float_array("q", self.q, 4)
+        spec = IWR_COLUMNS if self.columns is None else self.columns
+        put(self, "columns", spec)
+        q = _float_array("q", self.q, len(spec.q_names))
         n = q.shape[0]
         put(self, "q", q)
-        for name, ncols in (("legs", 6), ("position", 3), ("quat", 4), ("wires", 6)):
+        if self.legs is not None and spec.group("legs") is None:
+            raise ValueError("Measurements.legs given for reading columns without legs")
+        for name, ncols in (("legs", 6), ("position", 3), ("quat", 4), ("wires", 6), ("wrench", len(WRENCH))):
             value = getattr(self, name)
             if value is None:
                 continue
@@ -98,9 +118,18 @@ class Measurements:
                 raise ValueError(f"Measurements.rows must have shape ({n},), got {rows.shape}")
         rows.setflags(write=False)
         put(self, "rows", rows)
+        if self.station is not None:
+            station = np.array(self.station, dtype=str)
+            if station.shape != (n,):
+                raise ValueError(f"Measurements.station must have shape ({n},), got {station.shape}")
+            if np.any(np.char.strip(station) == ""):
+                raise ValueError("Measurements.station has an empty label")
+            station.setflags(write=False)
+            put(self, "station", station)
+        reserved = spec.numbers | set(WRENCH) | {STATION}
         extra: dict[str, np.ndarray] = {}
         for key, value in dict(self.extra).items():
-            if not isinstance(key, str) or key in _KNOWN:
+            if not isinstance(key, str) or key in reserved:
                 raise ValueError(f"Measurements.extra key {key!r} is not a free column name")
             arr = np.array(value)
             if arr.shape != (n,):
@@ -134,10 +163,15 @@ class Measurements:
         """True when wire lengths r1..r6 are present."""
         return self.wires is not None
 
+    @property
+    def has_wrench(self) -> bool:
+        """True when the file has the wrench columns fx..mz (a row may still be unloaded: zero)."""
+        return self.wrench is not None
+
     def subset(self, index: Any) -> Measurements:
         """The configurations selected by ``index`` (integer array, boolean mask or slice).
 
-        ``rows``, ``extra``, ``source`` and ``sha256`` follow, so messages about the subset
+        ``rows``, ``extra``, ``wrench``, ``station``, ``source`` and ``sha256`` follow, so messages about the subset
         still point at the right rows of the source file.
         """
         idx = np.atleast_1d(np.arange(self.n)[index]).reshape(-1)
@@ -155,11 +189,14 @@ class Measurements:
             extra={k: v[idx] for k, v in self.extra.items()},
             source=self.source,
             sha256=self.sha256,
+            wrench=pick(self.wrench),
+            station=pick(self.station),
+            columns=self.columns,
         )
 
     def __repr__(self) -> str:
         parts = [f"n={self.n}"]
-        parts += [name for name in ("legs", "position", "quat", "wires")
+        parts += [name for name in ("legs", "position", "quat", "wires", "wrench", "station")
                   if getattr(self, name) is not None]
         if self.extra:
             parts.append("extra=[" + ", ".join(self.extra) + "]")
