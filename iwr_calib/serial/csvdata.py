@@ -9,35 +9,41 @@ One row per measured configuration, a header line, SI values (m, rad) unless ``u
 ``qxk,qyk,qzk,qwk``                       its orientation (unit quaternion, scalar last): a *frame*
                                           target; without them the target is a *point*
 ``x,y,z[,qx,qy,qz,qw]``                   the same for target 1
+``fx,fy,fz,mx,my,mz``                     optional: the wrench on the tip frame (N, N m, in any units)
+``station``                               optional: the tracker station of the row
 =======================================  ==========================================================
 
 Empty target cells mean "not seen in this pose" (a group is all empty or all filled).  Other
-columns are kept unconverted (:attr:`SerialData.extra`).  Rows are numbered from 1 after the
-header; every problem raises :class:`~iwr_calib.errors.InputError` naming file, row and column.
+columns are kept unconverted (:attr:`SerialData.extra`).  The file is read by the one measurement
+reader (:func:`iwr_calib.measure.csvio.read_measurements` with :func:`serial_columns`): the same
+size limits, row numbers (row k is the k-th line after the header, blank lines counted), fast
+path and messages as the IWR's; every problem raises :class:`~iwr_calib.errors.InputError`
+naming file, row and column.  The targets are grouped by :mod:`iwr_calib.measure.target_columns`.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from iwr_calib.errors import InputError
-from iwr_calib.files import read_input_text
-from iwr_calib.measure.csv_cells import _extra_column, _normalize_quaternions, _number
+from iwr_calib.errors import ConfigError, InputError
+from iwr_calib.measure.csv_columns import MEASUREMENT_COLUMNS_TEXT, UNITS, is_measurement_column
+from iwr_calib.measure.csv_read import MAX_BYTES, MAX_ROWS, read_measurements
+from iwr_calib.measure.reading_columns import READING_SLACK, ReadingColumns, ReadingGroup, ReadingLimit
+from iwr_calib.measure.target_columns import is_target_column, read_targets, target_groups
 from iwr_calib.model import se3
 from iwr_calib.serial.robot import SerialRobot
 
-_TARGET = re.compile(r"(x|y|z|qx|qy|qz|qw)([1-9][0-9]*)?")
 _POS, _ROT = ("x", "y", "z"), ("qx", "qy", "qz", "qw")
 
 
 @dataclass
 class SerialData:
-    """Readings ``q (N, n_joints)``, targets ``p (N, K, 3)`` / ``R (N, K, 3, 3)`` (NaN where unseen)."""
+    """Readings ``q (N, n_joints)``, targets ``p (N, K, 3)`` / ``R (N, K, 3, 3)`` (NaN where unseen).
+
+    ``wrench (N, 6)``: the load on the tip frame per row (N, N m; zero = none) or None;
+    ``station (N,)``: the tracker station labels or None; ``sha256``: of the file's bytes."""
 
     q: np.ndarray
     p: np.ndarray
@@ -47,6 +53,9 @@ class SerialData:
     rows: np.ndarray
     extra: dict = field(default_factory=dict)
     path: str = ""
+    wrench: np.ndarray | None = None
+    station: np.ndarray | None = None
+    sha256: str | None = None
 
     @property
     def n(self) -> int:
@@ -60,156 +69,87 @@ class SerialData:
         idx = np.asarray(idx)
         return SerialData(self.q[idx], self.p[idx], None if self.R is None else self.R[idx], list(self.kinds),
                           list(self.target_numbers), self.rows[idx], {k: v[idx] for k, v in self.extra.items()},
-                          self.path)
-
-
-def _records(src: str, text: str, delimiter: str) -> list[tuple[int, list[str]]]:
-    """``(line number, cells)`` of the non-blank records of ``text``."""
-    out = []
-    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
-    try:
-        for cells in reader:
-            if any(c.strip() for c in cells):
-                out.append((reader.line_num, cells))
-    except csv.Error as exc:
-        raise InputError(f"{src}: line {reader.line_num}: not valid CSV ({exc})") from None
-    return out
-
-
-def _delimiter(text: str) -> str:
-    first = text.splitlines()[0] if text else ""
-    return max((",", ";", "\t"), key=first.count)
-
-
-def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: bool = True) -> SerialData:
-    """Read a serial-robot measurement CSV for ``robot`` (see the module docstring)."""
-    src = str(path)
-    text = read_input_text(src)
-    records = list(_records(src, text, _delimiter(text)))
-    if not records:
-        raise InputError(f"{src}: empty file (expected a header line)")
-    line0, header = records[0]
-    names = [c.strip() for c in header]
-    seen: dict[str, int] = {}
-    for i, nm in enumerate(names):
-        if not nm:
-            raise InputError(f"{src}: header, column {i + 1}: empty column name")
-        if nm in seen:
-            raise InputError(f"{src}: header: column {nm!r} appears twice")
-        seen[nm] = i
-    missing = [j for j in robot.joint_names if j not in seen]
-    if missing:
-        raise InputError(f"{src}: header: missing joint column(s) {', '.join(missing)} (one column per moving "
-                         f"joint of {robot.name!r}, named as in the URDF: {', '.join(robot.joint_names)})")
-    groups: dict[int, dict[str, int]] = {}
-    extra_cols = []
-    for nm, i in seen.items():
-        m = _TARGET.fullmatch(nm)
-        if nm in robot.joint_names:
-            continue
-        if m:
-            groups.setdefault(int(m.group(2) or 1), {})
-            g = groups[int(m.group(2) or 1)]
-            if m.group(1) in g:
-                raise InputError(f"{src}: header: target {m.group(2) or 1} is given twice ({nm!r} and "
-                                 f"{names[g[m.group(1)]]!r})")
-            g[m.group(1)] = i
-        else:
-            extra_cols.append(nm)
-    numbers = sorted(groups)
-    kinds = []
-    for k in numbers:
-        g = groups[k]
-        if not all(c in g for c in _POS):
-            raise InputError(f"{src}: header: target {k} needs all of x{k},y{k},z{k} "
-                             f"(has {', '.join(names[i] for i in g.values())})")
-        has_rot = [c in g for c in _ROT]
-        if any(has_rot) and not all(has_rot):
-            raise InputError(f"{src}: header: target {k} needs all of qx{k},qy{k},qz{k},qw{k} or none")
-        kinds.append("frame" if all(has_rot) else "point")
-    if need_targets and not numbers:
-        raise InputError(f"{src}: header: no measured target columns (x1,y1,z1 or x,y,z; see the serial CSV format)")
-    body = records[1:]
-    if not body:
-        raise InputError(f"{src}: no data rows after the header")
-    N, K = len(body), len(numbers)
-    rows = np.arange(1, N + 1)
-    ang = np.array([kind != "prismatic" for kind in robot.kinds])
-    q = np.empty((N, robot.n_joints))
-    p = np.full((N, K, 3), np.nan)
-    quat = np.full((N, K, 4), np.nan)
-    extra_cells: dict[str, list[str]] = {nm: [] for nm in extra_cols}
-    for r, (_line, cells) in enumerate(body, start=1):
-        if len(cells) != len(names):
-            raise InputError(f"{src}: row {r}: {len(cells)} cells, the header has {len(names)} columns")
-        for k, jn in enumerate(robot.joint_names):
-            q[r - 1, k] = _number(src, r, jn, cells[seen[jn]])
-        for t, num in enumerate(numbers):
-            g = groups[num]
-            cols = list(_POS) + (list(_ROT) if kinds[t] == "frame" else [])
-            texts = [cells[g[c]].strip() for c in cols]
-            if all(x == "" for x in texts):
-                continue
-            empty = [names[g[c]] for c, x in zip(cols, texts) if x == ""]
-            if empty:
-                raise InputError(f"{src}: row {r}, column {empty[0]}: empty cell (target {num} is seen in this row: "
-                                 "fill all its cells or none)")
-            vals = [_number(src, r, names[g[c]], cells[g[c]]) for c in cols]
-            p[r - 1, t] = vals[:3]
-            if kinds[t] == "frame":
-                quat[r - 1, t] = vals[3:]
-        for nm in extra_cols:
-            extra_cells[nm].append(cells[seen[nm]].strip())
-    if units == "mm-deg":
-        q[:, ang] = np.deg2rad(q[:, ang])
-        q[:, ~ang] /= 1000.0
-        p /= 1000.0
-    elif units != "si":
-        raise InputError(f"{src}: unknown units {units!r} (si or mm-deg)")
-    _check_limits(src, robot, q, rows, units)
-    R = None
-    if "frame" in kinds:
-        R = np.full((N, K, 3, 3), np.nan)
-        for t, kind in enumerate(kinds):
-            if kind != "frame":
-                continue
-            ok = np.all(np.isfinite(quat[:, t]), axis=1)
-            if ok.any():
-                try:
-                    qn = _normalize_quaternions(src, quat[ok, t], rows[ok])
-                except InputError as err:        # name this target's columns, not plain qx,qy,qz,qw
-                    k = numbers[t]
-                    raise InputError(str(err).replace("columns qx,qy,qz,qw", f"columns qx{k},qy{k},qz{k},qw{k}")) \
-                        from None
-                R[ok, t] = se3.quat_to_matrix(qn)
-    if need_targets and not np.isfinite(p).any():
-        raise InputError(f"{src}: no target is seen in any row (every target cell is empty)")
-    extra = {nm: _extra_column(v) for nm, v in extra_cells.items()}
-    return SerialData(q=q, p=p, R=R, kinds=kinds, target_numbers=numbers, rows=rows, extra=extra, path=src)
+                          self.path, None if self.wrench is None else self.wrench[idx],
+                          None if self.station is None else self.station[idx], self.sha256)
 
 
 #: Readings beyond a URDF limit by more than this fraction of the joint's range are refused.
 LIMIT_MARGIN = 0.05
 
 
-def _check_limits(src: str, robot: SerialRobot, q: np.ndarray, rows: np.ndarray, units: str) -> None:
-    """Readings (SI) outside the URDF limits of a joint (beyond :data:`LIMIT_MARGIN` of its range):
-    InputError naming the row and column (degrees read as radians, millimetres as metres...)."""
+def limit_kinds(robot: SerialRobot) -> list[str]:
+    """Per moving joint, what its URDF limits say: ``"range"`` (lower < upper, finite), ``"locked"``
+    (lower = upper, not both 0: the joint stays at that value) or ``"none"`` (continuous, not finite,
+    upper < lower, or lower = upper = 0, urdfdom's value when the URDF gives none)."""
     lo = np.asarray(robot.model.lowerPositionLimit[robot.idx_q], dtype=float)
     hi = np.asarray(robot.model.upperPositionLimit[robot.idx_q], dtype=float)
-    for k, (name, kind) in enumerate(zip(robot.joint_names, robot.kinds)):
-        if kind == "continuous" or not (np.isfinite(lo[k]) and np.isfinite(hi[k]) and hi[k] > lo[k]):
-            continue
-        tol = LIMIT_MARGIN * (hi[k] - lo[k])
-        bad = np.flatnonzero((q[:, k] < lo[k] - tol) | (q[:, k] > hi[k] + tol))
-        if bad.size:
-            i = int(bad[0])
-            unit = "m" if kind == "prismatic" else "rad"
-            hint = "read with --units mm-deg (mm, deg)" if units == "mm-deg" else \
-                "the file is read in SI (m, rad): give --units mm-deg for mm and degrees"
-            raise InputError(f"{src}: row {rows[i]}, column {name}: {q[i, k]:.6g} {unit} is outside the limits "
-                             f"[{lo[k]:.6g}, {hi[k]:.6g}] {unit} of joint {name} in the URDF ({len(bad)} such row(s); "
-                             f"{hint})")
+    out = []
+    for k, kind in enumerate(robot.kinds):
+        finite = bool(np.isfinite(lo[k]) and np.isfinite(hi[k]))
+        if kind == "continuous" or not finite or hi[k] < lo[k] or (lo[k] == 0 and hi[k] == 0):
+            out.append("none")
+        else:
+            out.append("locked" if lo[k] == hi[k] else "range")
+    return out
+
+
+def check_joint_names(robot: SerialRobot) -> None:
+    """:class:`ConfigError` when a moving joint has the name of a measurement column
+    (:func:`~iwr_calib.measure.csv_columns.is_measurement_column`)."""
+    for name in robot.joint_names:
+        if is_measurement_column(name):
+            raise ConfigError(f"joint {name!r} of {robot.name!r} has the name of a measurement column "
+                              f"({MEASUREMENT_COLUMNS_TEXT}): its readings could not be told from a target's "
+                              "coordinates, a load or a station in a measurement file; rename it in the URDF")
+
+
+def serial_columns(robot: SerialRobot) -> ReadingColumns:
+    """The reading columns of ``robot``'s measurement files: one per moving joint, named as in the
+    URDF (prismatic: m or mm, else rad or deg), limits from the URDF: a reading beyond a limit by
+    more than :data:`LIMIT_MARGIN` of the joint's range (at least
+    :data:`~iwr_calib.measure.reading_columns.READING_SLACK`) is refused, a continuous joint (or one
+    without limits) is unlimited, a locked joint (lower = upper) must read its value within
+    ``READING_SLACK`` (1e-6 m or rad).  A plain ``x,y,z[,qx..qw]`` is target 1; no wires."""
+    check_joint_names(robot)
+    lo = np.asarray(robot.model.lowerPositionLimit[robot.idx_q], dtype=float)
+    hi = np.asarray(robot.model.upperPositionLimit[robot.idx_q], dtype=float)
+    limits = {}
+    for k, (name, limit) in enumerate(zip(robot.joint_names, limit_kinds(robot))):
+        if limit != "none":
+            slack = max(LIMIT_MARGIN * float(hi[k] - lo[k]), READING_SLACK)
+            limits[name] = ReadingLimit(float(lo[k]), float(hi[k]), slack, "urdf", locked=limit == "locked")
+    names = tuple(robot.joint_names)
+    return ReadingColumns(
+        groups=(ReadingGroup("q", names),),
+        angles=frozenset(n for n, kind in zip(names, robot.kinds) if kind != "prismatic"),
+        limits=limits,
+        missing_hint=(f"one column per moving joint of {robot.name!r}, named as in the URDF: "
+                      f"{', '.join(names)}"),
+        example=",".join(names[:4]) + ",...,x1,y1,z1",
+        limit_hint=("the file is read in SI (m, rad): give --units mm-deg for mm and degrees",
+                    "read with --units mm-deg (mm, deg)"))
+
+
+def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: bool = True, *,
+                    max_bytes: int = MAX_BYTES, max_rows: int = MAX_ROWS) -> SerialData:
+    """Read a serial-robot measurement CSV for ``robot`` (see the module docstring), SI."""
+    src = str(path)
+    if units not in UNITS:
+        raise InputError(f"{src}: unknown units {units!r} (si or mm-deg)")
+    meas = read_measurements(path, units=units, columns=serial_columns(robot), max_bytes=max_bytes,
+                             max_rows=max_rows)
+    scale = 1e-3 if units == "mm-deg" else 1.0
+    cols = {name: np.asarray(v, dtype=float) * scale for name, v in meas.extra.items() if is_target_column(name)}
+    if need_targets and not cols:
+        raise InputError(f"{src}: header: no measured target columns (x1,y1,z1 or x,y,z; see the serial CSV format)")
+    rows = np.asarray(meas.rows)
+    tc = read_targets(src, target_groups(src, cols), cols, rows)
+    if need_targets and not tc.seen.any():
+        raise InputError(f"{src}: no target is seen in any row (every target cell is empty)")
+    extra = {name: v for name, v in meas.extra.items() if name not in cols}
+    return SerialData(q=np.array(meas.q), p=tc.position, R=tc.rotation() if "frame" in tc.kinds else None,
+                      kinds=list(tc.kinds), target_numbers=list(tc.numbers), rows=rows.copy(), extra=extra,
+                      path=src, wrench=meas.wrench, station=meas.station, sha256=meas.sha256)
 
 
 def target_columns(numbers: list[int], kinds: list[str]) -> list[str]:
@@ -228,6 +168,7 @@ def write_serial_csv(path, robot: SerialRobot, q, p: np.ndarray | None = None, R
     ``kinds`` (point | frame per target) default: a frame where ``R`` has finite values."""
     from iwr_calib.measure.csv_table import write_table
 
+    check_joint_names(robot)
     q = robot.check_q(q)
     cols, vals = list(robot.joint_names), [q]
     if p is not None:
