@@ -106,8 +106,9 @@ def _fast_block(lines: list[str], delimiter: str, ncols: int, may_be_empty: np.n
     """The numbers of ``lines`` ``(n, ncols)`` when every line (but blank lines at the end) is a row of
     ``ncols`` plain finite ASCII numbers (``_NUM``, spaces around them allowed), else None (the careful
     path then reads these lines and names the first bad cell).  ``may_be_empty (ncols,)``: columns whose
-    cells may be empty (NaN in the result: a target, the wrench, a column without a name).  One ``np.loadtxt`` call instead of a csv record, a regular-expression match and ``float`` per
-    row: the same values (both round correctly), about 10x faster."""
+    cells may be empty (NaN in the result: a target, the wrench, a column without a name).  One
+    ``np.loadtxt`` call instead of a csv record, a regular-expression match and ``float`` per row: the
+    same values (both round correctly), several times faster."""
     k = len(lines)
     while k and not lines[k - 1].strip():   # blank lines at the end (of the file) give no rows
         k -= 1
@@ -123,7 +124,7 @@ def _fast_block(lines: list[str], delimiter: str, ncols: int, may_be_empty: np.n
         block = _loadtxt(lines, delimiter)
     except ValueError:            # an empty cell (a column that may be empty: filled with nan), or not numbers
         filled = _fill_empty_cells(text, delimiter) if empty_ok else text
-        if filled is text:
+        if filled == text:
             return None
         lines = filled.splitlines()
         try:
