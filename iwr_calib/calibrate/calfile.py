@@ -92,7 +92,8 @@ def calibration_to_dict(cal, extra_provenance: dict | None = None) -> dict:
         "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
         "fit": cal.fit, "outliers": cal.outliers, "base": _pose_dict(cal.geometry.base),
         "nominal_base": _pose_dict(cal.nominal.base), "geometry": geometry_cfg, "posterior": cal.posterior,
-        "history": cal.history, "provenance": prov, "targets": targets_of(cal)})
+        "history": cal.history, "provenance": prov, "targets": targets_of(cal),
+        "stiffness": stiffness_block(cal)})
 
 
 def save_calibration(cal, path: str | Path, *, force: bool = False, inputs=(), extra_provenance=None) -> Path:
@@ -113,6 +114,13 @@ class LoadedCalibration:
     @property
     def base(self) -> np.ndarray:
         return self.geometry.base
+
+    @property
+    def stiffness(self) -> np.ndarray | None:
+        """The identified relative compliances ``s`` of q1..q4, l1..l6 (None: not calibrated under load;
+        predictions under load then use the nominal stiffness of ``robot_config``)."""
+        block = self.data.get("stiffness")
+        return None if not block else np.asarray(block["s"], dtype=float)
 
 
 def read_json(path: str | Path) -> dict:
@@ -191,3 +199,30 @@ def targets_of(cal) -> list[dict]:
                     "std": std or None,
                     "prior_std": None if t is None or t.std is None else [float(s) for s in t.std]})
     return out
+
+
+def stiffness_block(cal) -> dict | None:
+    """CAL.json's ``stiffness``: the relative compliances ``s`` of q1..q4, l1..l6 with their std, and per
+    joint the stiffness (lambda_1..4 in N/m, N/m, N m/rad, N m/rad; the legs' hose bulk modulus B_h in Pa)
+    next to its nominal; None for a calibration of unloaded data."""
+    s = getattr(cal, "stiffness", None)
+    if s is None:
+        return None
+    from iwr_calib.model.stiffness import STIFFNESS_NAMES, carriage_units, spec_from_config, stiffness_from_s
+
+    spec = spec_from_config(cal.robot_config.get("stiffness"))
+    idx = {p.name: j for j, p in enumerate(cal.parameters)}
+    std = np.array([cal.std[idx[f"{n}.compliance"]] for n in STIFFNESS_NAMES])
+    ident = {cal.parameters[i].name for i in cal.identifiability.identifiable}
+    v = stiffness_from_s(np.asarray(s), spec, np.where(np.isfinite(std), std, np.nan))
+    values = np.concatenate([v.carriage, v.hose_bulk])
+    stds = np.concatenate([v.carriage_std, v.hose_bulk_std])
+    nominal = np.concatenate([spec.carriage, spec.hose_bulk])
+    units = list(carriage_units()) + ["Pa"] * 6
+    joints = [{"joint": n, "quantity": "stiffness" if j < 4 else "hose_bulk_modulus", "value": float(values[j]),
+               "std": float(stds[j]) if np.isfinite(stds[j]) else None, "nominal": float(nominal[j]),
+               "unit": units[j], "identified": f"{n}.compliance" in ident} for j, n in enumerate(STIFFNESS_NAMES)]
+    return {"parametrization": "s: 1/k = (1 + s) / k_nominal (q1..q4); 1/B_h = (1 + s) / B_h,nominal (l1..l6)",
+            "s": [float(x) for x in s], "s_std": [float(x) if np.isfinite(x) else None for x in std],
+            "joints": joints, "choice": (cal.fit.get("stiffness") or {}).get("choice"),
+            "words": (cal.fit.get("stiffness") or {}).get("words")}

@@ -68,6 +68,7 @@ class Calibration:
     provenance: dict = field(default_factory=dict)
     posterior_samples: object = None   # the mcmc.Posterior after bayes.run_mcmc (not saved in CAL.json)
     targets: tuple = ()                # the declared targets (iwr_calib.measure.targets.Target), if any
+    stiffness: np.ndarray | None = None  # s (10,): relative compliances of q1..q4, l1..l6 (loaded data only)
 
     @property
     def base(self) -> np.ndarray:
@@ -181,15 +182,29 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
 def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "auto", method: str = "lm",
               noise: Noise = LASER_TRACKER, register: str | bool = "auto", loss: str = "linear",
               reject_outliers: bool = True, outlier_threshold: float = 6.0, de: DEOptions | None = None,
-              progress=None, rtol: float = 1e-8, prior: str | np.ndarray | None = None) -> Calibration:
+              progress=None, rtol: float = 1e-8, prior: str | np.ndarray | None = None,
+              stiffness: str = "all") -> Calibration:
     """Calibrate ``robot`` on ``data``; see the module docstring for the steps.
 
     ``objective``: ``inverse`` (legs; needs full poses), ``forward`` (poses or positions) or
     ``auto`` (inverse when full poses are available).  ``loss``: ``linear`` or a robust scipy
-    loss (``soft_l1``, ``huber``, ``cauchy``) on residuals normalised by ``noise``.
+    loss (``soft_l1``, ``huber``, ``cauchy``) on residuals normalised by ``noise``.  Data under load
+    (``data.wrench``) are fitted with the joint stiffnesses (``stiffness``: which;
+    :mod:`iwr_calib.calibrate.identify_loaded`).
     """
     if method not in METHODS[:3]:
         raise UserError(f"unknown method {method!r}; choose lm, de or de+lm (mcmc: iwr_calib.bayes.pipeline)")
+    from iwr_calib.calibrate.loads import has_loads
+
+    if has_loads(data.wrench):
+        if method != "lm" or objective == "inverse" or loss != "linear":
+            raise UserError("data under load (columns fx..mz) are calibrated with --method lm, the forward objective "
+                            "and the linear loss")
+        from iwr_calib.calibrate.identify_loaded import calibrate_loaded
+
+        return calibrate_loaded(robot, data, model=model, noise=noise, register=register,
+                                reject_outliers=reject_outliers, outlier_threshold=outlier_threshold, rtol=rtol,
+                                stiffness=stiffness)
     t_start = time.perf_counter()
     kind = objective if objective != "auto" else ("inverse" if data.has_pose and not data.has_targets else "forward")
     em = EM.make_error_model(model, robot.geometry, robot.config)

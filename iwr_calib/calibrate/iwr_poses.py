@@ -31,6 +31,7 @@ class IWRPoseModel:
         self.q, self.legs = np.atleast_2d(np.asarray(q, dtype=float)), np.atleast_2d(np.asarray(legs, dtype=float))
         self.tool_only, self.T0 = tool_only, T0
         self._cache: tuple | None = None
+        self._eps: tuple | None = None
 
     @property
     def parameters(self):
@@ -74,10 +75,15 @@ class IWRPoseModel:
         return self._targets(geom, fk.T_M_T), fk.converged
 
     def _tangent(self, theta: np.ndarray):
+        """Geometry, poses and the full-tangent twists of T (every pose must close: ClosureError)."""
+        key = np.asarray(theta, dtype=float).tobytes()
+        if self._eps is not None and self._eps[0] == key:
+            return self._eps[1:]
         geom, fk = self._forward(theta)
         if not np.all(fk.converged):
             fk = K.tool_poses(geom, self.q, self.legs, self.T0, raise_on_failure=True)
-        return geom, fk, forward_tangent(geom, self.q, fk)
+        self._eps = (key, geom, fk, forward_tangent(geom, self.q, fk))
+        return self._eps[1:]
 
     def _target_twists(self, eps: np.ndarray, geom) -> np.ndarray:
         return eps[:, None] if self.tool_only else target_twists(eps, geom)
@@ -90,16 +96,40 @@ class IWRPoseModel:
     def reading_twists(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         geom, fk = self._forward(theta)
         ok = fk.converged
-        Z = np.zeros((self.n, 6, len(READING_COLUMNS)))
-        Zt = np.zeros((self.n, 1 if self.tool_only else geom.n_targets, 6, len(READING_COLUMNS)))
-        if np.any(ok):
-            sub = K.ForwardResult(T_M_T=fk.T_M_T[ok], T_H_T=fk.T_H_T[ok], converged=fk.converged[ok],
-                                  residual=fk.residual[ok], iterations=fk.iterations)
-            eps = forward_tangent(geom, self.q[ok], sub)[:, :, READING_COLUMNS]
-            Z[ok] = eps
-            if self.tool_only:
-                Zt[ok, 0] = eps
-            else:
-                for k in range(geom.n_targets):
-                    Zt[ok, k] = se3.adjoint(se3.inv(np.asarray(geom.targets[k]))) @ eps
+        nr = len(READING_COLUMNS)
+        if np.all(ok):
+            geom, fk, eps = self._tangent(theta)
+            Z = eps[:, :, READING_COLUMNS]
+        else:                       # the closed poses only
+            Z = np.zeros((self.n, 6, nr))
+            if np.any(ok):
+                sub = K.ForwardResult(T_M_T=fk.T_M_T[ok], T_H_T=fk.T_H_T[ok], converged=fk.converged[ok],
+                                      residual=fk.residual[ok], iterations=fk.iterations)
+                Z[ok] = forward_tangent(geom, self.q[ok], sub)[:, :, READING_COLUMNS]
+        if self.tool_only:
+            Zt = Z[:, None]
+        else:
+            Zt = np.stack([se3.adjoint(se3.inv(np.asarray(geom.targets[k]))) @ Z for k in range(geom.n_targets)],
+                          axis=1)
         return Z, Zt, ok
+
+
+class IWRCompliance:
+    """The IWR's joint compliances for :class:`~iwr_calib.calibrate.loads.LoadedPoseModel`: q1..q4 with
+    ``1/lambda_j = (1 + s_j) / lambda_j,nominal``, the legs by Eq. 26 with ``1/B_h,i = (1 + s_i) / B_h,nominal``
+    (:func:`iwr_calib.model.stiffness.joint_compliances`)."""
+
+    def __init__(self, spec):
+        self.spec = spec
+
+    @property
+    def parameters(self):
+        from iwr_calib.calibrate.parameters import Parameter
+        from iwr_calib.model.stiffness import STIFFNESS_NAMES
+
+        return tuple(Parameter(name, "compliance") for name in STIFFNESS_NAMES)
+
+    def compliance(self, readings: np.ndarray, s: np.ndarray, rows: np.ndarray):
+        from iwr_calib.model.stiffness import joint_compliances
+
+        return joint_compliances(np.asarray(readings)[:, 4:], s, self.spec, rows=rows)

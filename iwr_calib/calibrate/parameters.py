@@ -19,6 +19,9 @@ Kinds and axes:
   revolute joints, unitless for prismatic ones), wx wy wz (unitless).
 * measured targets (element ``target1``, ...): ``point`` x y z (m, position in T) for a
   reflector, ``placement`` tx..rz (right twist of the pose in T) for a 6-DoF probe.
+* ``compliance``: the relative compliance ``s`` of an actuated joint (dimensionless, unit ``1``):
+  joint ``q1..q4`` (or a serial joint) ``1/k = (1 + s) / k_nominal``; leg ``l1..l6`` the hose
+  term of Eq. 26, ``1/B_h = (1 + s) / B_h,nominal`` (:mod:`iwr_calib.model.stiffness`).  Axis ``""``.
 """
 
 from __future__ import annotations
@@ -59,6 +62,8 @@ class Parameter:
             return "rad" if self.axis in ("theta", "alpha") else "m"
         if self.kind == "twist":
             return "1" if self.axis.startswith("w") else "m|1"
+        if self.kind == "compliance":
+            return "1"
         return ""
 
     @property
@@ -84,6 +89,10 @@ class Parameter:
             return f"DH {a} of carriage link {e[4:]}"
         if k == "twist":
             return f"twist component {a} of joint {e}"
+        if k == "compliance":
+            if e[0] == "l" and e[1:].isdigit() and not self.joint_type:
+                return f"relative hose compliance of leg {e[1:]} (1/B_h = (1 + s) / B_h,nominal)"
+            return f"relative compliance of joint {e} (1/k = (1 + s) / k_nominal)"
         return self.name
 
     def to_dict(self) -> dict:

@@ -19,7 +19,23 @@ from iwr_calib.calibrate.objectives import Dataset
 KEYS = ("legs_rms_m", "legs_max_m", "pos_rms_m", "pos_max_m", "rot_rms_rad", "rot_max_rad")
 
 
-def target_errors(geom: Geometry, data: Dataset) -> dict:
+def forward(geom: Geometry, data: Dataset, stiffness=None):
+    """``(ForwardResult, loaded readings (q, legs) or None)`` of ``data``'s readings: the exact forward
+    kinematics, under the rows' wrenches when the data carry loads (``stiffness``: ``(s, spec)``, the
+    relative compliances and the robot's stiffness spec; default nominal)."""
+    from iwr_calib.calibrate.loads import has_loads
+
+    if not has_loads(data.wrench):
+        return K.tool_poses(geom, data.q, data.legs, raise_on_failure=False), None
+    from iwr_calib.model.elastostatics import loaded_readings, loaded_tool_poses
+
+    s, spec = stiffness if stiffness is not None else (None, None)
+    state = loaded_readings(geom, data.q, data.legs, data.wrench, s, spec)
+    fk = loaded_tool_poses(geom, data.q, data.legs, data.wrench, s, spec, state=state, raise_on_failure=False)
+    return fk, (state.q, state.legs)
+
+
+def target_errors(geom: Geometry, data: Dataset, stiffness=None) -> dict:
     """Per-target errors of ``geom`` (carrying the targets of ``data``) on measured targets.
 
     Returns ``converged (N,)`` and ``targets``: name -> ``position (N,)`` m (NaN where unseen or
@@ -29,7 +45,7 @@ def target_errors(geom: Geometry, data: Dataset) -> dict:
     td = data.targets
     assert td is not None  # called only for measured targets
     names = list(geom.target_names)
-    fk = K.tool_poses(geom, data.q, data.legs, raise_on_failure=False)
+    fk, _ = forward(geom, data, stiffness)
     out: dict = {"converged": fk.converged, "targets": {}, "predicted": fk.T_M_T}
     for k, tg in enumerate(td.targets):
         j = names.index(tg.name)
@@ -61,7 +77,7 @@ def summarize_targets(err: dict) -> dict:
             "targets": per}
 
 
-def pose_errors(geom: Geometry, data: Dataset, reference: np.ndarray | None = None) -> dict:
+def pose_errors(geom: Geometry, data: Dataset, reference: np.ndarray | None = None, stiffness=None) -> dict:
     """Per-pose errors of ``geom`` on ``data`` (reference poses default to the measured ones).
 
     Returns arrays ``position (N,)`` m, ``rotation (N,)`` rad (nan for position-only data),
@@ -72,14 +88,15 @@ def pose_errors(geom: Geometry, data: Dataset, reference: np.ndarray | None = No
     # closed from the home pose, as predict and closable_subset do (the robot's assembly mode):
     # warm-starting from the reference poses, in a frame far from the geometry's (register=False),
     # led Newton to another assembly mode
-    fk = K.tool_poses(geom, data.q, data.legs, raise_on_failure=False)
+    fk, loaded = forward(geom, data, stiffness)
+    q, legs = (data.q, data.legs) if loaded is None else loaded      # under load: the yielded readings
     p_ref = data.position if reference is None else reference[:, :3, 3]
     dp = fk.T_M_T[:, :3, 3] - p_ref
     out = {"position": np.linalg.norm(dp, axis=1), "position_vectors": dp, "converged": fk.converged,
            "predicted": fk.T_M_T}
     if T_ref is not None:
         out["rotation"] = se3.rotation_error(fk.T_M_T[:, :3, :3], T_ref[:, :3, :3])
-        out["legs"] = K.leg_lengths(geom, data.q, T_ref) - data.legs
+        out["legs"] = K.leg_lengths(geom, q, T_ref) - legs
     else:
         out["rotation"] = np.full(data.n, np.nan)
         out["legs"] = np.full((data.n, 6), np.nan)
@@ -111,13 +128,15 @@ def summarize(err: dict) -> dict:
 
 
 def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, *, register: bool = True,
-                 reference: np.ndarray | None = None) -> dict:
+                 reference: np.ndarray | None = None, spec=None, stiffness: np.ndarray | None = None) -> dict:
     """``{"before": stats, "after": stats}`` (after is None without a calibrated geometry).
 
     With measured targets (``data.targets``) "before" is the nominal robot with the measurement
     frame and the target placements registered in closed form, and the statistics are those
-    of :func:`summarize_targets`.
+    of :func:`summarize_targets`.  Under load (``data.wrench``) both robots deflect: "before" with
+    the nominal stiffness of ``spec``, "after" with the calibrated ``stiffness`` (s; None: nominal).
     """
+    before_k, after_k = (None, spec), (stiffness, spec)
     if data.targets is not None:
         from iwr_calib.calibrate.target_registration import register_targets
         from iwr_calib.measure.dataset import LASER_TRACKER
@@ -127,9 +146,9 @@ def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, 
         if register:
             base, P = register_targets(g0, data, LASER_TRACKER)
             g0 = g0.copy(base=base, targets=P)
-        out = {"before": summarize_targets(target_errors(g0, data)), "after": None}
+        out = {"before": summarize_targets(target_errors(g0, data, before_k)), "after": None}
         if calibrated is not None:
-            out["after"] = summarize_targets(target_errors(calibrated, data))
+            out["after"] = summarize_targets(target_errors(calibrated, data, after_k))
         return out
     g0 = nominal
     if register and (data.has_position or data.has_pose):
@@ -138,7 +157,7 @@ def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, 
 
         assert data.position is not None
         g0 = nominal.copy(base=register_base(nominal, data.q, data.legs, data.position))
-    out = {"before": summarize(pose_errors(g0, data, reference)), "after": None}
+    out = {"before": summarize(pose_errors(g0, data, reference, before_k)), "after": None}
     if calibrated is not None:
-        out["after"] = summarize(pose_errors(calibrated, data, reference))
+        out["after"] = summarize(pose_errors(calibrated, data, reference, after_k))
     return out

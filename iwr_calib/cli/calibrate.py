@@ -21,6 +21,9 @@ def add(sub) -> None:
                         "translations, rotations and offsets chosen by 5-fold cross-validation, no prior unless "
                         "it helps), none, or one scale of the default std (1 mm, 1 mrad)")
     s.add_argument("--method", choices=("lm", "de", "de+lm", "mcmc"), default="lm")
+    s.add_argument("--stiffness", choices=("all", "carriage", "legs", "none"), default="all",
+                   help="data under load (columns fx,fy,fz,mx,my,mz): which joint stiffnesses are identified with the "
+                        "geometry (the others held at nominal; serial robots: all or none)")
     s.add_argument("--objective", choices=("auto", "inverse", "forward"), default="auto")
     s.add_argument("--noise", default="laser-tracker", help="stated measurement uncertainty: " + NOISE_HELP)
     s.add_argument("--loss", choices=("linear", "soft_l1", "huber", "cauchy"), default="linear")
@@ -57,6 +60,7 @@ def run(args) -> int:
                               generations=args.generations, workers=args.workers, samples=args.samples,
                               chains=args.chains, seed=args.seed, force=args.force, progress=de_bar,
                               mcmc_progress=mcmc_bar, provenance={"command": command},
-                              targets=args.targets, tip=args.tip, prior=args.prior, family=family)
+                              targets=args.targets, tip=args.tip, prior=args.prior, family=family,
+                              stiffness=args.stiffness)
     print("\n".join(run_.lines()))
     return 0

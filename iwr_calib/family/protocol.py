@@ -54,6 +54,8 @@ class Readings:
     rows: np.ndarray
     extra: dict = field(default_factory=dict)
     source: str = ""
+    wrench: np.ndarray | None = None     # (N, 6) load on the tool frame (N, N m), None without fx..mz
+    station: np.ndarray | None = None    # (N,) tracker station labels, None without a station column
 
 
 @dataclass
@@ -77,6 +79,7 @@ class CalibrateOptions:
     mcmc_progress: Any = None
     chain_path: Path | None = None
     force: bool = False
+    stiffness: str = "all"            # data under load: which joint compliances may be fitted
     extra: dict = field(default_factory=dict)
 
 
@@ -184,8 +187,9 @@ class RobotFamily(Protocol):
         ...
 
     # -- predict, export
-    def predict(self, rob: Any, cal: Any, readings: np.ndarray) -> Prediction:
-        """Tool and target poses in M of readings ``(N, n_readings)`` (nominal robot when ``cal`` is None)."""
+    def predict(self, rob: Any, cal: Any, readings: np.ndarray, wrench: np.ndarray | None = None) -> Prediction:
+        """Tool and target poses in M of readings ``(N, n_readings)`` (nominal robot when ``cal`` is None),
+        under the rows' loads ``wrench (N, 6)`` (N, N m on the tool frame) when given."""
         ...
 
     def prediction_columns(self, rob: Any, cal: Any, readings: np.ndarray,

@@ -58,8 +58,10 @@ def calibrate_robot(rob, data, opts):
     de.workers = opts.workers
     cal = calibrate(rob, data, model=opts.model or "full", objective=opts.objective,
                     method="lm" if opts.method == "mcmc" else opts.method, noise=opts.noise, loss=opts.loss,
-                    reject_outliers=opts.reject_outliers, de=de, progress=opts.progress)
+                    reject_outliers=opts.reject_outliers, de=de, progress=opts.progress, stiffness=opts.stiffness)
     if opts.method == "mcmc":
+        if cal.stiffness is not None:
+            raise ConfigError("--method mcmc: not available for data under load (fx..mz); use lm")
         from iwr_calib.bayes.pipeline import run_mcmc
 
         assert opts.chain_path is not None   # set by the job (calibration_outputs)
@@ -94,10 +96,26 @@ def summary_lines(rob, cal) -> list[str]:
         out.append(f"  position residuals: rms {fit['pos_rms_m'] * 1e3:.4f} mm")
     b = cal.geometry.base
     out.append(f"  base (S in M): xyz {np.round(b[:3, 3] * 1e3, 4).tolist()} mm")
+    if cal.stiffness is not None:
+        out += stiffness_lines(cal)
     for o in cal.outliers:
         worst = max(abs(x) for x in o["residuals"][:3]) if cal.objective == "forward" else \
             max(abs(x) for x in o["residuals"])
         state = "excluded" if o.get("rejected", True) else "flagged, kept (--keep-outliers)"
         out.append(f"  outlier: data row {o['row']} (score {o['score']:.1f} robust sigmas, largest residual "
                    f"{worst * 1e3:.4f} mm) {state}")
+    return out
+
+
+def stiffness_lines(cal) -> list[str]:
+    """Console lines of the identified stiffnesses next to nominal (calibration under load)."""
+    from iwr_calib.calibrate.calfile import stiffness_block
+
+    block = stiffness_block(cal)
+    assert block is not None
+    out = [f"  stiffness: {block['words']}"]
+    for j in block["joints"]:
+        if j["identified"]:
+            std = f" +/- {j['std']:.3g}" if j["std"] is not None else ""
+            out.append(f"    {j['joint']}: {j['value']:.4g}{std} {j['unit']} (nominal {j['nominal']:.4g})")
     return out

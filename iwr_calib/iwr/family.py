@@ -155,10 +155,10 @@ class IWRFamily:
 
         return read_readings(rob, path, units)
 
-    def predict(self, rob, cal, readings):
+    def predict(self, rob, cal, readings, wrench=None):
         from iwr_calib.iwr.prediction import predict
 
-        return predict(rob, cal, readings)
+        return predict(rob, cal, readings, wrench)
 
     def prediction_columns(self, rob, cal, readings, pred):
         from iwr_calib.iwr.prediction import prediction_columns

@@ -24,7 +24,8 @@ def read_readings(rob, path: str, units: str = "si") -> Readings:
     meas = read_measurements(path, units=units, ranges=rob.ranges)
     assert meas.legs is not None   # read with require_legs=True
     return Readings(readings=np.concatenate([meas.q, meas.legs], axis=1), rows=np.asarray(meas.rows),
-                    extra=dict(meas.extra), source=meas.source or str(path))
+                    extra=dict(meas.extra), source=meas.source or str(path), wrench=meas.wrench,
+                    station=meas.station)
 
 
 def geometry_of(rob, cal):
@@ -32,13 +33,23 @@ def geometry_of(rob, cal):
     return cal.geometry if cal is not None else rob.geometry
 
 
-def predict(rob, cal, readings: np.ndarray) -> Prediction:
-    """Tool and target poses in M (forward kinematics by Newton on the legs; no exception for unclosed rows)."""
+def predict(rob, cal, readings: np.ndarray, wrench: np.ndarray | None = None) -> Prediction:
+    """Tool and target poses in M (forward kinematics by Newton on the legs; no exception for unclosed
+    rows); under the rows' ``wrench`` the joints yield with the calibration's stiffness (or the
+    robot's nominal one) and the poses are the loaded ones (:mod:`iwr_calib.model.elastostatics`)."""
+    from iwr_calib.calibrate.loads import has_loads
     from iwr_calib.model import kinematics as K
 
     geom = geometry_of(rob, cal)
     readings = np.asarray(readings, dtype=float)
-    fk = K.tool_poses(geom, readings[:, :4], readings[:, 4:], raise_on_failure=False)
+    if has_loads(wrench):
+        from iwr_calib.model.elastostatics import loaded_tool_poses
+
+        s = None if cal is None else cal.stiffness
+        fk = loaded_tool_poses(geom, readings[:, :4], readings[:, 4:], wrench, s, rob.stiffness,
+                               raise_on_failure=False)
+    else:
+        fk = K.tool_poses(geom, readings[:, :4], readings[:, 4:], raise_on_failure=False)
     P = np.asarray(geom.targets)
     T = fk.T_M_T[:, None] @ P[None] if len(P) else np.zeros((len(readings), 0, 4, 4))
     return Prediction(tool=fk.T_M_T, targets=T, converged=np.asarray(fk.converged),

@@ -38,7 +38,8 @@ def before_after(rob, cal, data, data_path) -> dict:
     """``{"before", "after", "unclosed_rows"}`` (SI statistics; :func:`iwr_calib.calibrate.validate.before_after`)."""
     from iwr_calib.calibrate.validate import before_after as stats
 
-    ba = stats(rob.geometry, None if cal is None else cal.geometry, data)
+    ba = stats(rob.geometry, None if cal is None else cal.geometry, data, spec=rob.stiffness,
+               stiffness=None if cal is None else cal.stiffness)
     unclosed: dict = {"before": [], "after": None}
     for stage in ("before", "after"):
         if ba[stage] is None:

@@ -77,11 +77,17 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     inputs = input_files(fam, rob, input_path, calibration)
     check_output_path(out, inputs=inputs, force=force)
     rd = fam.read_readings(rob, input_path, units=units)
-    pred = fam.predict(rob, cal, rd.readings)
+    pred = fam.predict(rob, cal, rd.readings, rd.wrench)
     bad = ~pred.converged
     warn_rows(input_path, rd.rows[bad], f"{fam.unevaluated}; pose written as empty cells")
     columns, values = fam.prediction_columns(rob, cal, rd.readings, pred)
+    if rd.wrench is not None:               # the loads the poses were predicted under, as given
+        from iwr_calib.measure.csv_columns import WRENCH
+
+        columns, values = columns + list(WRENCH), np.concatenate([values, rd.wrench], axis=1)
     extra = {k: v for k, v in rd.extra.items() if k not in columns}
+    if rd.station is not None:
+        extra["station"] = rd.station
     q, names = None, ()
     if joints:
         q, names, passive = cast(Any, fam).joint_columns(rob, cal, rd, ~bad)   # an optional capability

@@ -73,7 +73,32 @@ def serial_calibration_dict(cal: SerialCalibration, *, kinds: list[str], numbers
         "identifiable": [cal.parameters[i].name for i in cal.identified],
         "unidentifiable": ident.descriptions(),
         "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
-        "prior": prior, "fit": cal.fit, "outliers": outliers, "provenance": prov})
+        "prior": prior, "fit": cal.fit, "outliers": outliers, "provenance": prov,
+        "stiffness": serial_stiffness_block(cal)})
+
+
+def serial_stiffness_block(cal) -> dict | None:
+    """CAL.json's ``stiffness`` of a serial calibration under load: ``s`` (1/k = (1 + s) / k_nominal) with its
+    std and per joint the stiffness (N m/rad or N/m) next to the nominal; None without loads."""
+    s = cal.stiffness
+    if s is None:
+        return None
+    from iwr_calib.serial.loads import nominal_stiffness
+
+    rob = cal.robot
+    n = rob.n_parameters
+    std = cal.std[n:]
+    k0 = nominal_stiffness(rob)
+    ident = {int(i) for i in cal.identified}
+    joints = []
+    for j, (nm, kind) in enumerate(zip(rob.joint_names, rob.kinds)):
+        k = k0[j] / (1.0 + s[j]) if 1.0 + s[j] > 0 else float("nan")
+        joints.append({"joint": nm, "quantity": "stiffness", "value": float(k) if np.isfinite(k) else None,
+                       "std": float(k0[j] / (1.0 + s[j]) ** 2 * std[j]) if np.isfinite(std[j]) and np.isfinite(k) else None,
+                       "nominal": float(k0[j]), "unit": "N/m" if kind == "prismatic" else "N m/rad",
+                       "identified": n + j in ident})
+    return {"parametrization": "s: 1/k = (1 + s) / k_nominal per moving joint", "s": [float(x) for x in s],
+            "s_std": [float(x) if np.isfinite(x) else None for x in std], "joints": joints}
 
 
 def save_serial_calibration(d: dict, path, *, force: bool = False, inputs=()) -> Path:
@@ -107,6 +132,12 @@ class LoadedSerialCalibration:
     @property
     def position_only(self) -> bool:
         return "frame" not in self.target_kinds
+
+    @property
+    def stiffness(self) -> np.ndarray | None:
+        """The identified relative compliances ``s`` of the joints (None: calibrated without loads)."""
+        block = self.data.get("stiffness")
+        return None if not block else np.asarray(block["s"], dtype=float)
 
 
 def load_serial_calibration(path) -> LoadedSerialCalibration:

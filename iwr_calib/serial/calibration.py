@@ -75,7 +75,7 @@ class SerialCalibration:
     @property
     def model(self) -> pin.Model:
         """The calibrated ``pin.Model`` (world frame = measurement frame M, with the target frames)."""
-        return self.robot.perturbed_model(self.theta, self.base_registered)
+        return self.robot.perturbed_model(self.geometry_theta, self.base_registered)
 
     @property
     def nominal_model(self) -> pin.Model:
@@ -86,7 +86,18 @@ class SerialCalibration:
     def base(self) -> np.ndarray:
         """Calibrated ``T_M_W`` (4x4).  Base errors are not separable from the first joint's
         placement (both are held/fitted together); read the two as one transform."""
-        return self.robot.base_pose(self.theta, self.base_registered)
+        return self.robot.base_pose(self.geometry_theta, self.base_registered)
+
+    @property
+    def geometry_theta(self) -> np.ndarray:
+        """The robot's own parameters (``theta`` without the joint compliances of a loaded calibration)."""
+        return self.theta[:self.robot.n_parameters]
+
+    @property
+    def stiffness(self) -> np.ndarray | None:
+        """The relative compliances ``s`` of the moving joints (None: calibrated without loads)."""
+        n = self.robot.n_parameters
+        return None if len(self.theta) == n else self.theta[n:]
 
     def predict(self, q) -> np.ndarray:
         """Calibrated poses of the first target ``T_M_target1 (N, 4, 4)``."""
@@ -138,7 +149,7 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
                      reject_outliers: bool = True, outlier_threshold: float = 6.0, rtol: float = 1e-8,
                      max_nfev: int = 100, model: str = "full", p_targets: np.ndarray | None = None,
                      R_targets: np.ndarray | None = None, prior_std: np.ndarray | None = None,
-                     fixed=None) -> SerialCalibration:
+                     fixed=None, wrench: np.ndarray | None = None, stiffness: str = "all") -> SerialCalibration:
     """Calibrate ``robot`` from readings ``q (N, n_joints)`` and measured targets in M.
 
     Measurements: ``T_meas (N, 4, 4)`` or ``p_meas (N, 3)`` (one target seen in every pose), or
@@ -146,7 +157,9 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     ``base``: a known ``T_M_W`` to start from; by default (``register=True``) it is estimated in
     closed form.  ``model``: ``full`` or ``offsets`` (:func:`model_parameters`); ``fixed``: indices
     of parameters held at nominal (known targets).  ``prior_std`` ``(n_parameters,)``: Gaussian
-    prior std per parameter (SI; ``inf`` = no prior) for a MAP fit.  The fit, the outlier search
+    prior std per parameter (SI; ``inf`` = no prior) for a MAP fit.  ``wrench (N, 6)``: loads on the
+    tip frame; then the joints' relative compliances (:mod:`iwr_calib.serial.loads`) are fitted too
+    (``stiffness``: ``all`` or ``none``) and follow the robot's parameters in ``theta``.  The fit, the outlier search
     and the covariance are the shared engine's (:func:`iwr_calib.calibrate.engine.fit_problem`).
     """
     t0 = time.perf_counter()
@@ -160,11 +173,26 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     else:
         B0 = register_serial_base(robot, q, obj.p_targets) if register else np.eye(4)
     obj = SerialObjective(robot, q, noise=noise, base=B0, p_targets=obj.p_targets, R_targets=obj.R_targets)
-    J0 = obj.jacobian(robot.zero())[:, active]
+    from iwr_calib.calibrate.loads import has_loads
+
+    if has_loads(wrench):
+        from iwr_calib.calibrate.loads import LoadedPoseModel
+        from iwr_calib.calibrate.target_objective import TargetProblem
+        from iwr_calib.serial.loads import SerialCompliance
+
+        if stiffness not in ("all", "none"):
+            raise ConfigError(f"--stiffness {stiffness}: serial robots take all or none")
+        loaded = LoadedPoseModel(obj.model, np.asarray(wrench, dtype=float), SerialCompliance(robot))
+        obj = TargetProblem(loaded, obj.targets, noise)
+        if stiffness == "all":
+            active = np.concatenate([active, robot.n_parameters + np.arange(robot.n_joints)])
+        if prior_std is not None:
+            prior_std = np.concatenate([np.asarray(prior_std, dtype=float), np.full(robot.n_joints, np.inf)])
+    J0 = obj.jacobian(np.zeros(len(obj.parameters)))[:, active]
     if prior_std is not None:        # MAP: a parameter with a prior is determined; only prior-free ones can drop
         w = 1.0 / np.asarray(prior_std, dtype=float)[active]
         J0 = np.vstack([J0, np.diag(w)[w > 0]])
-    ident = analyse_serial(J0, tuple(robot.parameters[i] for i in active), rtol=rtol)
+    ident = analyse_serial(J0, tuple(obj.parameters[i] for i in active), rtol=rtol)
     idx = active[np.asarray(ident.identifiable, dtype=int)]
     n_obs = int(obj.observed.sum())
     if prior_std is None and n_obs <= len(idx):
@@ -185,7 +213,7 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
                seconds=time.perf_counter() - t0, registered_base=bool(register and base is None),
                map=prior_std is not None and bool(np.any(np.isfinite(prior_std))))
     fit.update(_residual_statistics(used, phys))
-    return SerialCalibration(robot=robot, parameters=robot.parameters, theta=out.theta, std=out.std,
+    return SerialCalibration(robot=robot, parameters=tuple(obj.parameters), theta=out.theta, std=out.std,
                              identifiability=ident, base_registered=B0, noise=noise,
                              position_only=obj.position_only, fit=fit, outliers=outliers, model_name=model,
                              active=active, prior_std=None if prior_std is None else np.asarray(prior_std, dtype=float))

@@ -54,6 +54,23 @@ class SerialPoseModel:
     def subset(self, idx) -> SerialPoseModel:
         return SerialPoseModel(self.robot, self.q[np.asarray(idx)], self.base)
 
+    # -- the readings-level interface of the loaded model (iwr_calib.calibrate.loads)
+    @property
+    def readings(self) -> np.ndarray:
+        return self.q
+
+    def with_readings(self, readings: np.ndarray) -> SerialPoseModel:
+        return SerialPoseModel(self.robot, readings, self.base)
+
+    def reading_twists(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip and target LOCAL twists per unit joint reading: ``(n, 6, n_j)``, ``(n, K, 6, n_j)``, converged."""
+        from iwr_calib.serial.loads import tip_twists
+
+        rob = self.robot
+        Z = tip_twists(rob, rob.perturbed_model(theta, self.base), self.q)
+        _, G = rob.target_jacobian(self.q, theta, self.base)
+        return Z, G[..., rob.i_offset], np.all(np.isfinite(Z), axis=(1, 2))
+
 
 def serial_targets(robot: SerialRobot, p: np.ndarray, R: np.ndarray | None = None, kinds=None,
                    numbers=None) -> TargetData:

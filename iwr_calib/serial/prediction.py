@@ -19,7 +19,8 @@ def read_readings(rob, path: str, units: str = "si") -> Readings:
     from iwr_calib.serial.csvdata import read_serial_csv
 
     data = read_serial_csv(path, rob, units, need_targets=False)
-    return Readings(readings=data.q, rows=data.rows, extra=dict(data.extra), source=str(path))
+    return Readings(readings=data.q, rows=data.rows, extra=dict(data.extra), source=str(path), wrench=data.wrench,
+                    station=data.station)
 
 
 def model_of(rob, cal):
@@ -27,9 +28,16 @@ def model_of(rob, cal):
     return cal.model if cal is not None else rob.perturbed_model(rob.zero())
 
 
-def predict(rob, cal, readings: np.ndarray) -> Prediction:
-    """Target and tip poses in M."""
-    T = rob.target_poses(readings, model=model_of(rob, cal), tip=True)
+def predict(rob, cal, readings: np.ndarray, wrench: np.ndarray | None = None) -> Prediction:
+    """Target and tip poses in M (under the rows' ``wrench`` on the tip frame: at the yielded joints)."""
+    from iwr_calib.calibrate.loads import has_loads
+
+    model = model_of(rob, cal)
+    if has_loads(wrench):
+        from iwr_calib.serial.loads import loaded_joint_readings
+
+        readings = loaded_joint_readings(rob, model, readings, wrench, None if cal is None else cal.stiffness)
+    T = rob.target_poses(readings, model=model, tip=True)
     kinds = tuple(cal.target_kinds) if cal is not None else ("frame",)
     numbers = cal.target_numbers if cal is not None else [1]
     return Prediction(tool=T[:, -1], targets=T[:, :-1], converged=np.all(np.isfinite(T), axis=(1, 2, 3)),

@@ -108,9 +108,21 @@ def calibrate_robot(rob, data, opts, *, robot_arg=None, tip=None):
     kw = dict(noise=opts.noise, model=opts.model or "full", reject_outliers=opts.reject_outliers,
               fixed=np.array(fixed, dtype=int))
     R = None if not np.isfinite(td.rotation).any() else td.rotation
-    prior_std, prior_info = choose_prior(rob, data.q, td.position, R, prior=parse_prior(opts.prior), extra_std=std,
-                                         seed=opts.seed, **kw)
-    cal = calibrate_serial(rob, data.q, p_targets=td.position, R_targets=R, prior_std=prior_std, **kw)
+    from iwr_calib.calibrate.loads import has_loads
+
+    prior = parse_prior(opts.prior)
+    loaded = has_loads(data.wrench)
+    if loaded and prior == "cv":           # the cross-validated prior is a geometric fit: not under load
+        prior = None if opts.prior is None else "cv"
+        if prior == "cv":
+            raise ConfigError("--prior cv: not available for data under load (fx..mz); give none or a scale")
+    prior_std, prior_info = choose_prior(rob, data.q, td.position, R, prior=prior, extra_std=std, seed=opts.seed,
+                                         **kw)
+    if loaded and prior_info is None:
+        prior_info = {"selected_by": "default under load: no prior (cross-validation needs unloaded data)",
+                      "scale": None, "scales": {}, "cv_rms_m": None, "cross_validation": None, "std": {}}
+    cal = calibrate_serial(rob, data.q, p_targets=td.position, R_targets=R, prior_std=prior_std,
+                           wrench=data.wrench if loaded else None, stiffness=opts.stiffness, **kw)
     cal.record = {"kinds": [t.kind for t in td.targets], "numbers": [t.index for t in td.targets],
                   "rows": data.rows, "prior": prior_info, "known": known, "source": data.source,
                   "sha256": data.sha256}
@@ -151,6 +163,15 @@ def summary_lines(cal) -> list[str]:
         if cv:
             txt += f" (chosen by {cv['folds']}-fold cross-validation, held-out rms {cv['rms_m_chosen'] * 1e3:.4f} mm)"
         out.append(txt)
+    if cal.stiffness is not None:
+        from iwr_calib.serial.calfile import serial_stiffness_block
+
+        block = serial_stiffness_block(cal)
+        assert block is not None
+        for j in block["joints"]:
+            if j["identified"] and j["value"] is not None:
+                std = f" +/- {j['std']:.3g}" if j["std"] is not None else ""
+                out.append(f"  stiffness {j['joint']}: {j['value']:.4g}{std} {j['unit']} (nominal {j['nominal']:.4g})")
     rows = cal.record.get("rows")
     for o in cal.outliers:
         row = int(rows[o["index"]]) if rows is not None else o["index"] + 1
