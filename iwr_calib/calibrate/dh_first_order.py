@@ -124,11 +124,13 @@ class FirstOrderProblem(ModelProblem):
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         d = self.objective.data
+        assert d.T_M_T is not None   # the inverse objective needs full poses
         r = (d.legs - self.em.leg_lengths(theta, d.q, d.T_M_T)) / self.objective.noise.leg
         return r.reshape(r.shape[:-2] + (-1,))
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:
         d = self.objective.data
+        assert d.T_M_T is not None   # the inverse objective needs full poses
         return -self.em.leg_jacobian(theta, d.q, d.T_M_T) / self.objective.noise.leg
 
     def pieces(self, theta: np.ndarray, cols):

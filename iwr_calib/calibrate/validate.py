@@ -29,6 +29,7 @@ def forward(geom: Geometry, data: Dataset, stiffness=None):
         return K.tool_poses(geom, data.q, data.legs, raise_on_failure=False), None
     from iwr_calib.model.elastostatics import loaded_readings, loaded_tool_poses
 
+    assert data.wrench is not None   # has_loads
     s, spec = stiffness if stiffness is not None else (None, None)
     state = loaded_readings(geom, data.q, data.legs, data.wrench, s, spec)
     fk = loaded_tool_poses(geom, data.q, data.legs, data.wrench, s, spec, state=state, raise_on_failure=False)

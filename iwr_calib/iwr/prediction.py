@@ -45,6 +45,8 @@ def predict(rob, cal, readings: np.ndarray, wrench: np.ndarray | None = None) ->
     if has_loads(wrench):
         from iwr_calib.model.elastostatics import loaded_tool_poses
 
+        assert wrench is not None   # has_loads
+
         s = None if cal is None else cal.stiffness
         fk = loaded_tool_poses(geom, readings[:, :4], readings[:, 4:], wrench, s, rob.stiffness,
                                raise_on_failure=False)

@@ -26,7 +26,8 @@ from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
 from iwr_calib.calibrate.parameters import Parameter
 from iwr_calib.calibrate.registration import kabsch
 from iwr_calib.errors import ConfigError, DataError
-from iwr_calib.serial.objective import SerialObjective, analyse_serial
+from iwr_calib.calibrate.target_objective import TargetProblem
+from iwr_calib.serial.objective import SerialObjective, SerialPoseModel, analyse_serial
 from iwr_calib.serial.robot import BASE, SerialRobot
 
 #: Error models of serial robots (``--model``).
@@ -164,30 +165,31 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     """
     t0 = time.perf_counter()
     q = robot.check_q(q)
-    obj = SerialObjective(robot, q, T_meas, p_meas, noise, None, p_targets, R_targets)
+    given = SerialObjective(robot, q, T_meas, p_meas, noise, None, p_targets, R_targets)
     active = model_parameters(robot, model)
     if fixed is not None and len(fixed):
         active = np.setdiff1d(active, np.asarray(fixed, dtype=int))
     if base is not None:
         B0 = np.asarray(base, dtype=float)
     else:
-        B0 = register_serial_base(robot, q, obj.p_targets) if register else np.eye(4)
-    obj = SerialObjective(robot, q, noise=noise, base=B0, p_targets=obj.p_targets, R_targets=obj.R_targets)
+        B0 = register_serial_base(robot, q, given.p_targets) if register else np.eye(4)
+    plain = SerialObjective(robot, q, noise=noise, base=B0, p_targets=given.p_targets, R_targets=given.R_targets)
+    problem: TargetProblem = plain
     from iwr_calib.calibrate.loads import has_loads
 
     if has_loads(wrench):
         from iwr_calib.calibrate.loads import LoadedPoseModel
-        from iwr_calib.calibrate.target_objective import TargetProblem
         from iwr_calib.serial.loads import SerialCompliance
 
         if stiffness not in ("all", "none"):
             raise ConfigError(f"--stiffness {stiffness}: serial robots take all or none")
-        loaded = LoadedPoseModel(obj.model, np.asarray(wrench, dtype=float), SerialCompliance(robot))
-        obj = TargetProblem(loaded, obj.targets, noise)
+        loaded = LoadedPoseModel(SerialPoseModel(robot, q, B0), np.asarray(wrench, dtype=float), SerialCompliance(robot))
+        problem = TargetProblem(loaded, plain.targets, noise)
         if stiffness == "all":
             active = np.concatenate([active, robot.n_parameters + np.arange(robot.n_joints)])
         if prior_std is not None:
             prior_std = np.concatenate([np.asarray(prior_std, dtype=float), np.full(robot.n_joints, np.inf)])
+    obj = problem
     J0 = obj.jacobian(np.zeros(len(obj.parameters)))[:, active]
     if prior_std is not None:        # MAP: a parameter with a prior is determined; only prior-free ones can drop
         w = 1.0 / np.asarray(prior_std, dtype=float)[active]

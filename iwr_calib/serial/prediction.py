@@ -36,6 +36,8 @@ def predict(rob, cal, readings: np.ndarray, wrench: np.ndarray | None = None) ->
     if has_loads(wrench):
         from iwr_calib.serial.loads import loaded_joint_readings
 
+        assert wrench is not None   # has_loads
+
         readings = loaded_joint_readings(rob, model, readings, wrench, None if cal is None else cal.stiffness)
     T = rob.target_poses(readings, model=model, tip=True)
     kinds = tuple(cal.target_kinds) if cal is not None else ("frame",)
