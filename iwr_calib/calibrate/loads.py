@@ -117,8 +117,14 @@ class LoadedPoseModel:
         if theta.ndim == 2:             # a population: one member at a time
             out = [self.target_poses(t) for t in theta]
             return np.stack([o[0] for o in out]), np.stack([o[1] for o in out])
+        g, _ = self.split(theta)
         model, _, _ = self.yielded(theta)
-        return model.target_poses(self.split(theta)[0])
+        T, ok = model.target_poses(g)
+        if not self.loaded.all():         # rows without load: the unloaded poses, bit for bit
+            T0, ok0 = self.model.target_poses(g)
+            T = np.where(self.loaded[:, None, None, None], T, T0)
+            ok = np.where(self.loaded, ok, ok0)
+        return T, ok
 
     def target_jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g, _ = self.split(theta)

@@ -1,0 +1,235 @@
+"""Calibration and prediction under load (issue "stiffness"): the loaded pose model of both families.
+
+Checks against independent computations: the loaded pose model's Jacobian against central
+differences (exact in the compliances, the documented approximation in the geometry); a zero
+load reproduces today's unloaded results bit for bit; a loaded IWR and a loaded UR5 calibration
+recover the true stiffnesses within a few standard deviations and predict held-out loaded poses
+(also under twice the loads) within 1.5x of the noise limit (the fit's covariance propagated to
+the held-out poses); the CLI reads wrench columns, writes the stiffness block and predicts loaded
+poses equal to the model's.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate.identify import calibrate
+from iwr_calib.calibrate.iwr_poses import IWRCompliance, IWRPoseModel
+from iwr_calib.calibrate.loads import LoadedPoseModel
+from iwr_calib.calibrate.target_objective import TargetProblem
+from iwr_calib.measure.dataset import Dataset, Noise
+from iwr_calib.model import elastostatics as E
+from iwr_calib.model import se3
+from iwr_calib.model.robot import load_robot
+from iwr_calib.model.workspace import sample_configurations
+
+ROBOT = load_robot("iwr")
+NOISE = Noise(position=3e-6, rotation=3e-6, leg=3e-6)
+
+
+def _wrenches(rng, n, f=3000.0, m=300.0):
+    W = np.zeros((n, 6))
+    W[:, :3] = rng.uniform(-f, f, (n, 3))
+    W[:, 3:] = rng.uniform(-m, m, (n, 3))
+    return W
+
+
+@pytest.fixture(scope="module")
+def iwr_case():
+    """A perturbed IWR with secret stiffnesses, 80 loaded identification and 40 held-out poses."""
+    rng = np.random.default_rng(0)
+    em = EM.make_error_model("full", ROBOT.geometry, ROBOT.config)
+    theta = rng.normal(0, 1, em.n) * np.where([p.unit == "rad" for p in em.parameters], 1e-3, 0.5e-3)
+    truth = em.geometry(theta)
+    s_true = rng.uniform(-0.4, 0.6, 10)
+    cfg = sample_configurations(ROBOT.geometry, ROBOT.ranges, 120, 1)
+    W = _wrenches(rng, 120)
+    T = E.loaded_tool_poses(truth, cfg.q, cfg.legs, W, s_true, ROBOT.stiffness).T_M_T
+    Tm = T @ se3.exp6(rng.normal(0, 3e-6, (120, 6)))
+    data = Dataset(q=cfg.q[:80], legs=cfg.legs[:80], T_M_T=Tm[:80], wrench=W[:80])
+    cal = calibrate(ROBOT, data, model="full", noise=NOISE)
+    return dict(truth=truth, s=s_true, cfg=cfg, W=W, T=T, Tm=Tm, data=data, cal=cal)
+
+
+def _fd(model, theta, cols, h):
+    out = []
+    for j in cols:
+        tp, tm = theta.copy(), theta.copy()
+        tp[j] += h
+        tm[j] -= h
+        Tp, Tn = model.target_poses(tp)[0], model.target_poses(tm)[0]
+        out.append(se3.log6(se3.inv(Tn.reshape(-1, 4, 4)) @ Tp.reshape(-1, 4, 4)).reshape(Tp.shape[:-2] + (6,)) / (2 * h))
+    return np.stack(out, axis=-1)
+
+
+def test_loaded_jacobian_exact_in_the_compliances_and_first_order_in_the_geometry():
+    rng = np.random.default_rng(3)
+    em = EM.make_error_model("full", ROBOT.geometry, ROBOT.config)
+    cfg = sample_configurations(ROBOT.geometry, ROBOT.ranges, 10, 4)
+    poses = IWRPoseModel(em, cfg.q, cfg.legs, tool_only=True)
+    model = LoadedPoseModel(poses, _wrenches(rng, 10), IWRCompliance(ROBOT.stiffness))
+    theta = np.concatenate([rng.normal(0, 5e-4, em.n), rng.uniform(-0.3, 0.3, 10)])
+    _, G = model.target_jacobian(theta)
+    s_cols = list(range(em.n, em.n + 10))
+    fd_s = _fd(model, theta, s_cols, 1e-5)
+    np.testing.assert_allclose(G[..., s_cols], fd_s, rtol=0, atol=1e-6 * np.abs(fd_s).max())
+    g_cols = list(range(em.n))
+    # the geometry columns are exactly the kinematics' Jacobian at the loaded readings with tau held ...
+    held, _, _ = model.yielded(theta)
+
+    class Held:
+        def target_poses(self, th):
+            return held.target_poses(th[:em.n])
+
+    fd_held = _fd(Held(), theta, g_cols, 1e-7)
+    np.testing.assert_allclose(G[..., g_cols], fd_held, rtol=0, atol=2e-6 * np.abs(fd_held).max())
+    # ... and what that leaves out, the change of the joints' loads with the geometry, is small: about
+    # deflection x (lever-arm sensitivity), seen 2.2e-3 of the largest column at 3 kN / 300 N m
+    fd_g = _fd(model, theta, g_cols, 1e-7)
+    err = np.abs(G[..., g_cols] - fd_g).max()
+    assert 1e-6 * np.abs(fd_g).max() < err < 5e-3 * np.abs(fd_g).max(), err
+
+
+def test_zero_load_reproduces_the_unloaded_calibration_bit_for_bit():
+    rng = np.random.default_rng(5)
+    cfg = sample_configurations(ROBOT.geometry, ROBOT.ranges, 30, 6)
+    T = cfg.T_M_T @ se3.exp6(rng.normal(0, 3e-6, (30, 6)))
+    a = calibrate(ROBOT, Dataset(q=cfg.q, legs=cfg.legs, T_M_T=T), noise=NOISE)
+    b = calibrate(ROBOT, Dataset(q=cfg.q, legs=cfg.legs, T_M_T=T, wrench=np.zeros((30, 6))), noise=NOISE)
+    assert np.array_equal(a.theta, b.theta) and b.stiffness is None
+    poses = IWRPoseModel(a_em := EM.make_error_model("full", ROBOT.geometry, ROBOT.config), cfg.q, cfg.legs,
+                         tool_only=True)
+    loaded = LoadedPoseModel(poses, np.zeros((30, 6)), IWRCompliance(ROBOT.stiffness))
+    th = np.zeros(a_em.n + 10)
+    assert np.array_equal(loaded.target_poses(th)[0], poses.target_poses(th[:a_em.n])[0])
+
+
+def test_iwr_loaded_calibration_recovers_the_stiffnesses(iwr_case):
+    cal, s_true = iwr_case["cal"], iwr_case["s"]
+    n = len(cal.parameters) - 10
+    std = cal.std[n:]
+    assert cal.identifiability.identifiable[-10:] == list(range(n, n + 10))       # every stiffness determined
+    z = (cal.stiffness - s_true) / std
+    assert np.max(np.abs(z)) < 4.5, z
+    assert "determine lambda_1" in cal.fit["stiffness"]["words"]
+
+
+def _heldout_limit(cal, case, W):
+    """RMS position error of held-out loaded poses the fit's covariance predicts (linearised)."""
+    em = EM.make_error_model(cal.model, cal.nominal, ROBOT.config)
+    cfg = case["cfg"]
+    poses = IWRPoseModel(em, cfg.q[80:], cfg.legs[80:], tool_only=True)
+    model = LoadedPoseModel(poses, W, IWRCompliance(ROBOT.stiffness))
+    T, G = model.target_jacobian(cal.theta)
+    idx = cal.identifiability.identifiable
+    Jp = np.einsum("nij,njk->nik", T[:, 0, :3, :3], G[:, 0, :3, :])[..., idx]
+    full = TargetProblem(LoadedPoseModel(IWRPoseModel(em, case["data"].q, case["data"].legs, tool_only=True,
+                                                      T0=case["data"].T_M_T), case["data"].wrench,
+                                         IWRCompliance(ROBOT.stiffness)),
+                         __import__("iwr_calib.calibrate.objectives", fromlist=["tool_as_target"]).tool_as_target(
+                             case["data"], False), NOISE)
+    J = full.jacobian(cal.theta)[:, idx]
+    C = np.linalg.inv(J.T @ J)
+    var = np.einsum("nij,jk,nik->n", Jp, C, Jp)
+    return float(np.sqrt(np.mean(var)))
+
+
+@pytest.mark.parametrize("factor", [1.0, 2.0])
+def test_iwr_loaded_predictions_reach_the_noise_limit(iwr_case, factor):
+    """Held-out loaded poses (and under twice the identification loads: extrapolation) within 1.5x of
+    the linearised noise limit of the fit."""
+    c, cal = iwr_case, iwr_case["cal"]
+    cfg, W = c["cfg"], factor * c["W"][80:]
+    T_true = E.loaded_tool_poses(c["truth"], cfg.q[80:], cfg.legs[80:], W, c["s"], ROBOT.stiffness).T_M_T
+    T_pred = E.loaded_tool_poses(cal.geometry, cfg.q[80:], cfg.legs[80:], W, cal.stiffness, ROBOT.stiffness).T_M_T
+    rms = float(np.sqrt(np.mean(np.sum((T_pred[:, :3, 3] - T_true[:, :3, 3]) ** 2, axis=1))))
+    limit = _heldout_limit(cal, c, W)
+    assert rms < 1.5 * limit, (rms, limit)
+    # and the deflection itself is two orders of magnitude above that
+    T0 = E.loaded_tool_poses(c["truth"], cfg.q[80:], cfg.legs[80:], 0 * W, c["s"], ROBOT.stiffness).T_M_T
+    assert np.median(np.linalg.norm(T_true[:, :3, 3] - T0[:, :3, 3], axis=1)) > 50 * rms
+
+
+def test_stiffness_choice_holds_the_others(iwr_case):
+    data = iwr_case["data"]
+    cal = calibrate(ROBOT, data, noise=NOISE, stiffness="carriage")
+    n = len(cal.parameters) - 10
+    assert np.all(cal.stiffness[4:] == 0) and np.all(cal.stiffness[:4] != 0)
+    assert all(n + i in cal.identifiability.dropped for i in range(4, 10))
+    # held legs at nominal: the fit absorbs their deflection into wrong geometry, residuals far above noise
+    assert cal.fit["reduced_chi2"] > 10 * iwr_case["cal"].fit["reduced_chi2"]
+
+
+def test_axial_loads_only_cannot_tell_every_stiffness_apart():
+    """Loads along one direction of the tool only: the analysis names the stiffnesses it cannot separate."""
+    rng = np.random.default_rng(8)
+    cfg = sample_configurations(ROBOT.geometry, ROBOT.ranges, 40, 9)
+    W = np.zeros((40, 6))
+    W[:, 2] = 2000.0                      # the same push along z_T in every pose
+    T = E.loaded_tool_poses(ROBOT.geometry, cfg.q, cfg.legs, W, None, ROBOT.stiffness).T_M_T
+    T = T @ se3.exp6(rng.normal(0, 3e-6, (40, 6)))
+    cal = calibrate(ROBOT, Dataset(q=cfg.q, legs=cfg.legs, T_M_T=T, wrench=W), noise=NOISE, model="full")
+    words = cal.fit["stiffness"]["words"]
+    assert "determine" in words
+    n = len(cal.parameters) - 10
+    fitted = [i for i in range(10) if n + i in cal.identifiability.identifiable]
+    assert len(fitted) >= 1
+
+
+def test_serial_loaded_calibration_recovers_joint_stiffness():
+    from iwr_calib.serial.calibration import calibrate_serial
+    from iwr_calib.serial.load import load_serial
+    from iwr_calib.serial.loads import loaded_joint_readings, nominal_stiffness
+    from iwr_calib.serial.simulate import random_errors
+
+    rob = load_serial("ur5")
+    rng = np.random.default_rng(2)
+    theta = random_errors(rob, rng)
+    s_true = rng.uniform(-0.3, 0.5, rob.n_joints)
+    q = rob.random_configurations(80, rng)
+    W = _wrenches(rng, 80, f=200.0, m=20.0)
+    model = rob.perturbed_model(theta)
+    qL = loaded_joint_readings(rob, model, q, W, s_true)
+    T = rob.tool_poses(qL, model=model) @ se3.exp6(rng.normal(0, 3e-6, (80, 6)))
+    cal = calibrate_serial(rob, q, T_meas=T, noise=NOISE, wrench=W)
+    k0 = nominal_stiffness(rob)
+    assert cal.stiffness is not None and len(cal.stiffness) == rob.n_joints
+    z = (cal.stiffness - s_true) / cal.std[rob.n_parameters:]
+    assert np.max(np.abs(z)) < 4.5, z
+    # the physical stiffnesses, k = k0 / (1 + s), within 5 % of the truth
+    np.testing.assert_allclose(k0 / (1 + cal.stiffness), k0 / (1 + s_true), rtol=0.05)
+
+
+def test_cli_under_load_round_trip(iwr_case, tmp_path):
+    """calibrate reads fx..mz, writes the stiffness block; predict writes loaded poses equal to the model's."""
+    from iwr_calib.cli.app import main
+    from iwr_calib.measure.csvio import Measurements, write_measurements
+
+    c = iwr_case
+    sl = slice(0, 80)
+    write_measurements(tmp_path / "id.csv", Measurements(q=c["cfg"].q[sl], legs=c["cfg"].legs[sl],
+                                                         position=c["Tm"][sl, :3, 3],
+                                                         quat=se3.matrix_to_quat(c["Tm"][sl, :3, :3]), wrench=c["W"][sl]))
+    assert main(["calibrate", str(tmp_path / "id.csv"), "--out", str(tmp_path / "cal.json"),
+                 "--noise", "3e-6"]) == 0
+    d = json.loads((tmp_path / "cal.json").read_text())
+    block = d["stiffness"]
+    np.testing.assert_allclose(block["s"], c["cal"].stiffness, rtol=0, atol=1e-9)
+    assert [j["joint"] for j in block["joints"]] == ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
+    assert block["joints"][0]["unit"] == "N/m" and block["joints"][4]["unit"] == "Pa"
+    sv = slice(80, 120)
+    write_measurements(tmp_path / "r.csv", Measurements(q=c["cfg"].q[sv], legs=c["cfg"].legs[sv], wrench=c["W"][sv]))
+    assert main(["predict", str(tmp_path / "r.csv"), "--calibration", str(tmp_path / "cal.json"),
+                 "--out", str(tmp_path / "p.csv")]) == 0
+    rows = np.genfromtxt(tmp_path / "p.csv", delimiter=",", names=True)
+    from iwr_calib.calibrate.calfile import load_calibration
+
+    loaded = load_calibration(tmp_path / "cal.json")
+    T = E.loaded_tool_poses(loaded.geometry, c["cfg"].q[sv], c["cfg"].legs[sv], c["W"][sv], loaded.stiffness,
+                            ROBOT.stiffness).T_M_T
+    np.testing.assert_allclose(np.column_stack([rows["x"], rows["y"], rows["z"]]), T[:, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(np.column_stack([rows[k] for k in ("fx", "fy", "fz", "mx", "my", "mz")]), c["W"][sv])
