@@ -93,7 +93,7 @@ def calibration_to_dict(cal, extra_provenance: dict | None = None) -> dict:
         "fit": cal.fit, "outliers": cal.outliers, "base": _pose_dict(cal.geometry.base),
         "nominal_base": _pose_dict(cal.nominal.base), "geometry": geometry_cfg, "posterior": cal.posterior,
         "history": cal.history, "provenance": prov, "targets": targets_of(cal),
-        "stiffness": stiffness_block(cal)})
+        "stiffness": stiffness_block(cal), "stations": stations_block(getattr(cal, "stations", None))})
 
 
 def save_calibration(cal, path: str | Path, *, force: bool = False, inputs=(), extra_provenance=None) -> Path:
@@ -114,6 +114,11 @@ class LoadedCalibration:
     @property
     def base(self) -> np.ndarray:
         return self.geometry.base
+
+    @property
+    def station_frames(self) -> dict | None:
+        """The tracker stations' frames in M of a multi-station calibration (label -> 4x4), else None."""
+        return stations_of(self.data)
 
     @property
     def stiffness(self) -> np.ndarray | None:
@@ -226,3 +231,24 @@ def stiffness_block(cal) -> dict | None:
             "s": [float(x) for x in s], "s_std": [float(x) if np.isfinite(x) else None for x in std],
             "joints": joints, "choice": (cal.fit.get("stiffness") or {}).get("choice"),
             "words": (cal.fit.get("stiffness") or {}).get("words")}
+
+
+def stations_block(stations: dict | None) -> dict | None:
+    """CAL.json's ``stations``: the reference station's label and every station's frame in M (xyz m,
+    quat xyzw) with the std of its right twist (tx..rz: m, rad); None for a single station."""
+    if not stations:
+        return None
+    out = {}
+    for name, T in stations["frames"].items():
+        std = stations["std"].get(name)
+        out[name] = dict(_pose_dict(T), std=None if std is None else [float(x) if np.isfinite(x) else None for x in std])
+    return {"reference": stations["reference"], "frames": out}
+
+
+def stations_of(data: dict) -> dict | None:
+    """The stations' frames of a CAL.json dict: label -> ``T_M_station`` (None for a single station)."""
+    block = data.get("stations")
+    if not block:
+        return None
+    return {str(name): se3.pose_from_position_quat(np.asarray(f["xyz"], dtype=float), np.asarray(f["quat"], dtype=float))
+            for name, f in block["frames"].items()}

@@ -94,6 +94,7 @@ CALIBRATION_SCHEMA = Record(
         "provenance": Record(optional={"source": String(nullable=True), "sha256": String(nullable=True),
                                        "created": String(nullable=True)}, nullable=True),
         "targets": ListOf(TARGET, nullable=True),
+        "stations": Record(required={"reference": String(), "frames": Record()}, nullable=True),
         "stiffness": Record(required={"s": Vector(10)}, optional={"s_std": ListOf(Number(nullable=True, minimum=0.0)),
                                                                  "joints": ListOf(Record())}, nullable=True),
         "format": Anything(), "version": Anything(), "robot": Anything(),

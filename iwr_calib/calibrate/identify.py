@@ -69,6 +69,7 @@ class Calibration:
     posterior_samples: object = None   # the mcmc.Posterior after bayes.run_mcmc (not saved in CAL.json)
     targets: tuple = ()                # the declared targets (iwr_calib.measure.targets.Target), if any
     stiffness: np.ndarray | None = None  # s (10,): relative compliances of q1..q4, l1..l6 (loaded data only)
+    stations: dict | None = None       # several tracker stations: reference, frames T_M_s, std (identify_forward)
 
     @property
     def base(self) -> np.ndarray:
@@ -183,28 +184,31 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
               noise: Noise = LASER_TRACKER, register: str | bool = "auto", loss: str = "linear",
               reject_outliers: bool = True, outlier_threshold: float = 6.0, de: DEOptions | None = None,
               progress=None, rtol: float = 1e-8, prior: str | np.ndarray | None = None,
-              stiffness: str = "all") -> Calibration:
+              stiffness: str = "all", reference_station: str | None = None) -> Calibration:
     """Calibrate ``robot`` on ``data``; see the module docstring for the steps.
 
     ``objective``: ``inverse`` (legs; needs full poses), ``forward`` (poses or positions) or
     ``auto`` (inverse when full poses are available).  ``loss``: ``linear`` or a robust scipy
     loss (``soft_l1``, ``huber``, ``cauchy``) on residuals normalised by ``noise``.  Data under load
     (``data.wrench``) are fitted with the joint stiffnesses (``stiffness``: which;
-    :mod:`iwr_calib.calibrate.identify_loaded`).
+    :mod:`iwr_calib.calibrate.identify_forward`; several tracker stations and a tracker noise model there too).
     """
     if method not in METHODS[:3]:
         raise UserError(f"unknown method {method!r}; choose lm, de or de+lm (mcmc: iwr_calib.bayes.pipeline)")
     from iwr_calib.calibrate.loads import has_loads
 
-    if has_loads(data.wrench):
+    stations = data.station is not None and len(set(map(str, data.station))) > 1
+    tracker = callable(getattr(noise, "whitening", None))
+    if has_loads(data.wrench) or stations or (tracker and objective != "inverse"):
+        what = "data under load (columns fx..mz)" if has_loads(data.wrench) else \
+            "data of several stations" if stations else "the tracker noise model"
         if method != "lm" or objective == "inverse" or loss != "linear":
-            raise UserError("data under load (columns fx..mz) are calibrated with --method lm, the forward objective "
-                            "and the linear loss")
-        from iwr_calib.calibrate.identify_loaded import calibrate_loaded
+            raise UserError(f"{what}: calibrated with --method lm, the forward objective and the linear loss")
+        from iwr_calib.calibrate.identify_forward import calibrate_forward
 
-        return calibrate_loaded(robot, data, model=model, noise=noise, register=register,
-                                reject_outliers=reject_outliers, outlier_threshold=outlier_threshold, rtol=rtol,
-                                stiffness=stiffness)
+        return calibrate_forward(robot, data, model=model, noise=noise, register=register,
+                                 reject_outliers=reject_outliers, outlier_threshold=outlier_threshold, rtol=rtol,
+                                 stiffness=stiffness, reference_station=reference_station)
     t_start = time.perf_counter()
     kind = objective if objective != "auto" else ("inverse" if data.has_pose and not data.has_targets else "forward")
     em = EM.make_error_model(model, robot.geometry, robot.config)

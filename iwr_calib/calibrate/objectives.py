@@ -124,6 +124,7 @@ class Objective:
                                 "targets use the forward objective")
             self.position_only = not any(t.kind == "frame" for t in self.data.targets.targets)
             self._measured = self.data.targets
+            self._weights = target_residuals.position_weights(self._measured, self.noise)
             return
         if self.kind == "inverse" and not self.data.has_pose:
             raise DataError("inverse calibration needs full tool poses (x,y,z,qx,qy,qz,qw or wires); "
@@ -133,6 +134,7 @@ class Objective:
         if self.kind == "forward" and not self.data.has_pose:
             self.position_only = True
         self._measured = None if self.kind == "inverse" else tool_as_target(self.data, self.position_only)
+        self._weights = None if self._measured is None else target_residuals.position_weights(self._measured, self.noise)
 
     @property
     def per_pose(self) -> int:
@@ -172,7 +174,7 @@ class Objective:
             T = fk.T_M_T[..., :, None, :, :] @ P[..., None, :, :, :]            # (..., N, K, 4, 4)
         else:
             T = fk.T_M_T[..., :, None, :, :]                                     # the tool itself
-        return target_residuals.residuals(T, fk.converged, self._measured, self.noise)
+        return target_residuals.residuals(T, fk.converged, self._measured, self.noise, self._weights)
 
     # ------------------------------------------------------------------ Jacobian
     def tangent_jacobian(self, geom: Geometry) -> np.ndarray:
@@ -205,7 +207,7 @@ class Objective:
             Tk = T[:, None] @ np.asarray(geom.targets)[None]
         else:
             G, Tk = eps[:, None], T[:, None]
-        return target_residuals.jacobian(Tk, G, self._measured, self.noise)
+        return target_residuals.jacobian(Tk, G, self._measured, self.noise, self._weights)
 
     def jacobian(self, model: EM.ErrorModel, theta: np.ndarray) -> np.ndarray:
         """d(weighted residuals)/d(theta) of an error model, ``(m, n)``."""
@@ -219,6 +221,8 @@ class Objective:
 
 def pose_residuals_physical(obj: Objective, r: np.ndarray) -> np.ndarray:
     """Per-pose residuals in physical units (m, rad), ``(N, per_pose)``."""
+    if getattr(obj, "_weights", None) is not None:
+        return target_residuals.physical(r, obj._measured, obj.noise, obj._weights)
     rr = np.asarray(r, dtype=float).reshape(obj.data.n, obj.per_pose).copy()
     if obj.data.targets is not None:
         j = 0

@@ -113,3 +113,60 @@ def register_stations(predicted: np.ndarray, measured: np.ndarray, stations, ref
     T_M_P = se3.inv(T_P[ref])
     frames = {name: (np.eye(4) if name == ref else T_M_P @ T) for name, T in T_P.items()}
     return StationFrames(reference=ref, frames=frames, T_M_P=T_M_P, rows=rows)
+
+
+def several_stations(labels) -> bool:
+    """Whether rows' station labels (None: no station column) name more than one station."""
+    return labels is not None and len(set(map(str, labels))) > 1
+
+
+def has_stations(data) -> bool:
+    """Whether a data set's rows come from more than one station."""
+    return several_stations(getattr(data, "station", None))
+
+
+def express_in_m(data, frames: dict):
+    """``data`` with every row's measurements carried from its station's frame into M (``frames``:
+    label -> ``T_M_station``): measured poses, positions and targets; the station column dropped."""
+    from iwr_calib.measure.targets import TargetData
+
+    T = np.stack([np.asarray(frames[str(s)], dtype=float) for s in data.station])          # (N, 4, 4)
+    kw = {}
+    if data.T_M_T is not None:
+        kw["T_M_T"] = T @ data.T_M_T
+    elif data.position is not None:
+        kw["position"] = np.einsum("nij,nj->ni", T[:, :3, :3], data.position) + T[:, :3, 3]
+    targets = None
+    if data.targets is not None:
+        td = data.targets
+        pos = np.einsum("nij,nkj->nki", T[:, :3, :3], td.position) + T[:, None, :3, 3]
+        rot = T[:, None, :3, :3] @ td.rotation
+        targets = TargetData(td.targets, pos, rot)
+    from iwr_calib.measure.dataset import Dataset
+
+    return Dataset(q=data.q, legs=data.legs, rows=data.rows, source=data.source, sha256=data.sha256,
+                   extra=data.extra, targets=targets, wrench=data.wrench, **kw)
+
+
+def closed_form_frames(data, predicted: np.ndarray, known: dict | None = None, reference: str | None = None) -> dict:
+    """Each station's frame in M: ``known`` (label -> T_M_station, e.g. a calibration's) where given, else by
+    Kabsch of its measured points onto ``predicted (N, K, 3)`` (points in M of the same targets, or of
+    the tool ``(N, 1, 3)``); the reference (default the first row's) is M itself unless known."""
+    labels = np.array([str(s) for s in data.station], dtype=object)
+    if data.targets is not None:
+        measured = data.targets.position
+    else:
+        measured = np.asarray(data.position)[:, None]
+    names = station_names(labels)
+    ref = names[0] if reference is None else str(reference)
+    known = dict(known or {})
+    out = {}
+    for name in names:
+        if name in known:
+            out[name] = np.asarray(known[name], dtype=float)
+        elif name == ref and not known:
+            out[name] = np.eye(4)
+        else:
+            sel = labels == name
+            out[name] = register_station(np.asarray(predicted)[sel].reshape(-1, 3), measured[sel].reshape(-1, 3), name)
+    return out

@@ -54,6 +54,7 @@ class TargetProblem:
             raise ValueError(f"{model.n} poses of readings but {len(targets.position)} of measurements")
         self.model, self.targets, self.noise = model, targets, noise
         self._observed = TR.observed_mask(targets)
+        self.weights = TR.position_weights(targets, noise)
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
@@ -95,11 +96,11 @@ class TargetProblem:
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         T, converged = self.model.target_poses(theta)
-        return TR.residuals(T, converged, self.targets, self.noise)
+        return TR.residuals(T, converged, self.targets, self.noise, self.weights)
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:
         T, G = self.model.target_jacobian(theta)
-        return TR.jacobian(T, G, self.targets, self.noise)
+        return TR.jacobian(T, G, self.targets, self.noise, self.weights)
 
     def pieces(self, theta: np.ndarray, cols: Sequence[int]) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         from iwr_calib.calibrate.lm import chunks
@@ -113,4 +114,4 @@ class TargetProblem:
         return TargetProblem(self.model.subset(idx), self.targets.subset(idx), self.noise)
 
     def physical(self, r: np.ndarray) -> np.ndarray:
-        return TR.physical(r, self.targets, self.noise)
+        return TR.physical(r, self.targets, self.noise, self.weights)

@@ -129,15 +129,23 @@ def summarize(err: dict) -> dict:
 
 
 def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, *, register: bool = True,
-                 reference: np.ndarray | None = None, spec=None, stiffness: np.ndarray | None = None) -> dict:
+                 reference: np.ndarray | None = None, spec=None, stiffness: np.ndarray | None = None,
+                 stations: dict | None = None) -> dict:
     """``{"before": stats, "after": stats}`` (after is None without a calibrated geometry).
 
     With measured targets (``data.targets``) "before" is the nominal robot with the measurement
     frame and the target placements registered in closed form, and the statistics are those
     of :func:`summarize_targets`.  Under load (``data.wrench``) both robots deflect: "before" with
     the nominal stiffness of ``spec``, "after" with the calibrated ``stiffness`` (s; None: nominal).
+    Rows from several stations (``data.station``) are carried into M first: "after" by the
+    calibration's ``stations`` frames (label -> T_M_s; a station it does not know by closed form),
+    "before" by closed-form frames of the registered nominal robot.
     """
     before_k, after_k = (None, spec), (stiffness, spec)
+    from iwr_calib.calibrate.stations import has_stations
+
+    if has_stations(data):
+        return _before_after_stations(nominal, calibrated, data, register, reference, before_k, after_k, stations)
     if data.targets is not None:
         from iwr_calib.calibrate.target_registration import register_targets
         from iwr_calib.measure.dataset import LASER_TRACKER
@@ -162,3 +170,48 @@ def before_after(nominal: Geometry, calibrated: Geometry | None, data: Dataset, 
     if calibrated is not None:
         out["after"] = summarize(pose_errors(calibrated, data, reference, after_k))
     return out
+
+
+def _predicted_points(geom: Geometry, data: Dataset, stiffness) -> np.ndarray:
+    """Predicted points in M ``(N, K, 3)`` of the data's targets (or ``(N, 1, 3)`` of the tool)."""
+    fk, _ = forward(geom, data, stiffness)
+    if data.targets is not None:
+        return (fk.T_M_T[:, None] @ np.asarray(geom.targets)[None])[..., :3, 3]
+    return fk.T_M_T[:, None, :3, 3]
+
+
+def _before_after_stations(nominal, calibrated, data, register, reference, before_k, after_k, stations) -> dict:
+    from iwr_calib.calibrate.stations import closed_form_frames, express_in_m, station_names
+    from iwr_calib.measure.targets import with_targets
+
+    labels = np.array([str(s) for s in data.station], dtype=object)
+    ref = station_names(labels)[0]
+    g0 = nominal if data.targets is None else with_targets(nominal, data.targets.targets)
+    # "before": the nominal robot registered on the first station's rows, then every station in closed form
+    sub = data.subset(np.nonzero(labels == ref)[0])
+    g_ref = _registered(g0, express_in_m(sub, {ref: np.eye(4)}), register)
+    frames0 = closed_form_frames(data, _predicted_points(g_ref, data, before_k), reference=ref)
+    out = before_after(nominal, None, express_in_m(data, frames0), register=register, reference=reference,
+                       spec=before_k[1])
+    if calibrated is not None:
+        frames1 = closed_form_frames(data, _predicted_points(calibrated, data, after_k), known=stations)
+        d1 = express_in_m(data, frames1)
+        out["after"] = summarize_targets(target_errors(calibrated, d1, after_k)) if d1.targets is not None else \
+            summarize(pose_errors(calibrated, d1, reference, after_k))
+    return out
+
+
+def _registered(g0: Geometry, data: Dataset, register: bool) -> Geometry:
+    """``g0`` with the measurement frame (and target placements) registered to ``data`` in closed form."""
+    if not register:
+        return g0
+    if data.targets is not None:
+        from iwr_calib.calibrate.target_registration import register_targets
+        from iwr_calib.measure.dataset import LASER_TRACKER
+
+        base, P = register_targets(g0, data, LASER_TRACKER)
+        return g0.copy(base=base, targets=P)
+    from iwr_calib.calibrate.registration import register_base
+
+    assert data.position is not None
+    return g0.copy(base=register_base(g0, data.q, data.legs, data.position))

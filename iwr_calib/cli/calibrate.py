@@ -21,6 +21,8 @@ def add(sub) -> None:
                         "translations, rotations and offsets chosen by 5-fold cross-validation, no prior unless "
                         "it helps), none, or one scale of the default std (1 mm, 1 mrad)")
     s.add_argument("--method", choices=("lm", "de", "de+lm", "mcmc"), default="lm")
+    s.add_argument("--reference-station", metavar="S", default=None,
+                   help="files with a station column: the station whose frame is M (default: the first row's)")
     s.add_argument("--stiffness", choices=("all", "carriage", "legs", "none"), default="all",
                    help="data under load (columns fx,fy,fz,mx,my,mz): which joint stiffnesses are identified with the "
                         "geometry (the others held at nominal; serial robots: all or none)")
@@ -61,6 +63,6 @@ def run(args) -> int:
                               chains=args.chains, seed=args.seed, force=args.force, progress=de_bar,
                               mcmc_progress=mcmc_bar, provenance={"command": command},
                               targets=args.targets, tip=args.tip, prior=args.prior, family=family,
-                              stiffness=args.stiffness)
+                              stiffness=args.stiffness, reference_station=args.reference_station)
     print("\n".join(run_.lines()))
     return 0

@@ -11,6 +11,8 @@ def add(sub) -> None:
     s.add_argument("input")
     s.add_argument("--out", required=True)
     s.add_argument("--calibration")
+    s.add_argument("--station", metavar="S", help="poses in the frame of tracker station S of a multi-station "
+                   "calibration (default: in M)")
     s.add_argument("--joints", action="store_true",
                    help="add the 15 passive joint columns of the exported URDF/MJCF (rad), named as its joints")
     s.set_defaults(func=run)
@@ -23,6 +25,6 @@ def run(args) -> int:
 
     pred = predict_file(args.input, out_path(args.out), calibration=args.calibration, robot=args.robot,
                         units=args.units, force=args.force, joints=args.joints, tip=args.tip,
-                        family=resolve(args.robot, args.calibration))
+                        family=resolve(args.robot, args.calibration), station=args.station)
     print(f"predicted {pred.n - pred.n_failed} of {pred.n} tool poses (SI: m, quaternion xyzw) -> {pred.path}")
     return 3 if pred.n_failed else 0

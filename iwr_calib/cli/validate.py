@@ -11,6 +11,8 @@ def add(sub) -> None:
     s.add_argument("data")
     s.add_argument("--calibration")
     s.add_argument("--json", action="store_true")
+    s.add_argument("--station", metavar="S", help="the file was measured from tracker station S of a multi-station "
+                   "calibration (its rows in that station's frame)")
     s.set_defaults(func=run)
 
 
@@ -22,7 +24,8 @@ def run(args) -> int:
     from iwr_calib.present.tables import format_before_after, format_targets
 
     family = resolve(args.robot, args.calibration)
-    res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units, tip=args.tip, family=family)
+    res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units, tip=args.tip, family=family,
+                        station=args.station)
     if args.json:
         print(json.dumps({k: res[k] for k in ("before", "after", "unclosed_rows")}, indent=1))
     else:

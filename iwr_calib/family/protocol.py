@@ -80,6 +80,7 @@ class CalibrateOptions:
     chain_path: Path | None = None
     force: bool = False
     stiffness: str = "all"            # data under load: which joint compliances may be fitted
+    reference_station: str | None = None   # several tracker stations: the one whose frame is M
     extra: dict = field(default_factory=dict)
 
 

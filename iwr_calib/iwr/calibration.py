@@ -58,10 +58,12 @@ def calibrate_robot(rob, data, opts):
     de.workers = opts.workers
     cal = calibrate(rob, data, model=opts.model or "full", objective=opts.objective,
                     method="lm" if opts.method == "mcmc" else opts.method, noise=opts.noise, loss=opts.loss,
-                    reject_outliers=opts.reject_outliers, de=de, progress=opts.progress, stiffness=opts.stiffness)
+                    reject_outliers=opts.reject_outliers, de=de, progress=opts.progress, stiffness=opts.stiffness,
+                    reference_station=opts.reference_station)
     if opts.method == "mcmc":
-        if cal.stiffness is not None:
-            raise ConfigError("--method mcmc: not available for data under load (fx..mz); use lm")
+        if cal.stiffness is not None or cal.stations is not None:
+            raise ConfigError("--method mcmc: not available for data under load (fx..mz) or from several stations; "
+                              "use lm")
         from iwr_calib.bayes.pipeline import run_mcmc
 
         assert opts.chain_path is not None   # set by the job (calibration_outputs)

@@ -39,7 +39,7 @@ def before_after(rob, cal, data, data_path) -> dict:
     from iwr_calib.calibrate.validate import before_after as stats
 
     ba = stats(rob.geometry, None if cal is None else cal.geometry, data, spec=rob.stiffness,
-               stiffness=None if cal is None else cal.stiffness)
+               stiffness=None if cal is None else cal.stiffness, stations=None if cal is None else cal.station_frames)
     unclosed: dict = {"before": [], "after": None}
     for stage in ("before", "after"):
         if ba[stage] is None:

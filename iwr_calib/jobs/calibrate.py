@@ -53,7 +53,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
                    workers=1, samples: int = 200_000, chains: int = 4, seed: int = 0, force: bool = False,
                    progress=None, mcmc_progress=None, provenance: dict | None = None,
                    targets: str | None = None, tip: str | None = None, prior: str | None = None,
-                   family=None, stiffness: str = "all") -> CalibrationRun:
+                   family=None, stiffness: str = "all", reference_station: str | None = None) -> CalibrationRun:
     """Calibrate from a measurement CSV and write CAL.json (and ``.chain.npz`` for MCMC).
 
     ``family``: the robot family (default: resolved from ``robot``).  ``stiffness``: for data under
@@ -68,7 +68,8 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     opts = CalibrateOptions(model=model, method=method, objective=objective, noise=noise, loss=loss,
                             reject_outliers=not keep_outliers, prior=prior, seed=seed, de_preset=de_preset,
                             generations=generations, workers=workers, samples=samples, chains=chains,
-                            progress=progress, mcmc_progress=mcmc_progress, force=force, stiffness=stiffness)
+                            progress=progress, mcmc_progress=mcmc_progress, force=force, stiffness=stiffness,
+                            reference_station=reference_station)
     fam.check_calibrate_options(opts, tip=tip)
     rob = fam.load_robot(robot, tip=tip)
     inputs = input_files(fam, rob, data_path, targets)

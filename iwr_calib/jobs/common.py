@@ -94,3 +94,17 @@ def idle_readings(names, readings: np.ndarray) -> list[str]:
     if readings.ndim != 2 or len(readings) == 0:
         return []
     return [n for n, col in zip(names, readings.T) if np.ptp(col) == 0]
+
+
+def station_frame(cal, station: str | None, option: str = "--station") -> np.ndarray | None:
+    """``T_M_station`` of ``--station S`` from a multi-station calibration (None without ``station``);
+    a one-line :class:`ConfigError` when there is no such calibration or station."""
+    if station is None:
+        return None
+    frames = None if cal is None else getattr(cal, "station_frames", None)
+    if not frames:
+        raise ConfigError(f"{option} {station}: needs a calibration made from several tracker stations (a station "
+                          "column); this one has " + ("none" if cal is None else "a single station"))
+    if str(station) not in frames:
+        raise ConfigError(f"{option} {station}: the calibration knows the stations {', '.join(frames)}")
+    return np.asarray(frames[str(station)], dtype=float)

@@ -22,7 +22,9 @@ import numpy as np
 
 from iwr_calib.errors import UserError
 from iwr_calib.family.protocol import supports
-from iwr_calib.jobs.common import family_of, input_files, load_calibration
+from iwr_calib.family.protocol import Prediction
+from iwr_calib.jobs.common import family_of, input_files, load_calibration, station_frame
+from iwr_calib.model import se3
 from iwr_calib.messages import warn_rows
 
 
@@ -64,8 +66,9 @@ class PredictionRun:
 
 def predict_file(input_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
                  units: str = "si", force: bool = False, joints: bool = False, tip: str | None = None,
-                 family=None) -> PredictionRun:
-    """Predict the poses of the readings in ``input_path`` (nominal robot, or a calibration)."""
+                 family=None, station: str | None = None) -> PredictionRun:
+    """Predict the poses of the readings in ``input_path`` (nominal robot, or a calibration); in M, or in
+    the frame of tracker station ``station`` of a multi-station calibration."""
     from iwr_calib.files import check_output_path
     from iwr_calib.measure.csv_table import write_table
 
@@ -73,11 +76,16 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     if joints and not supports(fam, "joint_columns"):
         raise UserError(f"--joints: the {fam.name} family has no passive joints to add (the IWR's 25-DOF model has)")
     cal = load_calibration(fam, calibration)
+    frame = station_frame(cal, station)
     rob = fam.robot_for(robot, tip, cal)
     inputs = input_files(fam, rob, input_path, calibration)
     check_output_path(out, inputs=inputs, force=force)
     rd = fam.read_readings(rob, input_path, units=units)
     pred = fam.predict(rob, cal, rd.readings, rd.wrench)
+    if frame is not None:                    # the poses as that station sees them
+        inv = se3.inv(frame)
+        pred = Prediction(tool=inv @ pred.tool, targets=inv @ pred.targets, converged=pred.converged,
+                          target_names=pred.target_names, target_kinds=pred.target_kinds)
     bad = ~pred.converged
     warn_rows(input_path, rd.rows[bad], f"{fam.unevaluated}; pose written as empty cells")
     columns, values = fam.prediction_columns(rob, cal, rd.readings, pred)

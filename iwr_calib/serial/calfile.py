@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, parameters_json, read_json, versions
+from iwr_calib.calibrate.calfile import stations_block, stations_of
 from iwr_calib.errors import ConfigError, UserError
 from iwr_calib.files import atomic_write_text, file_sha256
 from iwr_calib.model import se3
@@ -74,7 +75,7 @@ def serial_calibration_dict(cal: SerialCalibration, *, kinds: list[str], numbers
         "unidentifiable": ident.descriptions(),
         "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
         "prior": prior, "fit": cal.fit, "outliers": outliers, "provenance": prov,
-        "stiffness": serial_stiffness_block(cal)})
+        "stiffness": serial_stiffness_block(cal), "stations": stations_block(cal.stations)})
 
 
 def serial_stiffness_block(cal) -> dict | None:
@@ -86,8 +87,8 @@ def serial_stiffness_block(cal) -> dict | None:
     from iwr_calib.serial.loads import nominal_stiffness
 
     rob = cal.robot
-    n = rob.n_parameters
-    std = cal.std[n:]
+    cols = [i for i, p in enumerate(cal.parameters) if p.kind == "compliance"]
+    std = cal.std[cols]
     k0 = nominal_stiffness(rob)
     ident = {int(i) for i in cal.identified}
     joints = []
@@ -96,7 +97,7 @@ def serial_stiffness_block(cal) -> dict | None:
         joints.append({"joint": nm, "quantity": "stiffness", "value": float(k) if np.isfinite(k) else None,
                        "std": float(k0[j] / (1.0 + s[j]) ** 2 * std[j]) if np.isfinite(std[j]) and np.isfinite(k) else None,
                        "nominal": float(k0[j]), "unit": "N/m" if kind == "prismatic" else "N m/rad",
-                       "identified": n + j in ident})
+                       "identified": cols[j] in ident})
     return {"parametrization": "s: 1/k = (1 + s) / k_nominal per moving joint", "s": [float(x) for x in s],
             "s_std": [float(x) if np.isfinite(x) else None for x in std], "joints": joints}
 
@@ -132,6 +133,11 @@ class LoadedSerialCalibration:
     @property
     def position_only(self) -> bool:
         return "frame" not in self.target_kinds
+
+    @property
+    def station_frames(self) -> dict | None:
+        """The tracker stations' frames in M of a multi-station calibration (label -> 4x4), else None."""
+        return stations_of(self.data)
 
     @property
     def stiffness(self) -> np.ndarray | None:

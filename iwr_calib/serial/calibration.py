@@ -26,6 +26,7 @@ from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
 from iwr_calib.calibrate.parameters import Parameter
 from iwr_calib.calibrate.registration import kabsch
 from iwr_calib.errors import ConfigError, DataError
+from iwr_calib.calibrate.identify_forward import stations_record
 from iwr_calib.calibrate.target_objective import TargetProblem
 from iwr_calib.serial.objective import SerialObjective, SerialPoseModel, analyse_serial
 from iwr_calib.serial.robot import BASE, SerialRobot
@@ -63,6 +64,7 @@ class SerialCalibration:
     active: np.ndarray | None = None    # indices of the error model's parameters in robot.parameters
     prior_std: np.ndarray | None = None  # (n_parameters,) prior std (inf = none), None without priors
     record: dict = field(default_factory=dict)   # what CAL.json keeps of the data: targets' columns, rows, prior
+    stations: dict | None = None        # several tracker stations: reference, frames T_M_s, std
 
     def __post_init__(self):
         if self.active is None:
@@ -97,8 +99,8 @@ class SerialCalibration:
     @property
     def stiffness(self) -> np.ndarray | None:
         """The relative compliances ``s`` of the moving joints (None: calibrated without loads)."""
-        n = self.robot.n_parameters
-        return None if len(self.theta) == n else self.theta[n:]
+        idx = [i for i, p in enumerate(self.parameters) if p.kind == "compliance"]
+        return self.theta[idx] if idx else None
 
     def predict(self, q) -> np.ndarray:
         """Calibrated poses of the first target ``T_M_target1 (N, 4, 4)``."""
@@ -150,7 +152,8 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
                      reject_outliers: bool = True, outlier_threshold: float = 6.0, rtol: float = 1e-8,
                      max_nfev: int = 100, model: str = "full", p_targets: np.ndarray | None = None,
                      R_targets: np.ndarray | None = None, prior_std: np.ndarray | None = None,
-                     fixed=None, wrench: np.ndarray | None = None, stiffness: str = "all") -> SerialCalibration:
+                     fixed=None, wrench: np.ndarray | None = None, stiffness: str = "all", station=None,
+                     reference_station: str | None = None) -> SerialCalibration:
     """Calibrate ``robot`` from readings ``q (N, n_joints)`` and measured targets in M.
 
     Measurements: ``T_meas (N, 4, 4)`` or ``p_meas (N, 3)`` (one target seen in every pose), or
@@ -160,7 +163,9 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     of parameters held at nominal (known targets).  ``prior_std`` ``(n_parameters,)``: Gaussian
     prior std per parameter (SI; ``inf`` = no prior) for a MAP fit.  ``wrench (N, 6)``: loads on the
     tip frame; then the joints' relative compliances (:mod:`iwr_calib.serial.loads`) are fitted too
-    (``stiffness``: ``all`` or ``none``) and follow the robot's parameters in ``theta``.  The fit, the outlier search
+    (``stiffness``: ``all`` or ``none``) and follow the robot's parameters in ``theta``.  ``station (N,)``:
+    each row's tracker station (several: each non-reference station's frame is fitted too, six
+    parameters after the others; :mod:`iwr_calib.calibrate.station_model`).  The fit, the outlier search
     and the covariance are the shared engine's (:func:`iwr_calib.calibrate.engine.fit_problem`).
     """
     t0 = time.perf_counter()
@@ -169,8 +174,14 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     active = model_parameters(robot, model)
     if fixed is not None and len(fixed):
         active = np.setdiff1d(active, np.asarray(fixed, dtype=int))
+    from iwr_calib.calibrate.stations import several_stations
+
+    layout, n_before = None, 0
+    several = several_stations(station)
     if base is not None:
         B0 = np.asarray(base, dtype=float)
+    elif several:
+        B0, layout = _station_start(robot, q, given.p_targets, station, reference_station)
     else:
         B0 = register_serial_base(robot, q, given.p_targets) if register else np.eye(4)
     plain = SerialObjective(robot, q, noise=noise, base=B0, p_targets=given.p_targets, R_targets=given.R_targets)
@@ -189,6 +200,14 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
             active = np.concatenate([active, robot.n_parameters + np.arange(robot.n_joints)])
         if prior_std is not None:
             prior_std = np.concatenate([np.asarray(prior_std, dtype=float), np.full(robot.n_joints, np.inf)])
+    if layout is not None:
+        from iwr_calib.calibrate.station_model import StationPoseModel
+
+        n_before = len(problem.parameters)       # the stations' twists follow the robot's (and s)
+        problem = TargetProblem(StationPoseModel(problem.model, layout), plain.targets, noise)
+        active = np.concatenate([active, n_before + np.arange(6 * (layout.n_stations - 1))])
+        if prior_std is not None:
+            prior_std = np.concatenate([np.asarray(prior_std, dtype=float), np.full(6 * (layout.n_stations - 1), np.inf)])
     obj = problem
     J0 = obj.jacobian(np.zeros(len(obj.parameters)))[:, active]
     if prior_std is not None:        # MAP: a parameter with a prior is determined; only prior-free ones can drop
@@ -218,7 +237,9 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     return SerialCalibration(robot=robot, parameters=tuple(obj.parameters), theta=out.theta, std=out.std,
                              identifiability=ident, base_registered=B0, noise=noise,
                              position_only=obj.position_only, fit=fit, outliers=outliers, model_name=model,
-                             active=active, prior_std=None if prior_std is None else np.asarray(prior_std, dtype=float))
+                             active=active, prior_std=None if prior_std is None else np.asarray(prior_std, dtype=float),
+                             stations=None if layout is None else stations_record(obj.model, out.theta, out.std,
+                                                                                  n_before))
 
 
 def _residual_statistics(used, phys: np.ndarray) -> dict:
@@ -237,3 +258,28 @@ def _residual_statistics(used, phys: np.ndarray) -> dict:
         rn = np.concatenate(rot)
         out.update(rot_rms_rad=float(np.sqrt(np.mean(rn**2))), rot_max_rad=float(rn.max()))
     return out
+
+
+def _station_start(robot: SerialRobot, q, p_targets: np.ndarray, station, reference: str | None):
+    """``(T_M_W, station layout)``: the base registered on the reference station's rows, every other
+    station's frame by Kabsch of its measured points onto the registered nominal's predictions."""
+    from iwr_calib.calibrate.station_model import station_layout
+    from iwr_calib.calibrate.stations import register_station, station_names
+
+    labels = np.array([str(s) for s in station], dtype=object)
+    names = station_names(labels)
+    ref = names[0] if reference is None else str(reference)
+    if ref not in names:
+        raise DataError(f"--reference-station {ref!r}: no row is measured from it (stations: {', '.join(names)})")
+    sel = labels == ref
+    if sel.sum() < 3:
+        raise DataError(f"station {ref!r} (the reference): {int(sel.sum())} row(s), at least 3 are needed to register "
+                        "the robot in its frame")
+    B0 = register_serial_base(robot, q[sel], p_targets[sel])
+    pred = robot.target_poses(q, robot.zero(), B0)[..., :3, 3]
+    frames = {ref: np.eye(4)}
+    for name in names:
+        if name != ref:
+            s = labels == name
+            frames[name] = register_station(pred[s].reshape(-1, 3), p_targets[s].reshape(-1, 3), name)
+    return B0, station_layout(labels, ref, frames)

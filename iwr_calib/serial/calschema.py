@@ -41,6 +41,7 @@ SERIAL_CALIBRATION_SCHEMA = Record(
         "identifiability": IDENTIFIABILITY, "prior": PRIOR, "fit": FIT, "outliers": ListOf(OUTLIER, nullable=True),
         "provenance": Record(optional={"source": String(nullable=True), "sha256": String(nullable=True),
                                        "created": String(nullable=True)}, nullable=True),
+        "stations": Record(required={"reference": String(), "frames": Record()}, nullable=True),
         "stiffness": Record(required={"s": ListOf(Number())}, optional={"s_std": ListOf(Number(nullable=True)),
                                                                         "joints": ListOf(Record())}, nullable=True),
     },

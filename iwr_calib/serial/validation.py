@@ -126,7 +126,11 @@ def validate_targets(robot: SerialRobot, q, p_targets: np.ndarray, R_targets: np
 
 def before_after(rob: SerialRobot, cal, data, data_path) -> dict:
     """``{"before", "after", "unclosed_rows"}`` of a serial robot on a measurement file's ``data``
-    (:func:`target_before_after`; a serial chain always evaluates, so no row is unclosed)."""
+    (:func:`target_before_after`; a serial chain always evaluates, so no row is unclosed).  Under load
+    (``data.wrench``) the joints yield (nominal stiffness before, the calibrated one after); rows of
+    several stations are carried into M (the calibration's frames after, closed-form frames before)."""
+    from iwr_calib.calibrate.loads import has_loads
+    from iwr_calib.calibrate.stations import has_stations
     from iwr_calib.errors import ConfigError
 
     td = data.targets
@@ -138,9 +142,49 @@ def before_after(rob: SerialRobot, cal, data, data_path) -> dict:
         raise ConfigError(f"{data_path}: {len(td.targets)} target(s) in the file, the robot/calibration has "
                           f"{rob.n_targets}")
     R = td.rotation if np.isfinite(td.rotation).any() else None
-    stats, _ = target_before_after(rob, data.q, td.position, R, calibration=cal)
-    return dict(stats, unclosed_rows={"before": [], "after": [] if cal is not None else None})
+    if not (has_loads(data.wrench) or has_stations(data)):
+        stats, _ = target_before_after(rob, data.q, td.position, R, calibration=cal)
+        return dict(stats, unclosed_rows={"before": [], "after": [] if cal is not None else None})
+    return dict(_loaded_or_stations(rob, cal, data, R), unclosed_rows={"before": [], "after": [] if cal else None})
 
+
+def _loaded_or_stations(rob: SerialRobot, cal, data, R) -> dict:
+    """Before/after statistics of data under load and/or from several stations (see :func:`before_after`)."""
+    from iwr_calib.calibrate.loads import has_loads
+    from iwr_calib.calibrate.stations import closed_form_frames, express_in_m, has_stations, station_names
+    from iwr_calib.serial.loads import loaded_joint_readings
+
+    td = data.targets
+
+    def readings(model, s):
+        return loaded_joint_readings(rob, model, data.q, data.wrench, s) if has_loads(data.wrench) else data.q
+
+    def in_m(frames):
+        d = express_in_m(data, frames) if frames is not None else data
+        return d.targets.position, (d.targets.rotation if R is not None else None)
+
+    frames0 = frames1 = None
+    ref_rows = np.ones(data.n, dtype=bool)
+    if has_stations(data):
+        labels = np.array([str(x) for x in data.station], dtype=object)
+        ref_rows = labels == station_names(labels)[0]
+    B = register_serial_base(rob, data.q[ref_rows], td.position[ref_rows])
+    nominal = rob.perturbed_model(rob.zero(), B)
+    q0 = readings(nominal, None)
+    if has_stations(data):
+        frames0 = closed_form_frames(data, rob.target_poses(q0, model=nominal)[..., :3, 3])
+    p, Rm = in_m(frames0)
+    out: dict = {"before": summarize_targets(target_errors(rob, nominal, q0, p, Rm)), "after": None}
+    if cal is not None:
+        q1 = readings(cal.model, cal.stiffness)
+        if has_stations(data):
+            frames1 = closed_form_frames(data, rob.target_poses(q1, model=cal.model)[..., :3, 3],
+                                         known=cal.station_frames)
+        p, Rm = in_m(frames1)
+        out["after"] = summarize_targets(target_errors(rob, cal.model, q1, p, Rm))
+        if cal.position_only:
+            out["after"]["rot_rms_rad"] = out["after"]["rot_max_rad"] = None
+    return out
 
 def analyse(rob: SerialRobot, data, *, model, objective, noise):
     """``(Identifiability, "forward", [], robot)`` of a serial robot's error model on ``data``."""

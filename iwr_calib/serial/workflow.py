@@ -110,19 +110,25 @@ def calibrate_robot(rob, data, opts, *, robot_arg=None, tip=None):
     R = None if not np.isfinite(td.rotation).any() else td.rotation
     from iwr_calib.calibrate.loads import has_loads
 
+    from iwr_calib.calibrate.stations import several_stations
+
     prior = parse_prior(opts.prior)
     loaded = has_loads(data.wrench)
-    if loaded and prior == "cv":           # the cross-validated prior is a geometric fit: not under load
+    stations = several_stations(data.station)
+    if (loaded or stations) and prior == "cv":  # the cross-validated prior is a single-frame, unloaded fit
         prior = None if opts.prior is None else "cv"
         if prior == "cv":
-            raise ConfigError("--prior cv: not available for data under load (fx..mz); give none or a scale")
+            raise ConfigError("--prior cv: not available for data under load (fx..mz) or from several stations; give "
+                              "none or a scale")
     prior_std, prior_info = choose_prior(rob, data.q, td.position, R, prior=prior, extra_std=std, seed=opts.seed,
                                          **kw)
-    if loaded and prior_info is None:
-        prior_info = {"selected_by": "default under load: no prior (cross-validation needs unloaded data)",
+    if (loaded or stations) and prior_info is None:
+        prior_info = {"selected_by": "default under load or with several stations: no prior (cross-validation needs "
+                                     "unloaded single-station data)",
                       "scale": None, "scales": {}, "cv_rms_m": None, "cross_validation": None, "std": {}}
     cal = calibrate_serial(rob, data.q, p_targets=td.position, R_targets=R, prior_std=prior_std,
-                           wrench=data.wrench if loaded else None, stiffness=opts.stiffness, **kw)
+                           wrench=data.wrench if loaded else None, stiffness=opts.stiffness,
+                           station=data.station if stations else None, reference_station=opts.reference_station, **kw)
     cal.record = {"kinds": [t.kind for t in td.targets], "numbers": [t.index for t in td.targets],
                   "rows": data.rows, "prior": prior_info, "known": known, "source": data.source,
                   "sha256": data.sha256}
