@@ -93,7 +93,8 @@ def calibration_to_dict(cal, extra_provenance: dict | None = None) -> dict:
         "fit": cal.fit, "outliers": cal.outliers, "base": _pose_dict(cal.geometry.base),
         "nominal_base": _pose_dict(cal.nominal.base), "geometry": geometry_cfg, "posterior": cal.posterior,
         "history": cal.history, "provenance": prov, "targets": targets_of(cal),
-        "stiffness": stiffness_block(cal), "stations": stations_block(getattr(cal, "stations", None))})
+        "stiffness": stiffness_block(cal), "stations": stations_block(getattr(cal, "stations", None)),
+        "covariance": getattr(cal, "covariance", None)})
 
 
 def save_calibration(cal, path: str | Path, *, force: bool = False, inputs=(), extra_provenance=None) -> Path:

@@ -95,6 +95,8 @@ CALIBRATION_SCHEMA = Record(
                                        "created": String(nullable=True)}, nullable=True),
         "targets": ListOf(TARGET, nullable=True),
         "stations": Record(required={"reference": String(), "frames": Record()}, nullable=True),
+        "covariance": Record(required={"parameters": ListOf(String()), "matrix": ListOf(ListOf(Number()))},
+                             nullable=True),
         "stiffness": Record(required={"s": Vector(10)}, optional={"s_std": ListOf(Number(nullable=True, minimum=0.0)),
                                                                  "joints": ListOf(Record())}, nullable=True),
         "format": Anything(), "version": Anything(), "robot": Anything(),

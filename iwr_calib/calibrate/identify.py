@@ -70,6 +70,7 @@ class Calibration:
     targets: tuple = ()                # the declared targets (iwr_calib.measure.targets.Target), if any
     stiffness: np.ndarray | None = None  # s (10,): relative compliances of q1..q4, l1..l6 (loaded data only)
     stations: dict | None = None       # several tracker stations: reference, frames T_M_s, std (identify_forward)
+    covariance: dict | None = None     # the fit's covariance in the full tangent at the calibrated geometry
 
     @property
     def base(self) -> np.ndarray:
@@ -287,7 +288,45 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
                        noise=noise, parameters=em.parameters, theta=theta, std=out.std, identifiability=ident,
                        nominal=nominal, geometry=em.geometry(theta), fit=fit, outliers=outliers, history=history,
                        provenance={"source": data.source, "sha256": data.sha256},
-                       targets=data.targets.targets if data.targets is not None else ())
+                       targets=data.targets.targets if data.targets is not None else (),
+                       covariance=tangent_covariance(em, theta, out, covariance=_prediction_covariance(
+                           out, kind, theta, noise, prior_std)))
+
+
+def _prediction_covariance(out, kind: str, theta: np.ndarray, noise, prior_std) -> np.ndarray | None:
+    """The covariance that predictions use: the engine's, except for the inverse objective, whose
+    residuals carry the measured poses' noise (:mod:`iwr_calib.calibrate.inverse_covariance`)."""
+    if kind != "inverse" or out.covariance is None:
+        return out.covariance
+    from iwr_calib.calibrate.inverse_covariance import inverse_covariance
+
+    return inverse_covariance(out.used, theta, out.idx, noise, out.stats["reduced_chi2"], prior_std)
+
+
+def tangent_covariance(em: EM.ErrorModel, theta: np.ndarray, out, extra: tuple = (),
+                       covariance: np.ndarray | None = None) -> dict | None:
+    """The fit's covariance carried to the ``full`` tangent at the calibrated geometry (right twists of
+    its placements, offsets and points: :func:`~iwr_calib.calibrate.errormodels.full_parameters`, then
+    the targets'), followed by ``extra`` parameters (compliances, stations) as they are: a
+    :func:`~iwr_calib.calibrate.uncertainty.covariance_record` that predictions need only the
+    calibrated geometry to use.  ``out``: the engine's :class:`~iwr_calib.calibrate.engine.FitOutcome`
+    (``covariance`` replaces its covariance)."""
+    from iwr_calib.calibrate.uncertainty import covariance_record
+
+    C = out.covariance if covariance is None else covariance
+    if C is None:
+        return None
+    n = em.n
+    T = em.tangent_jacobian(np.asarray(theta, dtype=float)[:n])                       # (n_tan, n)
+    names = [p.name for p in EM.FULL] + [p.name for p in EM.target_parameters(em.geometry(theta[:n]))]
+    names += [p.name for p in extra]
+    M = np.zeros((len(names), len(out.idx)))
+    for j, i in enumerate(out.idx):
+        if i < n:
+            M[:T.shape[0], j] = T[:, i]
+        else:
+            M[T.shape[0] + (i - n), j] = 1.0
+    return covariance_record(names, M @ C @ M.T, out.stats["reduced_chi2"], "full tangent at the calibrated geometry")
 
 
 def target_fit_statistics(obj: Objective, phys: np.ndarray) -> dict:

@@ -117,7 +117,7 @@ def calibrate_forward(robot, data: Dataset, *, model: str = "full", noise: Noise
     ``s`` (loaded data) and the stations' twists (several stations); ``stiffness`` holds ``s``,
     ``stations`` the stations' frames."""
     from iwr_calib.calibrate.identify import (Calibration, closable_subset, idle_joint_notes, registered_error_model,
-                                              target_fit_statistics, target_prior_and_fixed)
+                                              tangent_covariance, target_fit_statistics, target_prior_and_fixed)
 
     t_start = time.perf_counter()
     n_given = data.n
@@ -184,7 +184,8 @@ def calibrate_forward(robot, data: Dataset, *, model: str = "full", noise: Noise
                        provenance={"source": data.source, "sha256": data.sha256},
                        targets=data.targets.targets if data.targets is not None else (),
                        stiffness=theta[n_g:n_g + 10].copy() if loaded else None,
-                       stations=None if layout is None else stations_record(problem.model, theta, out.std, n_g + n_s))
+                       stations=None if layout is None else stations_record(problem.model, theta, out.std, n_g + n_s),
+                       covariance=tangent_covariance(em, theta, out, tuple(params[n_g:])))
 
 
 def stations_record(model: Any, theta: np.ndarray, std: np.ndarray, start: int) -> dict:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from iwr_calib.cli.common import MODELS, add_common, count
-from iwr_calib.measure.dataset import NOISE_HELP
+from iwr_calib.measure.dataset import NOISE_HELP_TRACKER
 
 
 def add(sub) -> None:
@@ -27,7 +27,7 @@ def add(sub) -> None:
                    help="data under load (columns fx,fy,fz,mx,my,mz): which joint stiffnesses are identified with the "
                         "geometry (the others held at nominal; serial robots: all or none)")
     s.add_argument("--objective", choices=("auto", "inverse", "forward"), default="auto")
-    s.add_argument("--noise", default="laser-tracker", help="stated measurement uncertainty: " + NOISE_HELP)
+    s.add_argument("--noise", default="laser-tracker", help="stated measurement uncertainty: " + NOISE_HELP_TRACKER)
     s.add_argument("--loss", choices=("linear", "soft_l1", "huber", "cauchy"), default="linear")
     s.add_argument("--keep-outliers", action="store_true", help="do not reject outlying poses (only flag them)")
     s.add_argument("--de-preset", choices=("default", "thesis"), default="default")
@@ -51,7 +51,7 @@ def run(args) -> int:
     if args.method == "mcmc":
         require("bayes", "--method mcmc")
     family = resolve(args.robot)
-    noise = parse_noise(args.noise, allow_none=False)
+    noise = parse_noise(args.noise, allow_none=False, tracker=True)
     assert noise is not None   # allow_none=False
     command = " ".join(["iwr-calib"] + list(getattr(args, "argv", sys.argv[1:])))
     with progress_bar("differential evolution", enabled=not (args.no_progress or args.quiet)) as de_bar, \

@@ -25,7 +25,7 @@ def run(args) -> int:
     from iwr_calib.jobs.identifiability import identifiability_file
     from iwr_calib.measure.dataset import parse_noise
 
-    noise = parse_noise(args.noise, allow_none=False)
+    noise = parse_noise(args.noise, allow_none=False, tracker=True)
     assert noise is not None   # allow_none=False
     ident, d = identifiability_file(args.data, robot=args.robot, units=args.units, model=args.model,
                                     objective=args.objective, noise=noise,

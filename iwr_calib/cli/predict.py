@@ -11,6 +11,9 @@ def add(sub) -> None:
     s.add_argument("input")
     s.add_argument("--out", required=True)
     s.add_argument("--calibration")
+    s.add_argument("--uncertainty", action="store_true",
+                   help="add each prediction's covariance from the calibration's (cov_xx..cov_zz of the tool, m^2; "
+                        "_k per target; covr_.. of the rotation, rad^2)")
     s.add_argument("--station", metavar="S", help="poses in the frame of tracker station S of a multi-station "
                    "calibration (default: in M)")
     s.add_argument("--joints", action="store_true",
@@ -25,6 +28,7 @@ def run(args) -> int:
 
     pred = predict_file(args.input, out_path(args.out), calibration=args.calibration, robot=args.robot,
                         units=args.units, force=args.force, joints=args.joints, tip=args.tip,
-                        family=resolve(args.robot, args.calibration), station=args.station)
+                        family=resolve(args.robot, args.calibration), station=args.station,
+                        uncertainty=args.uncertainty)
     print(f"predicted {pred.n - pred.n_failed} of {pred.n} tool poses (SI: m, quaternion xyzw) -> {pred.path}")
     return 3 if pred.n_failed else 0

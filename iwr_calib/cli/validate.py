@@ -27,7 +27,7 @@ def run(args) -> int:
     res = validate_file(args.data, args.calibration, robot=args.robot, units=args.units, tip=args.tip, family=family,
                         station=args.station)
     if args.json:
-        print(json.dumps({k: res[k] for k in ("before", "after", "unclosed_rows")}, indent=1))
+        print(json.dumps({k: res[k] for k in ("before", "after", "unclosed_rows", "coverage")}, indent=1))
     else:
         print(f"validation on {res['n_poses']} poses of {args.data} (before: nominal '{res['robot']}' with the "
               "base registered)")
@@ -35,4 +35,9 @@ def run(args) -> int:
         per = (res["after"] or res["before"]).get("targets")
         if per:
             print(format_targets(res))
+        cov = res.get("coverage")
+        if cov and cov["n"]:
+            print(f"predicted uncertainty: {100 * cov['inside_95']:.1f} % of {cov['n']} held-out errors inside the 95 % "
+                  f"ellipsoid (mean squared Mahalanobis distance {cov['mean_mahalanobis2']:.2f}; 3 when right), "
+                  "measurement noise included")
     return 0

@@ -198,6 +198,17 @@ class RobotFamily(Protocol):
         """``predict``'s output columns and values (each family's contract)."""
         ...
 
+    def prediction_covariances(self, rob: Any, cal: Any, readings: np.ndarray,
+                               wrench: np.ndarray | None = None) -> dict:
+        """Covariances of predicted poses from the calibration's parameter covariance: ``tool_position
+        (N, 3, 3)`` (m^2, in M), ``tool_rotation`` (rad^2, in the tool frame; None without measured
+        orientations), ``target_position (N, K, 3, 3)``, ``target_rotation``."""
+        ...
+
+    def station_frames(self, cal: Any) -> dict | None:
+        """A multi-station calibration's stations: label -> ``T_M_station``; None otherwise."""
+        ...
+
     def export(self, rob: Any, cal: Any, out_dir, *, name: str | None = None, force: bool = False,
                targets=None) -> list[Path]:
         """Model files of the calibrated (or, ``cal`` None, nominal) robot; the paths written."""

@@ -160,6 +160,14 @@ class IWRFamily:
 
         return predict(rob, cal, readings, wrench)
 
+    def prediction_covariances(self, rob, cal, readings, wrench=None) -> dict:
+        from iwr_calib.iwr.prediction import prediction_covariances
+
+        return prediction_covariances(rob, cal, readings, wrench)
+
+    def station_frames(self, cal) -> dict | None:
+        return None if cal is None else cal.station_frames
+
     def prediction_columns(self, rob, cal, readings, pred):
         from iwr_calib.iwr.prediction import prediction_columns
 

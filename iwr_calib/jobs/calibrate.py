@@ -16,7 +16,7 @@ from typing import Any
 
 from iwr_calib.family.protocol import CalibrateOptions
 from iwr_calib.jobs.common import about, family_of, idle_readings, input_files, noise_mismatch
-from iwr_calib.measure.dataset import LASER_TRACKER, Noise
+from iwr_calib.measure.dataset import LASER_TRACKER, AnyNoise
 from iwr_calib.messages import warn, warn_rows
 
 UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
@@ -48,7 +48,7 @@ class CalibrationRun:
 
 
 def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units: str = "si", model: str | None = None,
-                   method: str = "lm", objective: str = "auto", noise: Noise = LASER_TRACKER, loss: str = "linear",
+                   method: str = "lm", objective: str = "auto", noise: AnyNoise = LASER_TRACKER, loss: str = "linear",
                    keep_outliers: bool = False, de_preset: str = "default", generations: int | None = None,
                    workers=1, samples: int = 200_000, chains: int = 4, seed: int = 0, force: bool = False,
                    progress=None, mcmc_progress=None, provenance: dict | None = None,

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from iwr_calib.jobs.common import about, family_of, idle_readings
-from iwr_calib.measure.dataset import LASER_TRACKER, Noise
+from iwr_calib.measure.dataset import LASER_TRACKER, AnyNoise
 
 
 def identifiability_file(data_path: str, *, robot: str | None = None, units: str = "si", model: str | None = None,
-                         objective: str = "auto", noise: Noise = LASER_TRACKER, targets: str | None = None,
+                         objective: str = "auto", noise: AnyNoise = LASER_TRACKER, targets: str | None = None,
                          tip: str | None = None, family=None):
     """Identifiability of measured data: ``(Identifiability, summary dict)``.
 

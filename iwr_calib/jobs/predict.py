@@ -10,6 +10,13 @@ The output's columns are each family's contract (SI; quaternions xyzw):
 
 Rows whose kinematics cannot be evaluated (the IWR's loops not closed) keep empty pose cells and
 are named in a warning; the command then exits with status 3.
+
+With ``uncertainty`` the covariance of each prediction follows (:mod:`iwr_calib.calibrate.uncertainty`,
+from the calibration's parameter covariance): the tool's position ``cov_xx, cov_xy, cov_xz, cov_yy,
+cov_yz, cov_zz`` (m^2, in M or the ``--station`` frame), each target k's ``cov_xx_k ...``, and for
+calibrations that measured orientations the rotation's ``covr_xx ... covr_zz`` (rad^2, a rotation
+vector in the predicted frame; ``covr_.._k`` per frame target).  A station's own frame
+uncertainty is not included.
 """
 
 from __future__ import annotations
@@ -21,11 +28,13 @@ from typing import Any, cast
 import numpy as np
 
 from iwr_calib.errors import UserError
-from iwr_calib.family.protocol import supports
-from iwr_calib.family.protocol import Prediction
+from iwr_calib.family.protocol import Prediction, supports
 from iwr_calib.jobs.common import family_of, input_files, load_calibration, station_frame
-from iwr_calib.model import se3
 from iwr_calib.messages import warn_rows
+from iwr_calib.model import se3
+
+#: Upper-triangle entries of a 3x3 covariance, in the column order of ``--uncertainty``.
+COV_ENTRIES = (("xx", 0, 0), ("xy", 0, 1), ("xz", 0, 2), ("yy", 1, 1), ("yz", 1, 2), ("zz", 2, 2))
 
 
 @dataclass
@@ -66,13 +75,15 @@ class PredictionRun:
 
 def predict_file(input_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
                  units: str = "si", force: bool = False, joints: bool = False, tip: str | None = None,
-                 family=None, station: str | None = None) -> PredictionRun:
+                 family=None, station: str | None = None, uncertainty: bool = False) -> PredictionRun:
     """Predict the poses of the readings in ``input_path`` (nominal robot, or a calibration); in M, or in
     the frame of tracker station ``station`` of a multi-station calibration."""
     from iwr_calib.files import check_output_path
     from iwr_calib.measure.csv_table import write_table
 
     fam = family_of(family, robot, calibration)
+    if uncertainty and calibration is None:
+        raise UserError("--uncertainty: needs --calibration (the nominal robot has no parameter covariance)")
     if joints and not supports(fam, "joint_columns"):
         raise UserError(f"--joints: the {fam.name} family has no passive joints to add (the IWR's 25-DOF model has)")
     cal = load_calibration(fam, calibration)
@@ -89,6 +100,11 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     bad = ~pred.converged
     warn_rows(input_path, rd.rows[bad], f"{fam.unevaluated}; pose written as empty cells")
     columns, values = fam.prediction_columns(rob, cal, rd.readings, pred)
+    if uncertainty:
+        ucols, uvals = uncertainty_columns(fam.prediction_covariances(rob, cal, rd.readings, rd.wrench),
+                                           pred.target_names, frame)
+        uvals[bad] = np.nan
+        columns, values = columns + ucols, np.concatenate([values, uvals], axis=1)
     if rd.wrench is not None:               # the loads the poses were predicted under, as given
         from iwr_calib.measure.csv_columns import WRENCH
 
@@ -111,3 +127,26 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     tool[bad] = np.nan
     return PredictionRun(tool=tool, targets=pred.targets, converged=np.asarray(pred.converged), rows=rd.rows,
                          path=Path(path), q=q, joint_names=tuple(names))
+
+
+def uncertainty_columns(cov: dict, target_names, frame: np.ndarray | None) -> tuple[list[str], np.ndarray]:
+    """The ``--uncertainty`` columns (module docstring) of a family's prediction covariances."""
+    R = None if frame is None else frame[:3, :3]
+
+    def entries(S, prefix, suffix):
+        if R is not None and prefix == "cov":          # positions seen from the station: R^T S R
+            S = np.swapaxes(R, 0, 1) @ S @ R
+        return [f"{prefix}_{e}{suffix}" for e, _, _ in COV_ENTRIES], [S[:, i, j] for _, i, j in COV_ENTRIES]
+
+    cols, vals = entries(cov["tool_position"], "cov", "")
+    if cov.get("tool_rotation") is not None:
+        c, v = entries(cov["tool_rotation"], "covr", "")
+        cols, vals = cols + c, vals + v
+    for k, name in enumerate(target_names):
+        num = name[len("target"):] if name.startswith("target") else str(k + 1)
+        c, v = entries(cov["target_position"][:, k], "cov", f"_{num}")
+        cols, vals = cols + c, vals + v
+        if cov.get("target_rotation") is not None:
+            c, v = entries(cov["target_rotation"][:, k], "covr", f"_{num}")
+            cols, vals = cols + c, vals + v
+    return cols, np.column_stack(vals) if vals else np.zeros((len(cov["tool_position"]), 0))

@@ -35,4 +35,34 @@ def validate_file(data_path: str, calibration: str | None = None, *, robot: str 
         data.station = np.full(data.n, str(station), dtype=object).astype(str)
     with about(data_path):
         ba = fam.before_after(rob, cal, data, data_path)
-    return dict(ba, n_poses=data.n, robot=rob.name, family=fam.name)
+        cov = prediction_coverage(fam, rob, cal, data) if cal is not None and cal.data.get("covariance") else None
+    return dict(ba, n_poses=data.n, robot=rob.name, family=fam.name, coverage=cov)
+
+
+def prediction_coverage(fam, rob, cal, data) -> dict | None:
+    """How well the calibration's predicted uncertainty covers the held-out errors: squared Mahalanobis
+    distances of (predicted - measured) positions under the prediction's covariance plus the stated
+    measurement noise's (:mod:`iwr_calib.calibrate.uncertainty`): mean (3 when right) and the share
+    inside the 95 % ellipsoid (0.95), pooled over the tool (or every target) and the rows."""
+    import numpy as np
+
+    from iwr_calib.calibrate.stations import has_stations
+    from iwr_calib.calibrate.uncertainty import coverage, mahalanobis2, measurement_covariance, noise_from_dict
+
+    noise = noise_from_dict(cal.data.get("noise"))
+    if noise is None or has_stations(data):
+        return None
+    pred = fam.predict(rob, cal, data.readings, data.wrench)
+    cov = fam.prediction_covariances(rob, cal, data.readings, data.wrench)
+    if data.targets is not None and pred.targets.shape[1] == len(data.targets.targets):
+        measured, predicted, S = data.targets.position, pred.targets[..., :3, 3], cov["target_position"]
+    elif data.position is not None:
+        measured, predicted, S = np.asarray(data.position)[:, None], pred.tool[:, None, :3, 3], cov["tool_position"][:, None]
+    else:
+        return None
+    ok = pred.converged[:, None] & np.all(np.isfinite(measured), axis=-1)
+    d2 = mahalanobis2((predicted - measured)[ok], (S + measurement_covariance(noise, measured))[ok])
+    out = coverage(d2)
+    rec = cal.data["covariance"]
+    out.update(scaled_by_reduced_chi2=rec.get("scaled_by_reduced_chi2"), measurement_noise_added=True)
+    return out

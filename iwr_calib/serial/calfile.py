@@ -75,7 +75,8 @@ def serial_calibration_dict(cal: SerialCalibration, *, kinds: list[str], numbers
         "unidentifiable": ident.descriptions(),
         "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
         "prior": prior, "fit": cal.fit, "outliers": outliers, "provenance": prov,
-        "stiffness": serial_stiffness_block(cal), "stations": stations_block(cal.stations)})
+        "stiffness": serial_stiffness_block(cal), "stations": stations_block(cal.stations),
+        "covariance": cal.covariance})
 
 
 def serial_stiffness_block(cal) -> dict | None:

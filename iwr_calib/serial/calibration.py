@@ -28,6 +28,7 @@ from iwr_calib.calibrate.registration import kabsch
 from iwr_calib.errors import ConfigError, DataError
 from iwr_calib.calibrate.identify_forward import stations_record
 from iwr_calib.calibrate.target_objective import TargetProblem
+from iwr_calib.calibrate.uncertainty import covariance_record
 from iwr_calib.serial.objective import SerialObjective, SerialPoseModel, analyse_serial
 from iwr_calib.serial.robot import BASE, SerialRobot
 
@@ -65,6 +66,7 @@ class SerialCalibration:
     prior_std: np.ndarray | None = None  # (n_parameters,) prior std (inf = none), None without priors
     record: dict = field(default_factory=dict)   # what CAL.json keeps of the data: targets' columns, rows, prior
     stations: dict | None = None        # several tracker stations: reference, frames T_M_s, std
+    covariance: dict | None = None      # the fit's covariance of the identified parameters (a covariance_record)
 
     def __post_init__(self):
         if self.active is None:
@@ -239,7 +241,9 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
                              position_only=obj.position_only, fit=fit, outliers=outliers, model_name=model,
                              active=active, prior_std=None if prior_std is None else np.asarray(prior_std, dtype=float),
                              stations=None if layout is None else stations_record(obj.model, out.theta, out.std,
-                                                                                  n_before))
+                                                                                  n_before),
+                             covariance=covariance_record([obj.parameters[i].name for i in out.idx], out.covariance,
+                                                          out.stats["reduced_chi2"], "the robot's parameters"))
 
 
 def _residual_statistics(used, phys: np.ndarray) -> dict:

@@ -42,6 +42,8 @@ SERIAL_CALIBRATION_SCHEMA = Record(
         "provenance": Record(optional={"source": String(nullable=True), "sha256": String(nullable=True),
                                        "created": String(nullable=True)}, nullable=True),
         "stations": Record(required={"reference": String(), "frames": Record()}, nullable=True),
+        "covariance": Record(required={"parameters": ListOf(String()), "matrix": ListOf(ListOf(Number()))},
+                             nullable=True),
         "stiffness": Record(required={"s": ListOf(Number())}, optional={"s_std": ListOf(Number(nullable=True)),
                                                                         "joints": ListOf(Record())}, nullable=True),
     },

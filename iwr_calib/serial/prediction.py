@@ -7,6 +7,8 @@ Columns (a contract): the joint readings, the targets (``xk,yk,zk`` and for fram
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from iwr_calib.family.protocol import Prediction, Readings
@@ -60,3 +62,36 @@ def prediction_columns(rob, cal, readings: np.ndarray, pred: Prediction) -> tupl
     cols += target_columns(list(numbers), list(pred.target_kinds)) + TIP_COLUMNS
     vals += [pred.tool[:, :3, 3], se3.matrix_to_quat(pred.tool[:, :3, :3])]
     return cols, np.concatenate(vals, axis=1)
+
+
+def prediction_covariances(rob, cal, readings: np.ndarray, wrench: np.ndarray | None = None) -> dict:
+    """Covariances of the predicted tip and target poses from the calibration's parameter covariance
+    (:mod:`iwr_calib.calibrate.uncertainty`; keys as the IWR's :func:`iwr_calib.iwr.prediction.prediction_covariances`)."""
+    from iwr_calib.calibrate.loads import LoadedPoseModel, has_loads
+    from iwr_calib.calibrate.uncertainty import pose_covariances, read_covariance
+    from iwr_calib.errors import ConfigError
+    from iwr_calib.model import se3
+    from iwr_calib.serial.loads import SerialCompliance
+    from iwr_calib.serial.objective import SerialPoseModel
+
+    record = cal.data.get("covariance")
+    if not record:
+        raise ConfigError(f"{cal.path}: --uncertainty needs the calibration's covariance, which this file does not "
+                          "hold (made by an older release, or the fit's covariance was singular); calibrate again")
+    model: Any = SerialPoseModel(rob, readings, cal.base_registered)
+    theta = np.asarray(cal.theta, dtype=float)
+    if has_loads(wrench):
+        model = LoadedPoseModel(model, np.asarray(wrench, dtype=float), SerialCompliance(rob))
+        theta = np.concatenate([theta, cal.stiffness if cal.stiffness is not None else np.zeros(rob.n_joints)])
+    T, G = model.target_jacobian(theta)
+    C = read_covariance(record, [p.name for p in model.parameters])
+    Sp, Sr = pose_covariances(T, G, C)
+    # the tip: T_tip = T_1 X^-1 with X = P_1 exp(tau_1) its placement; its twists Ad(X) G_1, none from tau_1
+    X = rob.target_placements[0] @ se3.exp6(theta[rob.s_targets[0]])
+    Gt = se3.adjoint(X) @ G[:, 0]
+    Gt[..., rob.s_targets[0]] = 0.0
+    Tt = T[:, 0] @ se3.inv(X)
+    Sp_t, Sr_t = pose_covariances(Tt, Gt, C)
+    rot = not cal.position_only
+    return {"tool_position": Sp_t, "tool_rotation": Sr_t if rot else None, "target_position": Sp,
+            "target_rotation": Sr if rot else None}
