@@ -15,7 +15,14 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from iwr_calib.cli.common import out_path
+    from iwr_calib.errors import ConfigError
+    from iwr_calib.family.registry import resolve
     from iwr_calib.present.show import show_readings
+
+    family = resolve(args.robot)
+    if family.name != "iwr":
+        raise ConfigError(f"show --robot {args.robot}: the view of readings (q1..q4, l1..l6) is the IWR's; a "
+                          f"{family.name} robot is drawn in the 3-D view of 'iwr-calib report'")
 
     shown = show_readings(args.robot, args.readings, out_path(args.out), force=args.force)
     print("\n".join(shown.lines()))

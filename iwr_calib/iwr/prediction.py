@@ -1,7 +1,9 @@
 """The IWR's part of ``predict``: readings files, forward kinematics, the output columns (a contract).
 
 Columns: the readings ``q1..q4,l1..l6``, the tool pose ``x,y,z`` (m, in M) and ``qx,qy,qz,qw``,
-the targets the geometry carries (``xk,yk,zk`` and ``qxk..qwk`` for frames).  With ``--joints``
+the targets the geometry carries (``xk,yk,zk`` and ``qxk..qwk`` for frames); a geometry without
+targets (the instrument saw the tool itself) writes the tool again as target 1 (``x1,y1,z1``, and
+``qx1..qw1`` unless the calibration measured positions only), as the targets contract says.  With ``--joints``
 the 15 passive joints of the 25-DOF tree follow (``leg{i}_u1``, ``leg{i}_u2``, ``leg1_s1..s3``,
 rad), so that every joint of the exported URDF / MJCF has a column of its own name.
 """
@@ -72,6 +74,10 @@ def prediction_columns(rob, cal, readings: np.ndarray, pred: Prediction) -> tupl
     pos[bad] = np.nan
     quat[bad] = np.nan
     tcols, tvals = target_columns(geom, pred.tool, bad)
+    if not geom.n_targets:        # the measured point (or frame) is the tool: it is also target 1 (x1,y1,z1..)
+        frame = cal is None or measured_rotations(cal)
+        tcols = ["x1", "y1", "z1"] + (["qx1", "qy1", "qz1", "qw1"] if frame else [])
+        tvals = np.concatenate([pos, quat], axis=1) if frame else pos
     return READINGS + TOOL_POSE + tcols, np.concatenate([readings, pos, quat, tvals], axis=1)
 
 

@@ -261,8 +261,15 @@ class SerialRobot:
         return B0 @ se3.exp6(theta[self.s_base])
 
     def target_frame_names(self) -> list[str]:
-        """Names of the target frames in :meth:`perturbed_model` (``<tip>_target<k>``)."""
-        return [f"{self.tool_frame}_target{k + 1}" for k in range(self.n_targets)]
+        """Names of the target frames in :meth:`perturbed_model` (``<tip>_target<k>``; a URDF exported by
+        iwr-calib already has frames of those names: then ``<tip>_target<k>_model``)."""
+        out = []
+        for k in range(self.n_targets):
+            name = f"{self.tool_frame}_target{k + 1}"
+            while self.model.existFrame(name):
+                name += "_model"
+            out.append(name)
+        return out
 
     def perturbed_model(self, theta: np.ndarray, base: np.ndarray | None = None) -> pin.Model:
         """Exact perturbed copy of :attr:`model` with the target frames; its world frame is M."""

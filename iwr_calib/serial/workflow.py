@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from iwr_calib.errors import ConfigError, UserError
+from iwr_calib.errors import ConfigError, DataError, UserError
 
 #: ``--model`` values of serial robots (``full`` first: the default).
 MODELS = ("full", "offsets")
@@ -120,6 +120,8 @@ def calibrate_robot(rob, data, opts, *, robot_arg=None, tip=None):
         if prior == "cv":
             raise ConfigError("--prior cv: not available for data under load (fx..mz) or from several stations; give "
                               "none or a scale")
+    if not isinstance(prior, float):       # no explicit prior scale: the data alone must determine the fit
+        check_enough_data(rob, data.q, td.position, R, opts.noise, kw["model"], kw["fixed"])
     prior_std, prior_info = choose_prior(rob, data.q, td.position, R, prior=prior, extra_std=std, seed=opts.seed,
                                          **kw)
     if (loaded or stations) and prior_info is None:
@@ -133,6 +135,26 @@ def calibrate_robot(rob, data, opts, *, robot_arg=None, tip=None):
                   "rows": data.rows, "prior": prior_info, "known": known, "source": data.source,
                   "sha256": data.sha256}
     return cal
+
+
+def check_enough_data(rob, q, p, R, noise, model: str, fixed) -> None:
+    """Refuse data whose residuals cannot determine the parameters they move (a prior chosen by
+    cross-validation cannot make up for them): more measured residuals than the rank of the data's
+    own Jacobian at the registered nominal robot are needed."""
+    from iwr_calib.serial.calibration import model_parameters, register_serial_base
+    from iwr_calib.serial.objective import SerialObjective, analyse_serial
+
+    B = register_serial_base(rob, q, p)
+    obj = SerialObjective(rob, q, noise=noise, base=B, p_targets=p, R_targets=R)
+    active = np.setdiff1d(model_parameters(rob, model), np.asarray(fixed, dtype=int))
+    rank = analyse_serial(obj.jacobian(rob.zero())[:, active], tuple(rob.parameters[i] for i in active)).rank
+    n_obs = int(obj.observed.sum())
+    if n_obs <= rank:
+        per = max(int(round(n_obs / max(obj.n, 1))), 1)
+        need = rank // per + 1
+        raise DataError(f"{obj.n} poses give {n_obs} residuals for the {rank} parameters they determine of "
+                        f"{rob.name!r} ({per} per pose): need at least {need} poses, preferably {3 * need} spread over "
+                        "the joint ranges (or give --prior SCALE for a MAP fit of fewer poses)")
 
 
 def divergence(cal) -> str | None:
