@@ -21,7 +21,7 @@ from iwr_calib.errors import InputError, OutputError
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["check_output_path", "atomic_write_text", "atomic_write_bytes", "file_sha256"]
+__all__ = ["check_output_path", "atomic_write_text", "atomic_write_bytes", "file_sha256", "json_ready", "write_json"]
 
 
 def _same_file(a: str, b: str) -> bool:
@@ -178,6 +178,33 @@ def atomic_write_text(
     """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically; see
     :func:`atomic_write_bytes`."""
     return atomic_write_bytes(path, text.encode("utf-8"), force=force, inputs=inputs)
+
+
+def json_ready(x):
+    """``x`` as plain JSON values: numpy arrays and scalars as lists, floats, ints and bools (nested
+    in dicts, lists and tuples), non-finite floats as None (JSON ``null``)."""
+    import numpy as np
+
+    if isinstance(x, dict):
+        return {k: json_ready(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_ready(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_ready(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not np.isfinite(x) else float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def write_json(path: PathLike, obj, *, force: bool = False, inputs: Iterable[PathLike] = ()) -> Path:
+    """Write ``obj`` (:func:`json_ready`) as indented JSON, atomically, never over an input."""
+    import json
+
+    return atomic_write_text(path, json.dumps(json_ready(obj), indent=1) + "\n", force=force, inputs=inputs)
 
 
 def file_sha256(path: PathLike) -> str:

@@ -27,7 +27,7 @@ from iwr_calib.model.config import ROBOT_FAMILY, validate_config
 from iwr_calib.errors import ConfigError
 from iwr_calib.model.geometry_config import geometry_from_config, geometry_to_config
 from iwr_calib.model.geometry import Geometry
-from iwr_calib.files import atomic_write_text
+from iwr_calib.files import atomic_write_text, json_ready
 
 FORMAT = "iwr-calib/calibration"
 VERSION = 1
@@ -37,20 +37,8 @@ def _pose_dict(T: np.ndarray) -> dict:
     return {"xyz": [float(x) for x in T[:3, 3]], "quat": [float(x) for x in se3.matrix_to_quat(T[:3, :3])]}
 
 
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return None if not np.isfinite(x) else float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    return x
+#: numpy values as plain JSON, non-finite floats as null (the one rule of every JSON output).
+_clean = json_ready
 
 
 def versions() -> dict:

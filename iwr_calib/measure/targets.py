@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from iwr_calib.errors import ConfigError
+from iwr_calib.measure.observation import Sigmas, observe_targets
 from iwr_calib.model import se3
 
 KINDS = ("point", "frame")
@@ -173,20 +174,11 @@ def observe(T_M_T: np.ndarray, targets: tuple[Target, ...], placements: np.ndarr
             sigma_p: float = 0.0, sigma_r: float = 0.0, missing: float = 0.0,
             rng: np.random.Generator | None = None) -> TargetData:
     """Simulated target readings of tool poses ``T_M_T (N, 4, 4)``: Gaussian noise (m, rad) and a
-    fraction ``missing`` of unseen readings (every row keeps at least one target)."""
+    fraction ``missing`` of unseen readings (every row keeps at least one target), as
+    :func:`iwr_calib.measure.observation.observe_targets` (its order of random draws)."""
     rng = rng or np.random.default_rng(0)
     P = np.array([t.placement for t in targets]) if placements is None else np.asarray(placements)
-    N, K = len(T_M_T), len(targets)
-    pos = np.full((N, K, 3), np.nan)
-    rot = np.full((N, K, 3, 3), np.nan)
-    for k, t in enumerate(targets):
-        Tk = T_M_T @ P[k]
-        pos[:, k] = Tk[:, :3, 3] + sigma_p * rng.standard_normal((N, 3))
-        if t.kind == "frame":
-            rot[:, k] = Tk[:, :3, :3] @ se3.exp3(sigma_r * rng.standard_normal((N, 3)))
-    if missing > 0:
-        hide = rng.random((N, K)) < missing
-        hide[np.arange(N), rng.integers(0, K, N)] = False
-        pos[hide] = np.nan
-        rot[hide] = np.nan
+    T = np.asarray(T_M_T, dtype=float)[:, None] @ P.reshape(-1, 4, 4)[None]
+    noise = Sigmas(position=sigma_p, rotation=sigma_r) if sigma_p or sigma_r else None
+    pos, rot = observe_targets(T, [t.kind for t in targets], noise, missing, rng)
     return TargetData(tuple(targets), pos, rot)
