@@ -77,7 +77,7 @@ def main() -> int:
     from run import parallel_capacity  # benchmarks/run.py: cores two busy processes get right now
 
     from iwr_calib.calibrate.objectives import LASER_TRACKER
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
     from iwr_calib.model.robot import load_robot
 
     res: dict = {"workers": a.workers, "cpus": os.cpu_count(), "load_before": os.getloadavg()[0],

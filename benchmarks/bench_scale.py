@@ -22,7 +22,7 @@ CHILD = r"""
 import json, resource, sys, time
 from iwr_calib.calibrate import identify as I
 from iwr_calib.calibrate.validate import before_after
-from iwr_calib.measure import simulate as S
+from iwr_calib.iwr import simulation as S
 from iwr_calib.model.robot import load_robot
 n = int(sys.argv[1])
 robot = load_robot("iwr")

@@ -28,7 +28,7 @@ OUT = ROOT / "benchmarks" / "de_thesis_preset.json"
 from iwr_calib import load_robot  # noqa: E402
 from iwr_calib.calibrate.de import DEOptions  # noqa: E402
 from iwr_calib.calibrate.identify import calibrate  # noqa: E402
-from iwr_calib.measure.simulate import simulate  # noqa: E402
+from iwr_calib.iwr.simulation import simulate  # noqa: E402
 
 #: Generations at which SS is reported (and the last one).
 MARKS = (1, 100, 1000)

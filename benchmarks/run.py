@@ -149,7 +149,7 @@ def de_problem(model: str, n: int, noisy: bool, seed: int = 0) -> DEProblem:
     from iwr_calib.calibrate import errormodels as EM
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.calibrate.objectives import LASER_TRACKER, Objective
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     p = DEProblem(key=f"{model}_{n}_{'noisy' if noisy else 'free'}", model=model, n=n, noisy=noisy, seed=seed)
     rb = robot(p.config)
@@ -334,7 +334,7 @@ def row_ik_batch(quick):
 
 def _objective_row(kind, quick):
     from iwr_calib.calibrate.objectives import Objective
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     rb = robot("iwr")
     ex = simulate(rb, model="full", errors="random", n_identification=100, n_validation=1, seed=0)
@@ -356,7 +356,7 @@ def row_obj_forward(quick):
 
 def _lm(model, n, config, repeats, errors):
     from iwr_calib.calibrate.identify import calibrate
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     rb = robot(config)
     ex = simulate(rb, model=model, errors=errors, n_identification=n, n_validation=1, seed=0)
@@ -584,7 +584,7 @@ def row_mcmc(quick):
     import inspect
 
     from iwr_calib.calibrate.identify import calibrate
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     rb = robot("thesis_dh")
     ex = simulate(rb, model="dh36", errors="thesis", n_identification=100, n_validation=1, seed=0)

@@ -1,8 +1,8 @@
-"""Old flat module names (``iwr_calib.kinematics``, ``iwr_calib.robot``, ...) keep working.
+"""Old module names (``iwr_calib.kinematics``, ``iwr_calib.robot``, ``iwr_calib.measure.simulate``, ...) keep working.
 
-Release 0.1 had one flat package; its module names are a contract for users' scripts.  A meta
-path finder maps each old name to the module in its new room, as the *same* module object
-(monkeypatching either name patches both).
+Release 0.1 had one flat package; its module names are a contract for users' scripts, as are the
+moved modules of later releases.  A meta path finder maps each old name to the module in its new
+room, as the *same* module object (monkeypatching either name patches both).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ MOVED = {
     "config": "model.config", "robot": "model.robot", "geometry": "model.geometry",
     "kinematics": "model.kinematics", "closure": "model.closure", "fastkin": "model.fastkin",
     "workspace": "model.workspace", "se3": "model.se3",
-    "io": "measure.csvio", "wires": "measure.wires", "simulate": "measure.simulate",
+    "io": "measure.csvio", "wires": "measure.wires", "simulate": "iwr.simulation",
     "objectives": "calibrate.objectives", "errormodels": "calibrate.errormodels",
     "parameters": "calibrate.parameters", "registration": "calibrate.registration",
     "identifiability": "calibrate.identifiability", "identify": "calibrate.identify",
@@ -27,6 +27,8 @@ MOVED = {
     "mcmc_plots": "present.mcmc_plots",
     "export": "deploy.export", "compensate": "deploy.compensate",
     "solidworks": "thesis.solidworks", "demo": "thesis.demo",
+    # release-0.2 names (the IWR's simulation left measure/: it needs the error models of calibrate/)
+    "measure.simulate": "iwr.simulation",
 }
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from iwr_calib.bayes import pipeline as B
 from iwr_calib.calibrate import identify as I
-from iwr_calib.measure import simulate as S
+from iwr_calib.iwr import simulation as S
 from iwr_calib.calibrate.objectives import Noise
 from iwr_calib.model.robot import load_robot
 

@@ -209,7 +209,7 @@ def test_samples_must_exceed_chains() -> None:
 @pytest.fixture(scope="module")
 def dh36():
     from iwr_calib.calibrate import identify as I
-    from iwr_calib.measure import simulate as S
+    from iwr_calib.iwr import simulation as S
     from iwr_calib.measure.dataset import Noise
     from iwr_calib.model.robot import load_robot
 
@@ -269,7 +269,7 @@ def test_converged_run_has_no_warnings() -> None:
 
 @pytest.fixture(scope="module")
 def sim_csv(tmp_path_factory, dh36):
-    from iwr_calib.measure import simulate as S
+    from iwr_calib.iwr import simulation as S
 
     robot, data, _ = dh36
     path = tmp_path_factory.mktemp("mcmc_cli") / "id.csv"

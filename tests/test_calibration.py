@@ -12,7 +12,7 @@ from iwr_calib.calibrate import identify as I
 from iwr_calib.model import kinematics as K
 from iwr_calib.calibrate import presets
 from iwr_calib.model import se3
-from iwr_calib.measure import simulate as S
+from iwr_calib.iwr import simulation as S
 from iwr_calib.calibrate import validate as V
 from iwr_calib.calibrate.identifiability import analyse
 from iwr_calib.calibrate.identify import DEOptions

@@ -34,7 +34,7 @@ from iwr_calib.cli.app import main
 from iwr_calib.deploy.carriage import CARRIAGE, MIN_ELEVATION, Criterion, joint_bounds, leg_bounds
 from iwr_calib.deploy.compensate import compensate
 from iwr_calib.deploy.poses import declared_targets, read_poses, tool_pose_of_target
-from iwr_calib.measure import simulate as S
+from iwr_calib.iwr import simulation as S
 from iwr_calib.measure.dataset import LASER_TRACKER
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3

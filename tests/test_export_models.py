@@ -22,7 +22,7 @@ import pytest
 
 import iwr_calib.cli as cli
 from iwr_calib.deploy.export import export_geometry, exported_robot
-from iwr_calib.measure.simulate import simulate, write_dataset
+from iwr_calib.iwr.simulation import simulate, write_dataset
 from iwr_calib.model.config import ROBOTS_DIR, XACRO_PATH
 from iwr_calib.model.jointstate import joint_states
 from iwr_calib.model.robot import load_robot

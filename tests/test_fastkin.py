@@ -6,7 +6,7 @@ import pytest
 from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.model import fastkin
 from iwr_calib.model import kinematics as K
-from iwr_calib.measure import simulate as S
+from iwr_calib.iwr import simulation as S
 from iwr_calib.model.robot import load_robot
 
 

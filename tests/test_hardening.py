@@ -27,7 +27,7 @@ from iwr_calib.errors import ConfigError, InputError, OutputError
 from iwr_calib.files import atomic_write_text, check_output_path
 from iwr_calib.measure import csvio
 from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
-from iwr_calib.measure.simulate import simulate
+from iwr_calib.iwr.simulation import simulate
 from iwr_calib.model import se3
 from iwr_calib.model.robot import load_robot
 from iwr_calib.schema import POSE, ListOf, Number, Record, String, Vector, check
@@ -378,7 +378,7 @@ def test_calibrate_start_up_imports_only_what_it_uses(tmp_path):
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'numba', 'matplotlib')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
-    from iwr_calib.measure import simulate as S
+    from iwr_calib.iwr import simulation as S
     from iwr_calib.model.robot import load_robot
 
     ex = S.simulate(load_robot("iwr"), n_identification=15, n_validation=1, seed=3)

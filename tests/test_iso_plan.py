@@ -16,7 +16,7 @@ from iwr_calib.calibrate import identify as I
 from iwr_calib.calibrate.calfile import save_calibration
 from iwr_calib.cli.app import main
 from iwr_calib.errors import DataError
-from iwr_calib.measure import simulate as S
+from iwr_calib.iwr import simulation as S
 from iwr_calib.measure.dataset import LASER_TRACKER
 from iwr_calib.metrology.iso_job import PLAN_COLUMNS
 from iwr_calib.metrology.iso_plan import Reached, iso_plan, iso_positions

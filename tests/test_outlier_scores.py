@@ -21,7 +21,7 @@ from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.calibrate import identify as I
 from iwr_calib.calibrate.identifiability import analyse
 from iwr_calib.calibrate.objectives import Dataset, Noise, Objective
-from iwr_calib.measure import simulate as S
+from iwr_calib.iwr import simulation as S
 from iwr_calib.model.robot import load_robot
 
 NOISE = Noise(leg=3e-6, position=3e-6, rotation=3e-6)

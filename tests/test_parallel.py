@@ -91,7 +91,7 @@ def test_dask_client_and_its_map(client) -> None:
 def test_de_on_dask_equals_one_process(client) -> None:
     from iwr_calib.calibrate import identify as I
     from iwr_calib.calibrate.de import DEOptions
-    from iwr_calib.measure import simulate as S
+    from iwr_calib.iwr import simulation as S
     from iwr_calib.model.robot import load_robot
 
     dh = load_robot("thesis_dh")
@@ -142,7 +142,7 @@ def test_workers_really_evaluate_the_populations() -> None:
     from iwr_calib.bayes.mcmc import adaptive_metropolis
     from iwr_calib.calibrate import identify as I
     from iwr_calib.calibrate.de import DEOptions
-    from iwr_calib.measure import simulate as S
+    from iwr_calib.iwr import simulation as S
     from iwr_calib.model.robot import load_robot
 
     n = os.cpu_count() or 1

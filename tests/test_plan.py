@@ -12,7 +12,7 @@ from iwr_calib.calibrate.identify import calibrate
 from iwr_calib.cli.app import main
 from iwr_calib.errors import DataError, UserError
 from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
-from iwr_calib.measure.simulate import add_noise, true_errors
+from iwr_calib.iwr.simulation import add_noise, true_errors
 from iwr_calib.model import kinematics as K
 from iwr_calib.model.robot import load_robot
 from iwr_calib.plan import design as D

@@ -11,7 +11,7 @@ import pytest
 from iwr_calib.calibrate.objectives import LASER_TRACKER
 from iwr_calib.cli.app import main
 from iwr_calib.errors import DataError, UserError
-from iwr_calib.measure.simulate import add_noise
+from iwr_calib.measure.observation import add_noise
 from iwr_calib.plan.serial_campaign import plan_serial_poses
 from iwr_calib.plan.serial_problem import parse_serial_region, serial_ranges
 from iwr_calib.serial.calibration import calibrate_serial

@@ -21,7 +21,7 @@ from iwr_calib.measure.csvio import Measurements, read_measurements, write_measu
 from iwr_calib.calibrate.objectives import Dataset
 from iwr_calib.present.report import SECTIONS, write_report
 from iwr_calib.model.robot import load_robot
-from iwr_calib.measure.simulate import simulate
+from iwr_calib.iwr.simulation import simulate
 from iwr_calib.calibrate.validate import before_after, pose_errors
 
 URL = re.compile(r"(?:https?|ftp|wss?):|(?:src|href)\s*=\s*[\"']?//", re.IGNORECASE)

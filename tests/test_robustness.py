@@ -38,7 +38,7 @@ from iwr_calib.calibrate.identify import calibrate
 from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
 from iwr_calib.calibrate.objectives import Dataset
 from iwr_calib.model.robot import load_robot
-from iwr_calib.measure.simulate import simulate
+from iwr_calib.iwr.simulation import simulate
 from iwr_calib.calibrate.validate import before_after
 
 EXE = Path(sys.executable).with_name("iwr-calib")

@@ -112,8 +112,6 @@ def test_simulate_file_layout_offsets_and_bad_options(tmp_path, capsys):
     np.testing.assert_allclose(p, [t["xyz"] for t in truth["identification_true_poses"]], rtol=0, atol=1e-15)
     cases = [
         (["--out", tmp_path / "one.csv"], "already exists"),
-        (["--out", tmp_path / "x.csv", "--validation-poses", "3"], "--validation-poses: only with --out DIRECTORY"),
-        (["--out", tmp_path / "dir", "--truth", tmp_path / "t2.json"], "--truth: only with --out FILE.csv"),
         (["--out", tmp_path / "x.csv", "--errors", "thesis"], "--errors thesis"),
         (["--out", tmp_path / "x.csv", "--model", "dh54"], "--model dh54"),
         (["--out", tmp_path / "x.csv", "--noise", "1e-5,1e-5,1e-5"], "no legs"),
@@ -123,9 +121,7 @@ def test_simulate_file_layout_offsets_and_bad_options(tmp_path, capsys):
         rc, _, err = run(capsys, "simulate", "--robot", "ur10", "--poses", "5", *extra)
         lines = err.strip().splitlines()
         assert rc == 2 and len(lines) == 1 and needle in lines[0], (extra, err)
-    rc, _, err = run(capsys, "simulate", "--out", tmp_path / "iwr", "--truth", tmp_path / "t3.json")
-    assert rc == 2 and "--truth: only for serial robots" in err
-    assert not (tmp_path / "x.csv").exists() and not (tmp_path / "iwr").exists()
+    assert not (tmp_path / "x.csv").exists()      # the layout options of every family: tests/test_simulate.py
 
 
 # ----------------------------------------------------------------------------- validate rows

@@ -3,13 +3,15 @@
 * the truth file's parameters reproduce its true tip poses and true marker positions through the
   independent chain of the serial tests (4x4 products, :class:`test_serial_cli.Chain`), the true
   placements are the YAML's times the truth's target twists;
-* the written readings carry the stated noise and the stated fraction of empty cells;
 * ``calibrate --targets`` on them, ``predict`` on the held-out file: the errors against the true
   marker positions equal those of this noise realisation through the linearised least squares
   computed here (finite-difference Jacobian of the independent chain, minimum-norm solve on the
   seen cells) to 1e-3 sigma, and are of the size of the linearised noise limit
   ``sigma^2 tr(J_va (J_id^T J_id)^+ J_va^T)``;
-* bad input: one line, exit 2.
+* a known frame marker and the default layout.
+
+What every family shares (the stated noise, the unseen fraction, cells all empty or all filled,
+bad options in one line) is tested over both families in tests/test_simulate.py.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from iwr_calib.cli.app import main
 
 pytest.importorskip("example_robot_data")
 
-from test_serial_cli import Chain, _exp, ok, run  # noqa: E402  (the independent forward kinematics, CLI helpers)
+from test_serial_cli import Chain, _exp, ok  # noqa: E402  (the independent forward kinematics, CLI helpers)
 from test_serial_cli import read_csv as rows_of  # noqa: E402
 
 SIGMA = 20e-6
@@ -117,13 +119,11 @@ def test_markers_truth_noise_missing_and_held_out_errors_at_the_noise_limit(sim)
                                rtol=0, atol=1e-12)
     np.testing.assert_allclose([[p["xyz"] for p in row] for row in truth["validation_true_targets"]], true_va,
                                rtol=0, atol=1e-12)
-    # readings: noise of the stated size, 20 % of the cells empty (a row keeps one), groups all or nothing
+    # the seen readings and their noise (their statistics, for every family: tests/test_simulate.py)
     p_id = _cells(ident, pos_cols).reshape(40, 3, 3)
     seen = np.isfinite(p_id).all(axis=2)
-    assert np.array_equal(seen, np.isfinite(p_id).any(axis=2)) and seen.any(axis=1).all()
-    assert 0.12 < 1 - seen.mean() < 0.28 and truth["missing"] == 0.2
+    assert truth["missing"] == 0.2
     res = p_id[seen] - true_id[seen]
-    assert 0.8 * SIGMA < np.sqrt(np.mean(res ** 2)) < 1.2 * SIGMA
     # held-out: predicted markers against the truth, and the linearised noise limit (independent)
     pred = _cells(rows_of(sim / "pred.csv"), pos_cols).reshape(15, 3, 3)
     err2 = np.mean(np.sum((pred - true_va) ** 2, axis=2))
@@ -176,24 +176,3 @@ def test_frame_markers_without_noise_and_the_default_layout_unchanged(tmp_path, 
     # without --targets: the tip frame as before
     ok(capsys, "simulate", "--robot", "ur10", "--poses", 3, "--out", tmp_path / "d.csv")
     assert list(rows_of(tmp_path / "d.csv")[0])[6:] == ["x1", "y1", "z1", "qx1", "qy1", "qz1", "qw1"]
-
-
-def test_bad_targets_options_one_line(tmp_path, capsys):
-    (tmp_path / "t.yaml").write_text(YAML)
-    y = tmp_path / "t.yaml"
-    cases = [
-        (["--robot", "ur5", "--targets", y, "--missing", "0.95"], "--missing 0.95"),
-        (["--robot", "ur5", "--targets", y, "--missing", "-0.1"], "--missing -0.1"),
-        (["--robot", "ur5", "--targets", y, "--missing", "nan"], "--missing nan"),
-        (["--robot", "ur5", "--targets", y, "--missing", "lots"], "--missing"),
-        (["--robot", "ur5", "--missing", "0.2"], "--missing: only with --targets"),
-        (["--robot", "ur5", "--targets", y, "--position-only"], "--position-only"),
-        (["--robot", "ur5", "--targets", tmp_path / "none.yaml"], "cannot read the targets file"),
-        (["--targets", y], "--targets: only for serial robots"),
-        (["--missing", "0.1"], "--missing: only for serial robots"),
-    ]
-    for extra, needle in cases:
-        rc, _, err = run(capsys, "simulate", "--poses", "5", "--out", tmp_path / "x", *extra)
-        lines = err.strip().splitlines()
-        assert rc == 2 and len(lines) == 1 and needle in lines[0], (extra, err)
-    assert not (tmp_path / "x").exists()

@@ -103,7 +103,7 @@ def test_de_thesis_preset_strategy_and_stop_rule():
     """rand-to-best/1 of Storn's code is x + F(best - x) + F(r1 - r2): scipy's currenttobest1bin; SS < 1e-23 mm^2."""
     from iwr_calib.calibrate.de import THESIS_STOP_SS, DEOptions
     from iwr_calib.calibrate.identify import calibrate
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
     from iwr_calib.model.robot import load_robot
 
     o = DEOptions.thesis()

@@ -198,9 +198,76 @@ class RobotFamily(Protocol):
         """Model files of the calibrated (or, ``cal`` None, nominal) robot; the paths written."""
         ...
 
+    # ---- simulate
+    def simulation_model(self, rob: Any, opts: SimulateOptions) -> str:
+        """The error model whose parameters carry the true errors of ``simulate`` (``opts.model``, else
+        the family's default for ``opts.errors``); refuses options the family has not (one line)."""
+        ...
+
+    def true_robot(self, rob: Any, opts: SimulateOptions, rng: np.random.Generator) -> TrueRobot:
+        """A secret true robot: the nominal one (carrying ``opts.targets``) with errors of
+        ``opts.errors`` on the parameters of ``opts.model`` (SI), drawn from ``rng``."""
+        ...
+
+    def sample_readings(self, rob: Any, truth: TrueRobot, n: int,
+                        rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
+        """``n`` random readings ``(n, n_readings)`` (SI) inside the true robot's workspace and limits,
+        and the true unloaded tool (tip) poses ``(n, 4, 4)`` in M they give when the sampling knows
+        them (the IWR samples poses and solves for the legs), else None (:meth:`true_poses` computes them)."""
+        ...
+
+    def true_poses(self, rob: Any, truth: TrueRobot, readings: np.ndarray, *, tool: np.ndarray | None = None,
+                   wrench: np.ndarray | None = None) -> Prediction:
+        """The true tool (tip) and target poses in M of ``readings (N, n_readings)``.  ``tool``: the
+        unloaded tool poses when already known (:meth:`sample_readings`); ``wrench (N, 6)``: the load
+        on the tool frame (``fx,fy,fz`` N, ``mx,my,mz`` N m, in T; issue 25): the loaded poses."""
+        ...
+
+    def add_reading_noise(self, rob: Any, readings: np.ndarray, sigma: float,
+                          rng: np.random.Generator) -> np.ndarray:
+        """Readings with Gaussian noise ``sigma`` on the family's sensor readings (the IWR: the legs, m);
+        a family without such readings refuses ``opts.reading_noise`` in :meth:`simulation_model`."""
+        ...
+
+    def truth_block(self, rob: Any, truth: TrueRobot) -> dict:
+        """The family's keys of ``truth.json`` (``robot``, ``parameters`` with the true ``value`` in SI,
+        the true robot's description)."""
+        ...
+
 
 def supports(family: object, capability: str) -> bool:
     """Whether a family offers an optional capability (a method of that name, e.g. ``joint_columns``)."""
     return callable(getattr(family, capability, None))
 
 
+
+
+# ---- simulate
+@dataclass
+class SimulateOptions:
+    """The options of ``iwr-calib simulate`` a family may use (it refuses the ones it has not)."""
+
+    model: str | None = None          # None: the family's default for ``errors``
+    errors: str = "random"            # thesis | random | none
+    reading_noise: float = 0.0        # sigma (m) of the sensor readings (the IWR's legs); 0: exact readings
+    targets: tuple = ()               # measured targets (measure.targets.Target); (): the tool/tip frame
+    position_only: bool = False       # the tool/tip frame's position only
+
+
+@dataclass
+class TrueRobot:
+    """A simulated robot's secret truth, from :meth:`RobotFamily.true_robot`.
+
+    ``targets`` are the measured targets with their nominal placements in the tool (tip) frame,
+    ``true_placements (K, 4, 4)`` the truth's; no targets: the tool frame itself is measured (plain
+    ``x,y,z[,qx..qw]`` columns).  ``detail`` is the family's own (the IWR: its error model and true
+    geometry; serial robots: the true Pinocchio model and base), passed back to it untouched.
+    """
+
+    robot: Any                        # the family's robot carrying the measured targets (nominal)
+    model: str                        # the error model whose parameters carry the errors
+    theta: np.ndarray                 # the true parameter values (SI)
+    parameters: tuple                 # their identities (calibrate.parameters.Parameter)
+    targets: tuple = ()
+    true_placements: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
+    detail: Any = None

@@ -184,5 +184,37 @@ class IWRFamily:
 
         return load_calibration(path)
 
+    # ---- simulate
+    def simulation_model(self, rob, opts) -> str:
+        from iwr_calib.iwr.simulation import simulation_model
+
+        return simulation_model(rob, opts)
+
+    def true_robot(self, rob, opts, rng):
+        from iwr_calib.iwr.simulation import true_robot
+
+        return true_robot(rob, opts, rng)
+
+    def sample_readings(self, rob, truth, n: int, rng):
+        from iwr_calib.iwr.simulation import sample_readings
+
+        return sample_readings(rob, truth, n, rng)
+
+    def true_poses(self, rob, truth, readings, *, tool=None, wrench=None):
+        from iwr_calib.iwr.simulation import true_poses
+
+        return true_poses(rob, truth, readings, tool=tool, wrench=wrench)
+
+    def add_reading_noise(self, rob, readings, sigma: float, rng):
+        """Gaussian noise ``sigma`` (m) on the leg readings ``l1..l6``."""
+        from iwr_calib.iwr.simulation import add_leg_noise
+
+        return add_leg_noise(readings, sigma, rng)
+
+    def truth_block(self, rob, truth) -> dict:
+        from iwr_calib.iwr.simulation import truth_block
+
+        return truth_block(rob, truth)
+
 
 FAMILY = IWRFamily()

@@ -12,7 +12,7 @@
 
 Noise model: the measured tool poses carry the stated noise (position ``sigma_p`` in M, rotation
 ``sigma_r`` about the tool axes), the leg readings ``leg_noise`` (0 unless stated), as in
-:func:`iwr_calib.measure.simulate.simulate`.  The fit is the weighted least squares of
+:func:`iwr_calib.iwr.simulation.simulate`.  The fit is the weighted least squares of
 :func:`iwr_calib.calibrate.identify.calibrate` (weights 1/stated noise); when its residuals are
 not white (inverse objective: pose noise seen through the leg Jacobian) the covariance is the
 sandwich ``A^-1 (sum F_i^T C_i F_i) A^-1`` and the design uses the whitened blocks

@@ -210,5 +210,35 @@ class SerialFamily:
 
         return load_serial_calibration(path)
 
+    # ---- simulate
+    def simulation_model(self, rob, opts) -> str:
+        from iwr_calib.serial.simulate import simulation_model
+
+        return simulation_model(rob, opts)
+
+    def true_robot(self, rob, opts, rng):
+        from iwr_calib.serial.simulate import true_robot
+
+        return true_robot(rob, opts, rng)
+
+    def sample_readings(self, rob, truth, n: int, rng):
+        from iwr_calib.serial.simulate import sample_readings
+
+        return sample_readings(rob, truth, n, rng)
+
+    def true_poses(self, rob, truth, readings, *, tool=None, wrench=None):
+        from iwr_calib.serial.simulate import true_poses
+
+        return true_poses(rob, truth, readings, tool=tool, wrench=wrench)
+
+    def add_reading_noise(self, rob, readings, sigma: float, rng):
+        """Serial robots have no sensor readings to perturb (refused by :meth:`simulation_model`)."""
+        raise ConfigError("--noise: serial robots have no legs; give SIGMA or SIGMA,SIGMA_ROT (m, rad)")
+
+    def truth_block(self, rob, truth) -> dict:
+        from iwr_calib.serial.simulate import truth_block
+
+        return truth_block(rob, truth)
+
 
 FAMILY = SerialFamily()

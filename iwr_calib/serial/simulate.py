@@ -1,19 +1,35 @@
-"""Simulated experiments on serial robots: random true errors, configurations and tracker noise."""
+"""Simulated experiments on serial robots: random true errors, configurations and tracker noise.
+
+:func:`simulate_serial` is the library's experiment (measured tip poses with noise, and the truth);
+the functions after it are the serial family's part of the shared ``simulate`` job
+(:mod:`iwr_calib.jobs.simulate`): true errors (``random``: uniform within +/-0.5 mm and +/-0.1 deg
+for every parameter of ``--model full`` or ``offsets``; ``none``), the true base ~2 m from the
+tracker (:data:`DEFAULT_TRACKER_BASE`), configurations uniform within the joint limits, the true
+tip and target poses, and the truth's keys.  The measurement noise is the shared one
+(:mod:`iwr_calib.measure.observation`).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
 
-from iwr_calib.calibrate.objectives import LASER_TRACKER, Noise
-from iwr_calib.measure.simulate import add_noise
+from iwr_calib.errors import ConfigError
+from iwr_calib.family.protocol import Prediction, TrueRobot
+from iwr_calib.measure.dataset import LASER_TRACKER, Noise
+from iwr_calib.measure.observation import add_noise, observe_targets, pose_dict
 from iwr_calib.model import se3
-from iwr_calib.serial.calibration import param_unit
+from iwr_calib.serial.calibration import model_parameters, param_unit
 from iwr_calib.serial.robot import SerialRobot
 
+__all__ = ["DEFAULT_TRACKER_BASE", "SerialExperiment", "observe_targets", "random_errors", "simulate_serial"]
+
 DEFAULT_TRACKER_BASE = se3.exp6(np.array([2.0, 0.5, -0.3, 0.05, -0.1, 2.1]))   # T_M_W: tracker ~2 m away
+#: ``--errors`` values of serial robots.
+ERRORS = ("random", "none")
 
 
 @dataclass(eq=False)
@@ -58,7 +74,7 @@ def simulate_serial(robot: SerialRobot, *, n_identification: int = 60, n_validat
 
     The truth is ``robot.perturbed_model(theta_true, base_true)`` (``base_true`` defaults to a
     tracker about 2 m away, rotated ~120 deg); measured poses = true poses with ``noise``
-    (position noise in M, rotation noise about the tool axes, :func:`simulate.add_noise`).
+    (position noise in M, rotation noise about the tool axes, :func:`iwr_calib.measure.observation.add_noise`).
     """
     rng = np.random.default_rng(seed)
     theta = random_errors(robot, rng, translation_error, rotation_error) if theta_true is None else \
@@ -73,26 +89,74 @@ def simulate_serial(robot: SerialRobot, *, n_identification: int = 60, n_validat
                             q_va=q[b], T_va=meas[b], truth_id=T[a], truth_va=T[b], noise=noise)
 
 
-def observe_targets(T: np.ndarray, kinds, noise: Noise | None, missing: float,
-                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Measured targets of true target poses ``T (N, K, 4, 4)`` in M: ``p (N, K, 3)``, ``R (N, K, 3, 3)``.
+# ---------------------------------------------------------------------------- the simulate job's part
+def simulation_model(rob, opts) -> str:
+    """The error model of the truth (``opts.model``, default ``full``); refuses the IWR's errors and
+    leg noise."""
+    if opts.errors not in ERRORS:
+        raise ConfigError(f"--errors {opts.errors}: serial robots have the simulated errors {', '.join(ERRORS)} (the "
+                          "thesis' preset errors are the IWR's)")
+    if opts.reading_noise:
+        raise ConfigError("--noise: serial robots have no legs; give SIGMA or SIGMA,SIGMA_ROT (m, rad)")
+    return opts.model or "full"
 
-    Position noise ``noise.position`` (m, per coordinate in M); frames (``kinds[k] == "frame"``)
-    get rotation noise ``noise.rotation`` (rad, about the target's axes), points NaN rotations.
-    A seeded fraction ``missing`` of the readings is NaN (not seen); a row that would see none keeps
-    one (chosen at random), so slightly fewer than ``missing`` are unseen for few targets.
-    """
-    N, K = T.shape[:2]
-    sp, sr = (0.0, 0.0) if noise is None else (noise.position, noise.rotation)
-    p = T[:, :, :3, 3] + sp * rng.standard_normal((N, K, 3))
-    R = np.full((N, K, 3, 3), np.nan)
-    for k, kind in enumerate(kinds):
-        if kind == "frame":
-            R[:, k] = T[:, k, :3, :3] @ se3.exp3(sr * rng.standard_normal((N, 3)))
-    if missing > 0:
-        hide = rng.random((N, K)) < missing
-        none_seen = np.flatnonzero(hide.all(axis=1))
-        hide[none_seen, rng.integers(0, K, len(none_seen))] = False
-        p[hide] = np.nan
-        R[hide] = np.nan
-    return p, R
+
+def _robot_with_targets(rob: SerialRobot, targets) -> SerialRobot:
+    """``rob`` carrying the declared targets (nominal placements in the tip frame)."""
+    if not targets:
+        return rob
+    from iwr_calib.serial.load import load_serial
+
+    P = np.array([t.placement for t in targets])
+    return load_serial(rob.source or rob.name, rob.tool_frame, n_targets=len(P), target_placements=P)
+
+
+def true_robot(rob: SerialRobot, opts, rng: np.random.Generator) -> TrueRobot:
+    """Random errors (:func:`random_errors`, on ``opts.model``'s parameters; none for known targets and
+    the rotations of point targets) and the true base :data:`DEFAULT_TRACKER_BASE`.  Without
+    ``opts.targets`` the tip frame is measured as target 1 (a point with ``opts.position_only``)."""
+    from iwr_calib.measure.targets import default_target
+
+    rt = _robot_with_targets(rob, opts.targets)
+    theta = np.zeros(rt.n_parameters)
+    if opts.errors == "random":
+        active = model_parameters(rt, opts.model)
+        theta[active] = random_errors(rt, rng)[active]
+    for t, sl in zip(opts.targets, rt.s_targets):
+        if t.known:
+            theta[sl] = 0.0                     # a known placement is exact
+        elif t.kind == "point":
+            theta[sl.start + 3:sl.stop] = 0.0   # a point has no orientation
+    measured = tuple(opts.targets) or (default_target(1, "point" if opts.position_only else "frame"),)
+    P = np.array([Pk @ se3.exp6(theta[sl]) for Pk, sl in zip(rt.target_placements, rt.s_targets)])
+    return TrueRobot(robot=rt, model=opts.model, theta=theta, parameters=tuple(rt.parameters), targets=measured,
+                     true_placements=P, detail=SimpleNamespace(base=DEFAULT_TRACKER_BASE,
+                                                               model=rt.perturbed_model(theta, DEFAULT_TRACKER_BASE)))
+
+
+def sample_readings(rob, truth: TrueRobot, n: int, rng: np.random.Generator) -> tuple[np.ndarray, None]:
+    """Joint readings ``(n, n_joints)`` uniform within the limits (:meth:`SerialRobot.random_configurations`);
+    the tip poses are left to :func:`true_poses` (forward kinematics)."""
+    return truth.robot.random_configurations(n, rng, 0.0), None
+
+
+def true_poses(rob, truth: TrueRobot, readings: np.ndarray, *, tool: np.ndarray | None = None,
+               wrench: np.ndarray | None = None) -> Prediction:
+    """The true tip and target poses in M (forward kinematics of the true model)."""
+    if wrench is not None:
+        raise ConfigError("simulate: loaded poses (a wrench per row) are not simulated yet")
+    T = truth.robot.target_poses(readings, model=truth.detail.model, tip=True)
+    return Prediction(tool=T[:, -1], targets=T[:, :-1], converged=np.all(np.isfinite(T), axis=(1, 2, 3)),
+                      target_names=tuple(t.name for t in truth.targets),
+                      target_kinds=tuple(t.kind for t in truth.targets))
+
+
+def truth_block(rob, truth: TrueRobot) -> dict:
+    """Serial robots' keys of ``truth.json``: ``robot`` "serial", ``robot_name``, ``urdf`` {source},
+    ``tip``, ``joints``, ``joint_kinds``, ``base`` (the pose ``B`` the base parameters perturb: true
+    ``T_M_W = B exp(base)``), ``parameters`` (CAL.json's identities, ``unit``, true ``value``, SI)."""
+    rt = truth.robot
+    params = [dict(p.to_dict(), unit=param_unit(rt, p), value=float(v)) for p, v in zip(rt.parameters, truth.theta)]
+    return {"robot": "serial", "robot_name": rt.name, "urdf": {"source": rt.source}, "tip": rt.tool_frame,
+            "joints": rt.joint_names, "joint_kinds": rt.kinds, "base": pose_dict(truth.detail.base),
+            "parameters": params}

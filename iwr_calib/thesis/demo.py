@@ -150,7 +150,7 @@ def run_demo(out_dir="out", seed: int = 0, force: bool = True, quick: bool = Fal
     from iwr_calib.calibrate.objectives import LASER_TRACKER
     from iwr_calib.present.report import REPORT_NAME, VIEW_NAME, write_report
     from iwr_calib.model.robot import load_robot
-    from iwr_calib.measure.simulate import simulate, truth_dict, write_dataset
+    from iwr_calib.iwr.simulation import simulate, truth_dict, write_dataset
     from iwr_calib.calibrate.validate import before_after
 
     t_start = time.perf_counter()

@@ -119,7 +119,7 @@ def pose_effect(robot, model: str, seed: int = 0) -> dict:
     of our reachable poses: RMS linearised std and RMS error of the length/angle parameters (SI)."""
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
-    from iwr_calib.measure.simulate import add_noise, simulate
+    from iwr_calib.iwr.simulation import add_noise, simulate
     from iwr_calib.model import kinematics as K
 
     em, theta, g_true = _truth(robot, model)

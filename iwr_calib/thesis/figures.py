@@ -28,7 +28,7 @@ def figure11(robot, seed: int = 0, generations: int = 120, population: int = 60)
     from iwr_calib.calibrate.de import DEOptions
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.measure.dataset import LASER_TRACKER
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     ex = simulate(robot, model="poe60", errors="thesis", n_identification=100, n_validation=1, noise=None, seed=seed)
     data = ex.identification
@@ -83,7 +83,7 @@ def figure18(seed: int = 0, n_samples: int = 200_000, n_chains: int = 8, n_poses
     from iwr_calib.bayes.posterior import Posterior
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.calibrate.objectives import LASER_TRACKER
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
     from iwr_calib.model.robot import load_robot
 
     robot = load_robot("thesis_dh")

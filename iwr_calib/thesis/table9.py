@@ -64,7 +64,7 @@ def _run(robot, errors: str, seed: int, n_id: int, n_val: int) -> dict:
     from iwr_calib.calibrate.objectives import LASER_TRACKER
     from iwr_calib.calibrate.registration import register_base
     from iwr_calib.calibrate.validate import pose_errors
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     ex = simulate(robot, model="poe60", errors=errors, n_identification=n_id, n_validation=n_val,
                   noise=LASER_TRACKER, seed=seed)
