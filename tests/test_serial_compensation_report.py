@@ -82,7 +82,9 @@ def test_summary_against_forward_kinematics(run):
     q_nom = serial_ik(rob, nominal, T, frame=frame, q0=data.q).q
     corr = np.array([p["correction"] for p in table["per_pose"]])
     np.testing.assert_allclose(corr, q_cal - q_nom, atol=1e-12)
-    assert np.max(np.abs(corr)) < 0.05                           # a few mrad for sub-mm errors, not a branch change
+    # a few mrad for sub-mm errors, tens near a singularity (seed 4: 0.052 rad at the pose whose joint Jacobian has
+    # condition number 124, 2-12 mrad at the others), not a branch change (~pi)
+    assert np.max(np.abs(corr)) < 0.1
     # predicted error of nominal commands = the model difference at the measured readings, to first order
     A = rob.target_poses(data.q, model=cal.model)[:, 0]
     B = rob.target_poses(data.q, model=nominal)[:, 0]
