@@ -57,7 +57,7 @@ def _achieved(robot, pb, em, rng, idx) -> float:
     """Held-out RMS position error after calibrating a random true robot on candidates ``idx`` (tests/test_plan.py)."""
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
-    from iwr_calib.measure.simulate import add_noise, true_errors
+    from iwr_calib.iwr.simulation import add_noise, true_errors
     from iwr_calib.model import kinematics as K
 
     gt = em.geometry(true_errors(em, "random", rng))
@@ -106,7 +106,7 @@ def leg_noise(robot) -> dict:
     """tests/test_plan.py::test_prediction_with_leg_reading_noise, its numbers."""
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
-    from iwr_calib.measure.simulate import add_noise, true_errors
+    from iwr_calib.iwr.simulation import add_noise, true_errors
     from iwr_calib.model import kinematics as K
     from iwr_calib.plan.campaign import plan_poses
 
@@ -134,7 +134,7 @@ def targets(robot, candidates: int, n_random_sets: int) -> dict:
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.measure import targets as TG
     from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
-    from iwr_calib.measure.simulate import true_errors
+    from iwr_calib.iwr.simulation import true_errors
     from iwr_calib.model import kinematics as K
     from iwr_calib.plan.campaign import plan_poses
 

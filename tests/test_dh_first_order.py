@@ -25,7 +25,7 @@ from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.calibrate.presets import thesis_errors, tolerances
 from iwr_calib.errors import DataError
 from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
-from iwr_calib.measure.simulate import add_noise, simulate
+from iwr_calib.iwr.simulation import add_noise, simulate
 from iwr_calib.model import kinematics as K
 from iwr_calib.model.first_order import FirstOrderGeometry, carriage_first_order, delta_basis, dh_matrix
 from iwr_calib.model.robot import load_robot

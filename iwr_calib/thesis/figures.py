@@ -30,7 +30,7 @@ def figure11(robot=None, seed: int = 0, generations: int = 120, population: int 
     from iwr_calib.calibrate.de import DEOptions
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.measure.dataset import LASER_TRACKER
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
     from iwr_calib.model.robot import load_robot
 
     robot = robot or load_robot("thesis_dh")
@@ -85,7 +85,7 @@ def figure18(seed: int = 0, n_samples: int = 200_000, n_chains: int = 8, n_poses
     from iwr_calib.bayes.posterior import Posterior
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.calibrate.objectives import LASER_TRACKER
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
     from iwr_calib.model.robot import load_robot
 
     robot = load_robot("thesis_dh")

@@ -36,7 +36,7 @@ def models(robot):
 
 
 def _poses(robot, n: int, seed: int):
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     ex = simulate(robot, model="dh54", errors="thesis", n_identification=n, n_validation=25, noise=None, seed=seed)
     return ex
@@ -129,7 +129,7 @@ def first_order_side_by_side(robot=None, seed: int = 0, n_poses: int = 100, bloc
     from iwr_calib.calibrate.identify import calibrate
     from iwr_calib.calibrate.presets import thesis_errors, tolerances
     from iwr_calib.measure.dataset import LASER_TRACKER, Dataset
-    from iwr_calib.measure.simulate import add_noise
+    from iwr_calib.iwr.simulation import add_noise
     from iwr_calib.model import kinematics as K
     from iwr_calib.model.robot import load_robot
     from iwr_calib.thesis.demo import limit_blas_threads

@@ -62,7 +62,7 @@ def carriage_identifiable(n_poses: int = 60, seed: int = 0) -> dict:
     from iwr_calib.calibrate import errormodels as EM
     from iwr_calib.calibrate.identifiability import analyse
     from iwr_calib.calibrate.objectives import LASER_TRACKER, Objective
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
     from iwr_calib.model.robot import load_robot
 
     out = {}

@@ -97,7 +97,7 @@ def _publication2(robot, seed: int) -> dict:
     from iwr_calib.calibrate import errormodels as EM
     from iwr_calib.calibrate.objectives import LASER_TRACKER, Objective
     from iwr_calib.calibrate.presets import thesis_errors, tolerances
-    from iwr_calib.measure.simulate import simulate
+    from iwr_calib.iwr.simulation import simulate
 
     p2 = {r["parameter"]: r for r in load_table("publication2_table1")}
     p6 = {r["parameter"]: r for r in load_table("publication6_table1")}
