@@ -30,6 +30,9 @@ def add(sub) -> None:
                                      "xk,yk,zk[,qxk..qwk]) instead of the tool (tip) frame")
     s.add_argument("--missing", type=float, default=None,
                    help="with --targets: fraction of the target readings left empty (not seen), 0 to 0.9 (default 0)")
+    s.add_argument("--loads", metavar="F_MAX,M_MAX",
+                   help="a random wrench per row on the tool (tip) frame, force up to F_MAX N and moment up to M_MAX "
+                        "N m (columns fx..mz), with secret joint stiffnesses (in truth.json)")
     s.add_argument("--seed", type=count(0, "seed"), default=0)
     s.set_defaults(func=run)
 
@@ -43,6 +46,6 @@ def run(args) -> int:
                          n_identification=args.poses, n_validation=args.validation_poses, noise=args.noise,
                          truth=args.truth, targets=args.targets, missing=args.missing,
                          position_only=args.position_only, seed=args.seed, force=args.force,
-                         family=resolve(args.robot))
+                         family=resolve(args.robot), loads=args.loads)
     print("\n".join(sim.lines()))
     return 0

@@ -233,10 +233,19 @@ class RobotFamily(Protocol):
         ...
 
     def true_poses(self, rob: Any, truth: TrueRobot, readings: np.ndarray, *, tool: np.ndarray | None = None,
-                   wrench: np.ndarray | None = None) -> Prediction:
+                   wrench: np.ndarray | None = None, stiffness: np.ndarray | None = None) -> Prediction:
         """The true tool (tip) and target poses in M of ``readings (N, n_readings)``.  ``tool``: the
         unloaded tool poses when already known (:meth:`sample_readings`); ``wrench (N, 6)``: the load
-        on the tool frame (``fx,fy,fz`` N, ``mx,my,mz`` N m, in T; issue 25): the loaded poses."""
+        on the tool frame (``fx,fy,fz`` N, ``mx,my,mz`` N m): the loaded poses of the true joint
+        compliances ``stiffness`` (:meth:`true_stiffness`)."""
+        ...
+
+    def true_stiffness(self, rob: Any, rng: np.random.Generator) -> np.ndarray:
+        """Secret relative compliances ``s`` (one per reading) of a loaded simulation."""
+        ...
+
+    def stiffness_truth(self, rob: Any, s: np.ndarray) -> dict:
+        """truth.json's ``stiffness``: ``s`` and the physical stiffness of each joint."""
         ...
 
     def add_reading_noise(self, rob: Any, readings: np.ndarray, sigma: float,

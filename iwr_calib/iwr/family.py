@@ -208,10 +208,20 @@ class IWRFamily:
 
         return sample_readings(rob, truth, n, rng)
 
-    def true_poses(self, rob, truth, readings, *, tool=None, wrench=None):
+    def true_stiffness(self, rob, rng):
+        from iwr_calib.iwr.simulation import true_stiffness
+
+        return true_stiffness(rob, rng)
+
+    def stiffness_truth(self, rob, s) -> dict:
+        from iwr_calib.iwr.simulation import stiffness_truth
+
+        return stiffness_truth(rob, s)
+
+    def true_poses(self, rob, truth, readings, *, tool=None, wrench=None, stiffness=None):
         from iwr_calib.iwr.simulation import true_poses
 
-        return true_poses(rob, truth, readings, tool=tool, wrench=wrench)
+        return true_poses(rob, truth, readings, tool=tool, wrench=wrench, stiffness=stiffness)
 
     def add_reading_noise(self, rob, readings, sigma: float, rng):
         """Gaussian noise ``sigma`` (m) on the leg readings ``l1..l6``."""

@@ -217,13 +217,17 @@ def sample_readings(rob, truth: TrueRobot, n: int, rng: np.random.Generator) -> 
 
 
 def true_poses(rob, truth: TrueRobot, readings: np.ndarray, *, tool: np.ndarray | None = None,
-               wrench: np.ndarray | None = None) -> Prediction:
-    """The true tool and target poses in M (forward kinematics of the true geometry unless ``tool``)."""
+               wrench: np.ndarray | None = None, stiffness: np.ndarray | None = None) -> Prediction:
+    """The true tool and target poses in M (forward kinematics of the true geometry unless ``tool``);
+    under ``wrench (N, 6)`` the loaded poses of the true stiffness ``stiffness`` (s of q1..q4, l1..l6)."""
     g = truth.detail.geometry
     readings = np.asarray(readings, dtype=float)
     if wrench is not None:
-        raise ConfigError("simulate: loaded poses (a wrench per row) are not simulated yet")
-    T = tool if tool is not None else K.tool_poses(g, readings[:, :4], readings[:, 4:]).T_M_T
+        from iwr_calib.model.elastostatics import loaded_tool_poses
+
+        T = loaded_tool_poses(g, readings[:, :4], readings[:, 4:], wrench, stiffness, rob.stiffness, tool).T_M_T
+    else:
+        T = tool if tool is not None else K.tool_poses(g, readings[:, :4], readings[:, 4:]).T_M_T
     P = truth.true_placements
     return Prediction(tool=T, targets=T[:, None] @ P[None], converged=np.ones(len(T), dtype=bool),
                       target_names=tuple(t.name for t in truth.targets),
@@ -235,3 +239,21 @@ def truth_block(rob, truth: TrueRobot) -> dict:
     (identities and true ``value``, SI), ``true_geometry`` (the true robot as a robot config)."""
     return {"robot": rob.name, "robot_name": rob.name, "parameters": _parameters(truth.parameters, truth.theta),
             "true_geometry": _true_geometry(rob, truth.detail.geometry)}
+
+
+def true_stiffness(rob, rng: np.random.Generator) -> np.ndarray:
+    """Secret relative compliances ``s`` of q1..q4, l1..l6 for a loaded simulation: uniform in
+    [-0.4, 0.6] (stiffnesses from 0.63x to 1.67x the robot's nominal)."""
+    return rng.uniform(-0.4, 0.6, 10)
+
+
+def stiffness_truth(rob, s: np.ndarray) -> dict:
+    """truth.json's ``stiffness``: ``s`` and per joint the true stiffness (lambda_1..4; the legs' B_h)."""
+    from iwr_calib.model.stiffness import STIFFNESS_NAMES, carriage_units, stiffness_from_s
+
+    v = stiffness_from_s(np.asarray(s), rob.stiffness)
+    values = np.concatenate([v.carriage, v.hose_bulk])
+    units = list(carriage_units()) + ["Pa"] * 6
+    return {"s": [float(x) for x in s],
+            "joints": [{"joint": n, "quantity": "stiffness" if j < 4 else "hose_bulk_modulus",
+                        "value": float(values[j]), "unit": units[j]} for j, n in enumerate(STIFFNESS_NAMES)]}

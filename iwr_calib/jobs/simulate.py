@@ -135,13 +135,16 @@ def simulate_files(out: str | Path, *, robot: str | None = None, tip: str | None
                    errors: str = "random", n_identification: int = 50, n_validation: int | None = None,
                    noise: str | None = "laser-tracker", truth: str | None = None, targets: str | None = None,
                    missing: float | None = None, position_only: bool = False, seed: int = 0, force: bool = False,
-                   family=None) -> Simulation:
+                   family=None, loads: str | None = None) -> Simulation:
     """Simulate a robot of any family and write its measurement CSV file(s) and truth (module docstring).
 
     ``noise``: the text of ``--noise`` (:func:`iwr_calib.measure.dataset.parse_noise`: ``laser-tracker``,
     ``none``, ``SIGMA[,SIGMA_ROT[,SIGMA_LEG]]`` in m, rad, m; an explicit SIGMA_LEG also perturbs
     the leg readings); ``targets``: a target YAML whose markers are measured; ``missing``: the
-    fraction of their readings left unseen; ``position_only``: the tool frame's position only.
+    fraction of their readings left unseen; ``position_only``: the tool frame's position only;
+    ``loads``: ``F_MAX,M_MAX`` (N, N m): a wrench per row on the tool (tip) frame, force and moment
+    each in a uniformly random direction with a magnitude uniform in [0, max], and secret joint
+    stiffnesses (:func:`parse_loads`; written as ``fx..mz``, the truth in ``truth.json``'s ``stiffness``).
     Raises :class:`~iwr_calib.errors.UserError` subclasses (one line) before writing anything.
     """
     from iwr_calib.files import check_output_path, write_json
@@ -156,6 +159,7 @@ def simulate_files(out: str | Path, *, robot: str | None = None, tip: str | None
     # SIGMA,SIGMA_ROT,SIGMA_LEG: the third number also perturbs the simulated sensor readings
     reading_noise = sigma.leg if (sigma is not None and noise and noise.count(",") == 2) else 0.0
     fam.check_model(model)
+    load_max = parse_loads(loads)
     missing_fraction = check_missing(missing, targets, position_only)
     declared: tuple = ()
     if targets is not None:
@@ -182,23 +186,33 @@ def simulate_files(out: str | Path, *, robot: str | None = None, tip: str | None
                           "rename the joint(s)")
     n = n_identification + n_va
     readings, tool = fam.sample_readings(rob, true, n, rng)
-    wrench = None   # issue 25 (--loads): a wrench per row (N, 6) in T goes here, and into the files' fx..mz columns
-    pose = fam.true_poses(rob, true, readings, tool=tool, wrench=wrench)
+    wrench = s_true = None
+    if load_max is not None:             # drawn after the readings: unloaded runs keep their draws
+        s_true = fam.true_stiffness(true.robot, rng)
+        wrench = random_wrenches(n, *load_max, rng)
+    pose = fam.true_poses(rob, true, readings, tool=tool, wrench=wrench, stiffness=s_true)
     frames = pose.targets if true.targets else pose.tool[:, None]
     position, rotation = observe_targets(frames, kinds, sigma, missing_fraction, rng)
     measured = fam.add_reading_noise(rob, readings, reading_noise, rng) if reading_noise else readings
 
     sets = [slice(0, n_identification)] + ([slice(n_identification, n)] if n_va else [])
     for path, rows in zip(files, sets):
+        from iwr_calib.measure.csv_columns import WRENCH
+
+        extra = None if wrench is None else {c: wrench[rows, j] for j, c in enumerate(WRENCH)}
         write_measurement_csv(path, fam.reading_names(true.robot), measured[rows], position[rows],
                               None if "frame" not in kinds else rotation[rows], labels, kinds, force=force,
-                              inputs=inputs)
+                              inputs=inputs, extra=extra)
     if len(files) > len(sets):
         d: dict = {"format": FORMAT, "version": 1, "family": fam.name}
         d.update(fam.truth_block(rob, true))
         d.update({"model": true.model, "errors": errors, "seed": seed,
                   "noise": None if sigma is None else sigma.to_dict(), "reading_noise_m": reading_noise,
                   "position_only": bool(position_only)})
+        if s_true is not None:
+            assert load_max is not None
+            d["loads"] = {"force_max_N": load_max[0], "moment_max_Nm": load_max[1]}
+            d["stiffness"] = fam.stiffness_truth(true.robot, s_true)
         if true.targets:
             d["targets"] = [{"name": t.name, "kind": t.kind, "column": t.index, "placement": pose_dict(t.placement),
                              "true_placement": pose_dict(P), "known": t.known}
@@ -215,3 +229,27 @@ def simulate_files(out: str | Path, *, robot: str | None = None, tip: str | None
                       targets=pose.targets, position=position, rotation=rotation, labels=labels, kinds=kinds,
                       errors=errors, noise_text=noise or "laser-tracker", seed=seed, missing=missing_fraction,
                       declared=declared)
+
+
+def parse_loads(text: str | None) -> tuple[float, float] | None:
+    """``--loads F_MAX,M_MAX`` (N, N m): two non-negative numbers, not both zero; None without the option."""
+    if text is None:
+        return None
+    try:
+        f, m = (float(x) for x in str(text).split(","))
+    except ValueError:
+        raise UserError(f"--loads {text!r}: give F_MAX,M_MAX (the largest force in N and moment in N m on the tool "
+                        "frame, e.g. 3000,300)") from None
+    if not (np.isfinite(f) and np.isfinite(m) and f >= 0 and m >= 0 and f + m > 0):
+        raise UserError(f"--loads {text!r}: F_MAX and M_MAX are non-negative (N, N m) and not both zero")
+    return f, m
+
+
+def random_wrenches(n: int, force_max: float, moment_max: float, rng: np.random.Generator) -> np.ndarray:
+    """``(n, 6)`` wrenches ``[f, m]``: each a uniformly random direction times a magnitude uniform in [0, max]."""
+    def part(vmax):
+        d = rng.standard_normal((n, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return d * rng.uniform(0.0, vmax, (n, 1))
+    f = part(force_max)
+    return np.hstack([f, part(moment_max)])

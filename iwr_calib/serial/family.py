@@ -234,10 +234,20 @@ class SerialFamily:
 
         return sample_readings(rob, truth, n, rng)
 
-    def true_poses(self, rob, truth, readings, *, tool=None, wrench=None):
+    def true_stiffness(self, rob, rng):
+        from iwr_calib.serial.simulate import true_stiffness
+
+        return true_stiffness(rob, rng)
+
+    def stiffness_truth(self, rob, s) -> dict:
+        from iwr_calib.serial.simulate import stiffness_truth
+
+        return stiffness_truth(rob, s)
+
+    def true_poses(self, rob, truth, readings, *, tool=None, wrench=None, stiffness=None):
         from iwr_calib.serial.simulate import true_poses
 
-        return true_poses(rob, truth, readings, tool=tool, wrench=wrench)
+        return true_poses(rob, truth, readings, tool=tool, wrench=wrench, stiffness=stiffness)
 
     def add_reading_noise(self, rob, readings, sigma: float, rng):
         """Serial robots have no sensor readings to perturb (refused by :meth:`simulation_model`)."""

@@ -141,10 +141,13 @@ def sample_readings(rob, truth: TrueRobot, n: int, rng: np.random.Generator) -> 
 
 
 def true_poses(rob, truth: TrueRobot, readings: np.ndarray, *, tool: np.ndarray | None = None,
-               wrench: np.ndarray | None = None) -> Prediction:
-    """The true tip and target poses in M (forward kinematics of the true model)."""
+               wrench: np.ndarray | None = None, stiffness: np.ndarray | None = None) -> Prediction:
+    """The true tip and target poses in M (forward kinematics of the true model); under ``wrench``
+    (N, 6) on the tip frame, at the joints yielded with the true ``stiffness`` (s per joint)."""
     if wrench is not None:
-        raise ConfigError("simulate: loaded poses (a wrench per row) are not simulated yet")
+        from iwr_calib.serial.loads import loaded_joint_readings
+
+        readings = loaded_joint_readings(truth.robot, truth.detail.model, readings, wrench, stiffness)
     T = truth.robot.target_poses(readings, model=truth.detail.model, tip=True)
     return Prediction(tool=T[:, -1], targets=T[:, :-1], converged=np.all(np.isfinite(T), axis=(1, 2, 3)),
                       target_names=tuple(t.name for t in truth.targets),
@@ -160,3 +163,19 @@ def truth_block(rob, truth: TrueRobot) -> dict:
     return {"robot": "serial", "robot_name": rt.name, "urdf": {"source": rt.source}, "tip": rt.tool_frame,
             "joints": rt.joint_names, "joint_kinds": rt.kinds, "base": pose_dict(truth.detail.base),
             "parameters": params}
+
+
+def true_stiffness(rob, rng: np.random.Generator) -> np.ndarray:
+    """Secret relative compliances ``s`` of the joints for a loaded simulation: uniform in [-0.3, 0.5]."""
+    return rng.uniform(-0.3, 0.5, rob.n_joints)
+
+
+def stiffness_truth(rob, s: np.ndarray) -> dict:
+    """truth.json's ``stiffness``: ``s`` and per joint the true stiffness (N m/rad or N/m)."""
+    from iwr_calib.serial.loads import nominal_stiffness
+
+    k = nominal_stiffness(rob) / (1.0 + np.asarray(s))
+    return {"s": [float(x) for x in s],
+            "joints": [{"joint": n, "quantity": "stiffness", "value": float(k[j]),
+                        "unit": "N/m" if kind == "prismatic" else "N m/rad"}
+                       for j, (n, kind) in enumerate(zip(rob.joint_names, rob.kinds))]}
