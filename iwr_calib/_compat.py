@@ -25,7 +25,7 @@ MOVED = {
     "mcmc": "bayes.mcmc", "correlation": "bayes.correlation",
     "plots": "present.plots", "view": "present.view", "report": "present.report",
     "mcmc_plots": "present.mcmc_plots",
-    "export": "deploy.export", "compensate": "deploy.compensate",
+    "export": "deploy.export", "compensate": "iwr.compensation",
     "solidworks": "thesis.solidworks", "demo": "thesis.demo",
 }
 

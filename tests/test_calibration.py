@@ -256,7 +256,7 @@ def test_too_few_poses_is_a_clear_error(iwr):
 
 def test_compensation_puts_the_true_robot_on_target(iwr):
     """Leg commands from the calibrated model drive the TRUE robot to the targets (noise level)."""
-    from iwr_calib.deploy.compensate import leg_commands
+    from iwr_calib.iwr.compensation import leg_commands
 
     ex = S.simulate(iwr, model="poe60", errors="thesis", n_identification=50, n_validation=20, noise=Noise(), seed=21)
     cal = I.calibrate(iwr, ex.identification, model="poe60")

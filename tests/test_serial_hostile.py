@@ -573,30 +573,33 @@ def test_mimic_joint_off_the_chain_is_locked_and_accepted(w, tmp_path):
 
 
 def test_poses_file_units_and_trailing_empty_cells(w, tmp_path):
-    """read_serial_poses: SI read as is; mm-deg positions / 1000 and joint degrees -> rad (by hand);
-    a trailing empty cell (``...,0.3,``) is accepted, a trailing number is refused."""
+    """The desired-pose reader with a serial robot's columns: SI read as is; mm-deg positions / 1000 and
+    joint degrees -> rad (by hand); a trailing empty cell (``...,0.3,``) is accepted, a trailing number is
+    refused."""
     import numpy as np
 
-    from iwr_calib.deploy.serial_poses import read_serial_poses
+    from iwr_calib.deploy.poses import read_desired_poses
     from iwr_calib.errors import InputError
+    from iwr_calib.serial.family import FAMILY
     from iwr_calib.serial.load import load_serial
 
     robot = load_serial(str(w / "tiny.urdf"), "tool0")
     assert list(robot.joint_names) == ["j1", "j2", "j3"]
+    spec = FAMILY.desired_pose_columns(robot, None)
     si = tmp_path / "si.csv"
     si.write_text("x,y,z,j1,j2,j3\n0.1,0.2,0.3,0.5,-0.25,1.0,\n0.4,-0.5,0.6,0,0,0\n")
-    got = read_serial_poses(si, robot)
+    got = read_desired_poses(si, spec)
     assert np.array_equal(got.p, [[0.1, 0.2, 0.3], [0.4, -0.5, 0.6]]) and got.T is None
-    assert np.array_equal(got.q0, [[0.5, -0.25, 1.0], [0.0, 0.0, 0.0]]) and list(got.rows) == [1, 2]
+    assert np.array_equal(got.start, [[0.5, -0.25, 1.0], [0.0, 0.0, 0.0]]) and list(got.rows) == [1, 2]
     mm = tmp_path / "mm.csv"
     mm.write_text("x,y,z,j1,j2,j3\n100,200,300,90,-45,180\n")
-    got = read_serial_poses(mm, robot, units="mm-deg")
+    got = read_desired_poses(mm, spec, units="mm-deg")
     np.testing.assert_allclose(got.p, [[0.1, 0.2, 0.3]], rtol=1e-15)
-    np.testing.assert_allclose(got.q0, [[np.pi / 2, -np.pi / 4, np.pi]], rtol=1e-15)
+    np.testing.assert_allclose(got.start, [[np.pi / 2, -np.pi / 4, np.pi]], rtol=1e-15)
     extra = tmp_path / "extra.csv"
     extra.write_text("x,y,z\n0.1,0.2,0.3,7\n")
     with pytest.raises(InputError, match="row 1: 4 cells, but the header has 3 columns"):
-        read_serial_poses(extra, robot)
+        read_desired_poses(extra, spec)
 
 
 def test_provenance_fields_may_be_null(w, tmp_path):

@@ -203,6 +203,7 @@ def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
     summary = {r[0]: r[1] for r in _table_rows(text, "summary")}
     assert summary["tip frame"] == "tool0" and summary["poses used"] == "40 of 40"
     assert summary["prior"] == "none (--prior none)"
+    check_compensation_page(d, text, capsys)
 
 
 def test_report_prior_cross_validation_identification_data_and_view(sim, tmp_path):
@@ -244,3 +245,39 @@ def test_report_prior_cross_validation_identification_data_and_view(sim, tmp_pat
                  str(tmp_path / "pred.csv")]) == 0
     tip = np.array([[float(r[c]) for c in ("tip_x", "tip_y", "tip_z")] for r in rows_of(tmp_path / "pred.csv")])
     np.testing.assert_allclose(pts[:, -1], tip, rtol=0, atol=1e-12)
+
+
+def check_compensation_page(d, text: str, capsys) -> None:
+    """The "compensation" section (issue 20 item 5) of the report of ``d/cal.json`` on its validation
+    data: its rms equal those of the shared summary (:func:`iwr_calib.deploy.compensation_report.
+    compensation_summary`, the serial family's inverse and forward kinematics) for the measured poses
+    of target 1, started at the measured readings, and about validate's "before"."""
+    from iwr_calib.deploy.compensation_report import compensation_summary
+    from iwr_calib.family.protocol import DesiredPoses
+    from iwr_calib.serial.calfile import load_serial_calibration
+    from iwr_calib.serial.csvdata import read_serial_csv
+    from iwr_calib.serial.family import FAMILY
+
+    va = d / "sim" / "validation.csv"
+    m = re.search(r'<section[^>]*id="compensation".*?</section>', text, re.S)
+    assert m, "no compensation section"
+    page = m.group(0)
+    assert "measured poses of target1" in page and "position error of sending nominal commands (mm)" in page
+    assert "correction of wrist_3_joint (calibrated - nominal command, mdeg)" in page and "<img" in page
+    cal = load_serial_calibration(d / "cal.json")
+    data = read_serial_csv(va, cal.robot)
+    T = np.repeat(np.eye(4)[None], data.n, axis=0)
+    T[:, :3, :3], T[:, :3, 3] = data.R[:, 0], data.p[:, 0]
+    desired = DesiredPoses(T=T, p=T[:, :3, 3], frame=1, slot=0, start=data.q,
+                           start_names=tuple(cal.robot.joint_names))
+    nominal = FAMILY.registered_nominal(cal.robot, cal, data.q, data.p)
+    table, _ = compensation_summary(FAMILY, cal.robot, cal, nominal, desired, figure=False)
+    assert table["n_poses"] == data.n == 15 and table["n_solved"] >= 14
+    missed = 15 - table["n_solved"]
+    assert (f"{missed} pose(s) had no inverse kinematics solution within the limits" in page) == (missed > 0)
+    rows = {r[0]: r for r in _table_rows(text, "compensation")}
+    row = rows["position error of sending nominal commands (mm)"]
+    assert row[1:] == [f"{table['nominal_commands_pos_rms_m'] * 1e3:.4f}",
+                       f"{table['nominal_commands_pos_max_m'] * 1e3:.4f}"]
+    res = json.loads(ok(capsys, "validate", va, "--calibration", d / "cal.json", "--json"))
+    assert table["nominal_commands_pos_rms_m"] == pytest.approx(res["before"]["pos_rms_m"], rel=0.05)

@@ -70,10 +70,10 @@ TARGETS: dict[str, list[str]] = {
     # added 2026-12-19: the serial family, the planning engine, the carriage, show
     "iwr_calib/serial/priors.py": ["tests/test_serial_priors.py", "tests/test_serial_hostile.py"],
     "iwr_calib/serial/calschema.py": ["tests/test_serial_hostile.py"],
-    "iwr_calib/deploy/serial_compensate.py": ["tests/test_serial_compensate.py", "tests/test_serial_hostile.py"],
-    "iwr_calib/deploy/serial_poses.py": ["tests/test_serial_compensate.py", "tests/test_serial_hostile.py"],
+    "iwr_calib/serial/compensation.py": ["tests/test_compensate.py", "tests/test_serial_ik.py"],
+    "iwr_calib/deploy/poses.py": ["tests/test_compensate.py", "tests/test_carriage.py", "tests/test_serial_hostile.py"],
     "iwr_calib/plan/engine.py": ["tests/test_plan.py", "tests/test_plan_serial.py"],
-    "iwr_calib/deploy/carriage.py": ["tests/test_compensate.py"],
+    "iwr_calib/iwr/carriage.py": ["tests/test_carriage.py"],
     "iwr_calib/present/show.py": ["tests/test_cli.py"],
 }
 

@@ -23,9 +23,11 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from iwr_calib.cli.common import out_path
-    from iwr_calib.deploy.compensate import compensate_file
+    from iwr_calib.family.registry import resolve
+    from iwr_calib.jobs.compensate import compensate_file
 
     run_ = compensate_file(args.input, out_path(args.out), calibration=args.calibration, robot=args.robot,
-                           units=args.units, keep=args.keep, force=args.force, tip=args.tip)
+                           units=args.units, keep=args.keep, force=args.force, tip=args.tip,
+                           family=resolve(args.robot, args.calibration))
     print(run_.line())
     return 3 if run_.n_unreachable else 0

@@ -56,6 +56,117 @@ class Readings:
     source: str = ""
 
 
+@dataclass(frozen=True)
+class DesiredTarget:
+    """A target a desired pose may be given for: column number ``index`` (``xk..``), ``name``,
+    ``kind`` ("point" or "frame") and ``slot``, its place in the family's ``Prediction.targets``."""
+
+    index: int
+    name: str
+    kind: str
+    slot: int
+
+
+@dataclass(frozen=True)
+class DesiredColumns:
+    """What a family reads from a desired-pose file (its ``desired_pose_columns``; the format and the
+    one reader: :mod:`iwr_calib.deploy.poses`).
+
+    ``tool``: what plain ``x,y,z..`` is ("tool", "tip"); ``start``: the reading columns a file may
+    give, ``start_units`` theirs ("m" or "rad"), ``start_what`` their kind in messages ("carriage",
+    "joint"), ``start_rule`` the sentence that says how many to give; ``targets``: the declared
+    targets; ``positions``: whether a desired position alone is accepted; ``ignored``: columns read
+    as nothing, ``ignored_note`` why (an informational message)."""
+
+    tool: str
+    start: tuple[str, ...]
+    start_units: tuple[str, ...]
+    start_what: str
+    start_rule: str
+    targets: tuple[DesiredTarget, ...] = ()
+    positions: bool = False
+    ignored: tuple[str, ...] = ()
+    ignored_note: str = ""
+
+    @property
+    def pose_columns(self) -> str:
+        """The plain pose columns, as a user would write them."""
+        return "x,y,z[,qx,qy,qz,qw]" if self.positions else "x,y,z,qx,qy,qz,qw"
+
+
+@dataclass
+class DesiredPoses:
+    """Desired poses of one frame in M, one row per file row.
+
+    ``T (N, 4, 4)`` the poses (None: positions only), ``p (N, 3)`` their positions (m); ``frame``:
+    0 the tool (tip), k target k, ``slot`` that target's place in ``Prediction.targets`` (None: the
+    tool); ``start (N, len(start_names))`` readings from the file (SI; NaN: not given), ``kept``
+    the start columns held at the file's values; the file's rows (1-based after the header), its
+    other columns; ``wrench (N, 6)`` the load per row (``f, m`` in the tool frame, N and N m; not
+    read yet: always None, issue 25)."""
+
+    T: np.ndarray | None
+    p: np.ndarray
+    frame: int = 0
+    slot: int | None = None
+    start: np.ndarray | None = None
+    start_names: tuple[str, ...] = ()
+    kept: tuple[str, ...] = ()
+    rows: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+    source: str = ""
+    label: str = "tool"
+    ignored: tuple[str, ...] = ()
+    wrench: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.p = np.asarray(self.p, dtype=float).reshape(-1, 3)
+        if self.rows is None:
+            self.rows = np.arange(1, len(self.p) + 1, dtype=np.int64)
+        if self.start is None:
+            self.start = np.full((len(self.p), len(self.start_names)), np.nan)
+
+    @property
+    def n(self) -> int:
+        return len(self.p)
+
+    @property
+    def position_only(self) -> bool:
+        return self.T is None
+
+    @property
+    def given(self) -> tuple[str, ...]:
+        """Start columns given in every row."""
+        assert self.start is not None
+        return tuple(c for k, c in enumerate(self.start_names) if np.all(np.isfinite(self.start[:, k])))
+
+    def start_of(self, names) -> np.ndarray:
+        """The start readings ``(N, len(names))`` of the named columns (NaN where not given)."""
+        assert self.start is not None
+        out = np.full((self.n, len(names)), np.nan)
+        for j, name in enumerate(names):
+            if name in self.start_names:
+                out[:, j] = self.start[:, self.start_names.index(name)]
+        return out
+
+
+@dataclass
+class Commands:
+    """Set-points for desired poses (``compensate``): ``readings (N, n_readings)`` in SI (the
+    controller's numbers: calibrated offsets removed), ``reachable (N,)``, ``reasons`` (per row:
+    why it cannot be reached, None where it can or where not explained), ``how``: a few words for
+    the summary line (how the readings were found, their units)."""
+
+    readings: np.ndarray
+    reachable: np.ndarray
+    reasons: list
+    how: str = ""
+
+    @property
+    def n_unreachable(self) -> int:
+        return int(np.count_nonzero(~np.asarray(self.reachable, dtype=bool)))
+
+
 @dataclass
 class CalibrateOptions:
     """The options of ``iwr-calib calibrate`` a family may use (it refuses the ones it has not)."""
@@ -196,6 +307,41 @@ class RobotFamily(Protocol):
     def export(self, rob: Any, cal: Any, out_dir, *, name: str | None = None, force: bool = False,
                targets=None) -> list[Path]:
         """Model files of the calibrated (or, ``cal`` None, nominal) robot; the paths written."""
+        ...
+
+    # ---- compensate
+    def held_readings(self, keep: str | None) -> tuple[str, ...]:
+        """The reading columns ``--keep`` holds at the desired-pose file's values (the IWR: carriage
+        joints, ``"q1,q3"``); a family without such readings refuses the option (one line)."""
+        ...
+
+    def reading_units(self, rob: Any) -> tuple[str, ...]:
+        """The unit of each reading column, in the order of :meth:`reading_names`: "m" or "rad"."""
+        ...
+
+    def desired_pose_columns(self, rob: Any, cal: Any) -> DesiredColumns:
+        """What a desired-pose file gives for this robot (:mod:`iwr_calib.deploy.poses`): what plain
+        ``x,y,z..`` is, the targets of the calibration (or the nominal robot), the start readings,
+        whether a position alone is a desired pose."""
+        ...
+
+    def solve_commands(self, rob: Any, cal: Any, desired: DesiredPoses, *, wrench: np.ndarray | None = None,
+                       max_reasons: int | None = None) -> Commands:
+        """Inverse kinematics for compensation: readings that put the frame of ``desired`` (poses or
+        positions in M) where it is wanted, by the calibrated (``cal``) or nominal (None) robot, every
+        reading within its range (never clipped: a row that needs more is unreachable, with its
+        reason).  Start readings of ``desired`` are held (``desired.kept``) or starting points.
+        ``wrench (N, 6)``: the load per row (``f, m`` in the tool frame, N and N m) for set-points
+        under load; None: no load (loads are not modelled yet: a family refuses a wrench).
+        ``max_reasons``: explain at most this many unreachable rows (None: all; reasons may cost
+        more than the solve)."""
+        ...
+
+    def registered_nominal(self, rob: Any, cal: Any, readings: np.ndarray, positions: np.ndarray) -> Any:
+        """The nominal robot in the shape of one of the family's calibrations (for :meth:`predict` and
+        :meth:`solve_commands`), its measurement frame registered in closed form to measured
+        positions (m, in M; ``(N, 3)`` of the tool / first target, or ``(N, K, 3)`` of ``cal``'s
+        targets with NaN where unseen) at ``readings (N, n_readings)``: the "before" of validate."""
         ...
 
 

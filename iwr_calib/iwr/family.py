@@ -184,5 +184,35 @@ class IWRFamily:
 
         return load_calibration(path)
 
+    # ---- compensate
+    def held_readings(self, keep) -> tuple[str, ...]:
+        """``--keep q1,q3``: the carriage joints held at the desired-pose file's values."""
+        from iwr_calib.iwr.compensation import parse_keep
+
+        return parse_keep(keep)
+
+    def reading_units(self, rob) -> tuple[str, ...]:
+        from iwr_calib.iwr.compensation import READING_UNITS
+
+        return READING_UNITS
+
+    def desired_pose_columns(self, rob, cal):
+        """The tool pose x..qw (or a frame target's), carriage q1..q4 given, held or chosen."""
+        from iwr_calib.iwr.compensation import desired_pose_columns
+
+        return desired_pose_columns(rob, cal)
+
+    def solve_commands(self, rob, cal, desired, *, wrench=None, max_reasons=None):
+        """Carriage given, held or chosen (legs near mid-stroke, away from singularities), the legs
+        by the exact inverse kinematics (:func:`iwr_calib.iwr.compensation.compensate`)."""
+        from iwr_calib.iwr.compensation import solve_commands
+
+        return solve_commands(rob, cal, desired, wrench=wrench, max_reasons=max_reasons)
+
+    def registered_nominal(self, rob, cal, readings, positions):
+        from iwr_calib.iwr.compensation import registered_nominal
+
+        return registered_nominal(rob, cal, readings, positions)
+
 
 FAMILY = IWRFamily()

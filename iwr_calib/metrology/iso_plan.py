@@ -24,7 +24,7 @@ cube of largest volume in the part of the workspace most used.
 The IWR (:func:`iwr_centre`, :func:`iwr_reach`): the centre pose is the tool at the middle of every
 carriage range and the middle of the platform excursions that :mod:`iwr_calib.model.workspace`
 samples (home, raised by the middle of ``WorkspaceLimits.z``, no tilt), so every joint has the same
-margin both ways; the readings come from :func:`iwr_calib.deploy.compensate.compensate` (carriage
+margin both ways; the readings come from :func:`iwr_calib.iwr.compensation.compensate` (carriage
 chosen: legs near mid-stroke, hexapod well conditioned, within the joint ranges, warm-started from
 P1; legs by the exact inverse kinematics; checked by the forward kinematics to 1e-9 m).
 """
@@ -176,7 +176,7 @@ def iso_plan(reach: Reach, centre_pose, side: float | None = None, *, resolution
 def iwr_centre(geometry, ranges: dict, limits=None) -> np.ndarray:
     """The IWR's centre pose ``T_M_T (4, 4)``: carriage at the middle of its ranges, platform at home raised by
     the middle of ``limits.z`` (:class:`~iwr_calib.model.workspace.WorkspaceLimits`), untilted."""
-    from iwr_calib.deploy.carriage import joint_bounds
+    from iwr_calib.iwr.carriage import joint_bounds
     from iwr_calib.model import kinematics as K
     from iwr_calib.model import se3
     from iwr_calib.model.workspace import WorkspaceLimits
@@ -188,9 +188,9 @@ def iwr_centre(geometry, ranges: dict, limits=None) -> np.ndarray:
 
 
 def iwr_reach(geometry, ranges: dict) -> Reach:
-    """The IWR's ``reach``: :func:`iwr_calib.deploy.compensate.compensate` with the carriage chosen;
+    """The IWR's ``reach``: :func:`iwr_calib.iwr.compensation.compensate` with the carriage chosen;
     readings ``q1..q4, l1..l6``."""
-    from iwr_calib.deploy.compensate import compensate
+    from iwr_calib.iwr.compensation import compensate
 
     def reach(T_M_T: np.ndarray) -> Reached:
         cmd = compensate(geometry, ranges, T_M_T)

@@ -107,14 +107,21 @@ def _compensation(robot, loaded, dataset) -> str:
     if dataset is None or not dataset.has_pose or loaded.geometry.n_targets:
         return H.p("Needs measured full tool poses (x,y,z,qx,qy,qz,qw) of the tool itself: not available here.")
     from iwr_calib.deploy.compensation_report import compensation_summary
+    from iwr_calib.family.protocol import DesiredPoses
+    from iwr_calib.family.registry import family_named
 
-    table, fig = compensation_summary(robot.geometry, loaded.geometry, dataset.q, dataset.T_M_T, legs=dataset.legs)
+    fam, carriage = family_named("iwr"), ("q1", "q2", "q3", "q4")
+    readings = np.concatenate([dataset.q, dataset.legs], axis=1)
+    desired = DesiredPoses(T=dataset.T_M_T, p=dataset.T_M_T[:, :3, 3], start=dataset.q, start_names=carriage,
+                           kept=carriage)
+    table, fig = compensation_summary(fam, robot, loaded, fam.registered_nominal(robot, loaded, readings, desired.p),
+                                      desired)
 
     def mm(x):
         return "-" if x is None else f"{x * 1e3:.4f}"
 
-    rows = [("leg correction (calibrated - nominal command)", mm(table["leg_correction_rms_m"]),
-             mm(table["leg_correction_max_m"])),
+    rows = [("leg correction (calibrated - nominal command)", mm(table["correction_rms_m"]),
+             mm(table["correction_max_m"])),
             ("pose error of sending nominal commands: position", mm(table["nominal_commands_pos_rms_m"]),
              mm(table["nominal_commands_pos_max_m"]))]
     return (H.p("For each measured pose (carriage readings as measured, desired pose = the measured pose): the leg "

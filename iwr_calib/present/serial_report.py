@@ -11,7 +11,7 @@ the provenance is still there with the same SHA-256, labelled as a fit), ``pose-
 errors and standard deviations in mm / mdeg, structured identities ``joint.kind.axis``),
 ``prior`` (none, or its scale and the cross-validated held-out errors of CAL.json's ``prior``),
 ``compensation`` (nominal vs calibrated joint commands for the measured poses of target 1 and the
-predicted error of sending the nominal ones, :mod:`~iwr_calib.deploy.serial_compensation_report`),
+predicted error of sending the nominal ones, :mod:`~iwr_calib.deploy.compensation_report`),
 ``identifiability``, ``outliers``, ``view`` (the 3-D view of :mod:`~iwr_calib.present.serial_view`)
 and ``provenance``.  The IWR's leg, DE and MCMC sections have no serial meaning and are left out.
 
@@ -179,8 +179,9 @@ def compensation(cal, dataset) -> str:
     """Nominal vs calibrated joint commands for the measured poses of target 1 (desired = measured)."""
     if dataset is None:
         return H.p("No data: no compensation table.")
-    from iwr_calib.deploy.serial_compensation_report import serial_compensation_summary
-    from iwr_calib.serial.calibration import register_serial_base
+    from iwr_calib.deploy.compensation_report import compensation_summary
+    from iwr_calib.family.protocol import DesiredPoses
+    from iwr_calib.family.registry import family_named
 
     rob = cal.robot
     seen = np.all(np.isfinite(dataset.p[:, 0]), axis=1)
@@ -188,16 +189,18 @@ def compensation(cal, dataset) -> str:
         seen &= np.all(np.isfinite(dataset.R[:, 0]), axis=(1, 2))
     if not seen.any():
         return H.p("Target 1 is not seen in any pose: no compensation table.")
-    nominal = rob.perturbed_model(rob.zero(), register_serial_base(rob, dataset.q, dataset.p))
+    fam = family_named("serial")
+    nominal = fam.registered_nominal(rob, cal, dataset.q, dataset.p)
     idx = np.flatnonzero(seen)
-    kw: dict = {"p_desired": dataset.p[idx, 0]}
+    T = None
     full = dataset.kinds[0] == "frame" and rob.n_joints >= 6     # fewer joints cannot reach a measured 6-D pose
     if full:
         T = np.repeat(np.eye(4)[None], len(idx), axis=0)
         T[:, :3, :3], T[:, :3, 3] = dataset.R[idx, 0], dataset.p[idx, 0]
-        kw = {"T_desired": T}
-    table, fig = serial_compensation_summary(rob, cal.model, nominal, dataset.q[idx],
-                                             frame=rob.target_frame_names()[0], **kw)
+    k = cal.target_numbers[0]
+    desired = DesiredPoses(T=T, p=dataset.p[idx, 0], frame=k, slot=0, start=dataset.q[idx],
+                           start_names=tuple(rob.joint_names), label=f"target {k}")
+    table, fig = compensation_summary(fam, rob, cal, nominal, desired)
 
     def num(x, scale, fmt=".4f"):
         return "-" if x is None else f"{x * scale:{fmt}}"
@@ -209,8 +212,8 @@ def compensation(cal, dataset) -> str:
         rows.append(("orientation error of sending nominal commands (deg)",
                      num(table["nominal_commands_rot_rms_rad"], np.rad2deg(1.0), ".5f"),
                      num(table["nominal_commands_rot_max_rad"], np.rad2deg(1.0), ".5f")))
-    for nm, unit, rms, mx in zip(table["joints"], table["units"], table["joint_correction_rms"],
-                                 table["joint_correction_max"]):
+    for nm, unit, rms, mx in zip(table["readings"], table["units"], table["correction_rms"],
+                                 table["correction_max"]):
         scale, u = (mdeg, "mdeg") if unit == "rad" else (1e3, "mm")
         rows.append((f"correction of {nm} (calibrated - nominal command, {u})", num(rms, scale, ".3f"),
                      num(mx, scale, ".3f")))

@@ -210,5 +210,35 @@ class SerialFamily:
 
         return load_serial_calibration(path)
 
+    # ---- compensate
+    def held_readings(self, keep) -> tuple[str, ...]:
+        """Refused: every joint of a serial robot comes from the inverse kinematics."""
+        if keep is not None:
+            raise ConfigError("--keep: only for the IWR's carriage joints q1..q4; a serial robot's joints all come "
+                              "from the inverse kinematics")
+        return ()
+
+    def reading_units(self, rob) -> tuple[str, ...]:
+        from iwr_calib.serial.compensation import reading_units
+
+        return reading_units(rob)
+
+    def desired_pose_columns(self, rob, cal):
+        """The tip's pose or position (or target k's), the joints as optional starting readings."""
+        from iwr_calib.serial.compensation import desired_pose_columns
+
+        return desired_pose_columns(rob, cal)
+
+    def solve_commands(self, rob, cal, desired, *, wrench=None, max_reasons=None):
+        """Damped least squares within the joint limits (:func:`iwr_calib.serial.ik.serial_ik`)."""
+        from iwr_calib.serial.compensation import solve_commands
+
+        return solve_commands(rob, cal, desired, wrench=wrench, max_reasons=max_reasons)
+
+    def registered_nominal(self, rob, cal, readings, positions):
+        from iwr_calib.serial.compensation import registered_nominal
+
+        return registered_nominal(rob, cal, readings, positions)
+
 
 FAMILY = SerialFamily()

@@ -1,8 +1,8 @@
-"""Compensation: the commands that put the (calibrated) robot at desired tool poses.
+"""The IWR's compensation: the commands that put the (calibrated) robot at desired tool poses.
 
 The IWR is redundant (ten joints for a six-DoF pose).  For each desired tool pose ``T_M_T``
 (in the measurement frame M) the carriage readings ``q1..q4`` are either given or chosen
-(:mod:`iwr_calib.deploy.carriage`: legs near mid-stroke, hexapod away from singular poses,
+(:mod:`iwr_calib.iwr.carriage`: legs near mid-stroke, hexapod away from singular poses,
 within the joint ranges, warm-started row to row), and the six leg readings follow from the
 exact inverse kinematics of the geometry (:func:`iwr_calib.model.kinematics.leg_lengths`, thesis
 eq. 32 with the identified errors).  Commands are *readings*: model value = reading + offset,
@@ -11,28 +11,26 @@ range is reported (per row), never clipped.
 
 * :func:`leg_commands`: the legs for given carriage readings (batched);
 * :func:`compensate`: carriage (given, partly given or chosen) and legs, with reachability;
-* :func:`compensate_file`: the ``iwr-calib compensate`` job (POSES.csv -> COMMANDS.csv).
+* :func:`solve_commands`, :func:`desired_pose_columns`, :func:`parse_keep`, :func:`registered_nominal`:
+  the IWR family's part of the shared ``compensate`` job (:mod:`iwr_calib.jobs.compensate`) and of
+  the report's compensation page (:mod:`iwr_calib.deploy.compensation_report`).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from iwr_calib.deploy.carriage import CARRIAGE, LEGS, Criterion, choose_carriage, joint_bounds, leg_bounds
-from iwr_calib.errors import DataError, UserError
+from iwr_calib.errors import ConfigError, DataError, UserError
+from iwr_calib.family.protocol import Commands, DesiredColumns, DesiredPoses, DesiredTarget
+from iwr_calib.iwr.carriage import CARRIAGE, LEGS, Criterion, choose_carriage, joint_bounds, leg_bounds
+from iwr_calib.iwr.prediction import geometry_of
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.model.geometry import Geometry
 
-if TYPE_CHECKING:
-    from iwr_calib.deploy.serial_compensate import SerialCompensationRun
-
-#: Extra output column: the 1-based row of POSES.csv a command row belongs to.
-ROW_COLUMN = "poses_row"
 #: Largest distance (m, rad) between the desired pose and the forward kinematics of the commands.
 ASSEMBLY_TOL = 1e-9
 
@@ -71,7 +69,7 @@ def leg_commands(geom: Geometry, q: np.ndarray, T_M_T: np.ndarray, leg_range: tu
 
 
 @dataclass
-class Commands:
+class IWRCommands:
     """Result of :func:`compensate`, one row per desired pose.
 
     ``q (N, 4)`` and ``legs (N, 6)`` are readings (m, m, rad, rad; m); ``reachable (N,)`` marks
@@ -112,12 +110,12 @@ def _range_problem(names, values, lo, hi, what: str) -> str | None:
 
 
 def compensate(geom: Geometry, ranges: dict, T_M_T: np.ndarray, q: np.ndarray | None = None, *,
-               free=None, criterion: Criterion | None = None) -> Commands:
+               free=None, criterion: Criterion | None = None) -> IWRCommands:
     """Commands ``q1..q4, l1..l6`` that put the tool of ``geom`` at ``T_M_T (N, 4, 4)`` (in M).
 
     ``q (N, 4)``: carriage readings (nan = not given); ``free (4,)`` bool: the joints to choose
     (default: those not given).  Chosen joints minimise the criterion of
-    :mod:`iwr_calib.deploy.carriage` (given values of a chosen joint are its starting point;
+    :mod:`iwr_calib.iwr.carriage` (given values of a chosen joint are its starting point;
     otherwise the previous reachable row's solution, then mid-range); fixed joints keep their
     values exactly.  ``ranges``: ``Robot.ranges`` (readings).  Rows needing a reading outside
     its range are flagged in ``reachable``/``reasons``, never clipped.
@@ -169,38 +167,8 @@ def compensate(geom: Geometry, ranges: dict, T_M_T: np.ndarray, q: np.ndarray | 
         ok[i] = False
         reasons[i] = (f"the leg commands close the loops at another pose ({pos[i]:.3g} m away): the desired pose "
                       "is in another assembly mode of the hexapod")
-    return Commands(q=q_out, legs=legs, reachable=ok, reasons=reasons, position_check=pos, rotation_check=rot,
-                    free=free)
-
-
-@dataclass
-class CompensationRun:
-    """What :func:`compensate_file` did: the commands (all rows), the file rows, the output."""
-
-    commands: Commands
-    rows: np.ndarray
-    path: Path
-    target: str = "tool"
-
-    @property
-    def n(self) -> int:
-        return len(self.rows)
-
-    @property
-    def n_unreachable(self) -> int:
-        return self.commands.n_unreachable
-
-    @property
-    def chosen(self) -> tuple[str, ...]:
-        free = self.commands.free
-        assert free is not None   # always set by compensate()
-        return tuple(c for j, c in enumerate(CARRIAGE) if free[j])
-
-    def line(self) -> str:
-        """The command line's summary."""
-        how = f"carriage {','.join(self.chosen)} chosen" if self.chosen else "carriage as given"
-        return (f"compensated {self.n - self.n_unreachable} of {self.n} {self.target} poses ({how}; readings SI: "
-                f"m, rad) -> {self.path}")
+    return IWRCommands(q=q_out, legs=legs, reachable=ok, reasons=reasons, position_check=pos, rotation_check=rot,
+                       free=free)
 
 
 def parse_keep(keep) -> tuple[str, ...]:
@@ -216,58 +184,68 @@ def parse_keep(keep) -> tuple[str, ...]:
     return tuple(dict.fromkeys(items))
 
 
-def compensate_file(poses_path: str, out: str, *, calibration: str | None = None, robot: str | None = None,
-                    units: str = "si", keep=None, force: bool = False,
-                    tip: str | None = None) -> CompensationRun | SerialCompensationRun:
-    """Write COMMANDS.csv for the desired poses of POSES.csv (format: :mod:`iwr_calib.deploy.poses`).
+# ----------------------------------------------------------------------------- the family's part
+#: Units of the readings ``q1..q4, l1..l6``.
+READING_UNITS = ("m", "m", "rad", "rad") + ("m",) * 6
+#: Columns of a desired-pose file that are read as nothing: the legs and wires are computed.
+IGNORED = LEGS + tuple(f"r{i}" for i in range(1, 7))
 
-    Serial robots (``robot`` a URDF or example-robot-data name, or a serial calibration) go to
-    :func:`iwr_calib.deploy.serial_compensate.compensate_file` (joint commands by inverse kinematics;
-    ``tip`` is theirs, ``keep`` is refused).
 
-    Geometry: the calibration's (``calibration``: CAL.json), else the nominal robot (M = S).
-    Carriage: all four given in the file -> used; none -> chosen; ``keep`` (``"q1,q3"``) -> those
-    held at the file's values, the others chosen.  Output columns (a contract): ``q1..q4,l1..l6``
-    (readings, SI), then the file's other columns and ``poses_row`` (its 1-based row).  Rows
-    that cannot be reached are logged (one warning per row) and left out of the output.
-    """
-    from iwr_calib.calibrate.pipeline import input_files, load_calibration_file, robot_for
-    from iwr_calib.deploy.poses import declared_targets, read_poses
-    from iwr_calib.iwr.prediction import READINGS
-    from iwr_calib.measure.csv_table import write_table
-    from iwr_calib.files import check_output_path
-    from iwr_calib.messages import MAX_ROW_WARNINGS, logger, warn, warn_rows
-    from iwr_calib.serial.family import refuse_serial_options, robot_family
+def declared_targets(geometry) -> tuple[DesiredTarget, ...]:
+    """The targets of a geometry (``Geometry.targets``, ``target_kinds``, ``target_names``): the
+    column number from the name ``target<k>`` (else the position, 1-based), the slot its position."""
+    kinds = tuple(getattr(geometry, "target_kinds", ()))
+    names = tuple(getattr(geometry, "target_names", ())) or tuple(f"target{j + 1}" for j in range(len(kinds)))
+    out = []
+    for j, (kind, name) in enumerate(zip(kinds, names)):
+        m = re.fullmatch(r"target([1-9][0-9]*)", name)
+        out.append(DesiredTarget(index=int(m.group(1)) if m else j + 1, name=name, kind=kind, slot=j))
+    return tuple(out)
 
-    if robot_family(robot, calibration) == "serial":
-        if keep is not None:
-            raise UserError("--keep: only for the IWR's carriage joints q1..q4; a serial robot's joints all come "
-                            "from the inverse kinematics")
-        from iwr_calib.deploy.serial_compensate import compensate_file as serial_compensate
 
-        return serial_compensate(poses_path, out, calibration=calibration, robot=robot, tip=tip, units=units,
-                                 force=force)
-    refuse_serial_options(tip=tip)
-    keep = parse_keep(keep)
-    cal = load_calibration_file(calibration)
-    rob = robot_for(robot, cal)
-    inputs = input_files(rob, poses_path, calibration)
-    check_output_path(out, inputs=inputs, force=force)
-    geom = cal.geometry if cal is not None else rob.geometry
-    poses = read_poses(poses_path, units=units, keep=keep, targets=declared_targets(geom))
-    if poses.ignored:
-        logger.info(f"{poses_path}: columns {','.join(poses.ignored)} are ignored (the legs are computed)")
-    free = np.array([c not in keep for c in CARRIAGE]) if keep else \
-        np.array([c not in poses.given for c in CARRIAGE])
-    cmd = compensate(geom, rob.ranges, poses.T_M_T, poses.q, free=free)
-    bad = [(int(r), w) for r, w, k in zip(poses.rows, cmd.reasons, cmd.reachable) if not k]
-    for r, why in bad[:MAX_ROW_WARNINGS]:
-        warn_rows(poses_path, [r], f"cannot be reached: {why}; no command written")
-    if len(bad) > MAX_ROW_WARNINGS:
-        warn(f"{poses_path}: ... and {len(bad) - MAX_ROW_WARNINGS} more unreachable rows ({len(bad)} in all)")
-    ok = cmd.reachable
-    extra = {k: v[ok] for k, v in poses.extra.items()}
-    if ROW_COLUMN not in extra:
-        extra[ROW_COLUMN] = poses.rows[ok]
-    path = write_table(out, READINGS, cmd.readings[ok], extra, force=force, inputs=inputs)
-    return CompensationRun(commands=cmd, rows=poses.rows, path=Path(path), target=poses.target)
+def desired_pose_columns(rob, cal) -> DesiredColumns:
+    """The IWR's desired-pose columns: the tool pose (or a frame target's), carriage ``q1..q4``."""
+    return DesiredColumns(tool="tool", start=CARRIAGE, start_units=READING_UNITS[:4], start_what="carriage",
+                          start_rule="give all of q1..q4, or name the ones to hold with --keep",
+                          targets=declared_targets(geometry_of(rob, cal)), positions=False, ignored=IGNORED,
+                          ignored_note="the legs are computed")
+
+
+def solve_commands(rob, cal, desired: DesiredPoses, *, wrench=None, max_reasons=None) -> Commands:
+    """Readings ``q1..q4, l1..l6`` for ``desired`` (tool or frame-target poses in M): :func:`compensate`
+    with the carriage held (``desired.kept``; else all four given in every row), chosen otherwise
+    (given values of a chosen joint are its starting point).  ``max_reasons``: reasons are free here."""
+    if wrench is not None:
+        raise ConfigError("compensate: loads (a wrench per row) are not modelled yet for the IWR")
+    if desired.T is None:
+        raise DataError("the IWR needs desired poses (a position alone does not fix the tool's orientation)")
+    geom = geometry_of(rob, cal)
+    T = desired.T if desired.slot is None else desired.T @ se3.inv(np.asarray(geom.targets[desired.slot]))
+    q = desired.start_of(CARRIAGE)
+    held = desired.kept or tuple(c for c in CARRIAGE if np.all(np.isfinite(q[:, CARRIAGE.index(c)])))
+    if len(held) < 4 and not desired.kept:
+        held = ()                     # part of the carriage without --keep: all chosen (the reader refuses files so)
+    free = np.array([c not in held for c in CARRIAGE])
+    cmd = compensate(geom, rob.ranges, T, q, free=free)
+    chosen = [c for c, f in zip(CARRIAGE, free) if f]
+    how = f"carriage {','.join(chosen)} chosen" if chosen else "carriage as given"
+    return Commands(readings=cmd.readings, reachable=cmd.reachable, reasons=list(cmd.reasons),
+                    how=f"{how}; readings SI: m, rad")
+
+
+@dataclass
+class NominalGeometry:
+    """The nominal robot in the shape of a calibration (what the IWR family reads of one)."""
+
+    geometry: Geometry
+
+
+def registered_nominal(rob, cal, readings: np.ndarray, positions: np.ndarray) -> NominalGeometry:
+    """The nominal geometry with the measurement frame registered to measured tool positions ``(N, 3)``
+    (m, in M) at readings ``(N, 10)`` (:func:`iwr_calib.calibrate.registration.register_base`)."""
+    from iwr_calib.calibrate.registration import register_base
+
+    r = np.asarray(readings, dtype=float)
+    p = np.asarray(positions, dtype=float)
+    p = p[:, 0] if p.ndim == 3 else p
+    return NominalGeometry(rob.geometry.copy(base=register_base(rob.geometry, r[:, :4], r[:, 4:], p)))
