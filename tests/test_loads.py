@@ -233,3 +233,38 @@ def test_cli_under_load_round_trip(iwr_case, tmp_path):
                             ROBOT.stiffness).T_M_T
     np.testing.assert_allclose(np.column_stack([rows["x"], rows["y"], rows["z"]]), T[:, :3, 3], atol=1e-12)
     np.testing.assert_allclose(np.column_stack([rows[k] for k in ("fx", "fy", "fz", "mx", "my", "mz")]), c["W"][sv])
+
+
+def test_compensate_under_load_puts_the_true_loaded_robot_at_the_desired_pose(iwr_case, tmp_path):
+    """Set-points for desired poses under given loads: the true robot, loaded, reaches them within 1.5x
+    of the calibration's own held-out prediction error; the model's loaded forward kinematics of the
+    written set-points gives the desired poses back (1e-9)."""
+    from iwr_calib.calibrate.calfile import load_calibration, save_calibration
+    from iwr_calib.cli.app import main
+
+    c = iwr_case
+    cal_path = save_calibration(c["cal"], tmp_path / "cal.json")
+    cfg, W = c["cfg"], c["W"][80:]
+    T_des = E.loaded_tool_poses(c["truth"], cfg.q[80:], cfg.legs[80:], W, c["s"], ROBOT.stiffness).T_M_T
+    quat = se3.matrix_to_quat(T_des[:, :3, :3])
+    cols = ["x", "y", "z", "qx", "qy", "qz", "qw", "fx", "fy", "fz", "mx", "my", "mz"]
+    vals = np.column_stack([T_des[:, :3, 3], quat, W])
+    (tmp_path / "poses.csv").write_text(",".join(cols) + "\n" + "\n".join(",".join(repr(float(x)) for x in r)
+                                                                        for r in vals) + "\n")
+    assert main(["compensate", str(tmp_path / "poses.csv"), "--calibration", str(cal_path), "--out",
+                 str(tmp_path / "cmd.csv")]) == 0
+    rows = np.genfromtxt(tmp_path / "cmd.csv", delimiter=",", names=True)
+    r = np.column_stack([rows[n] for n in ("q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6")])
+    order = rows["poses_row"].astype(int) - 1
+    loaded = load_calibration(cal_path)
+    T_model = E.loaded_tool_poses(loaded.geometry, r[:, :4], r[:, 4:], W[order], loaded.stiffness,
+                                  ROBOT.stiffness).T_M_T
+    np.testing.assert_allclose(T_model[:, :3, 3], T_des[order, :3, 3], atol=1e-9)
+    T_true = E.loaded_tool_poses(c["truth"], r[:, :4], r[:, 4:], W[order], c["s"], ROBOT.stiffness).T_M_T
+    miss = float(np.sqrt(np.mean(np.sum((T_true[:, :3, 3] - T_des[order, :3, 3]) ** 2, axis=1))))
+    assert miss < 1.5 * _heldout_limit(c["cal"], c, W), miss
+    # the set-points differ from the unloaded inverse kinematics by the joints' yield
+    from iwr_calib.iwr.compensation import compensate
+
+    plain = compensate(loaded.geometry, ROBOT.ranges, T_des[order], r[:, :4], free=np.zeros(4, dtype=bool))
+    assert np.median(np.abs(plain.readings[:, 4:] - r[:, 4:])) > 1e-6

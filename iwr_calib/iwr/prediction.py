@@ -143,3 +143,22 @@ def prediction_covariances(rob, cal, readings: np.ndarray, wrench: np.ndarray | 
             frames = np.array([k == "frame" for k in cal.geometry.target_kinds])
             out["target_position"], out["target_rotation"] = Sp, (Sr if frames.any() else None)
     return out
+
+
+def joint_yield(rob, cal, readings: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """How far each reading yields under ``wrench (N, 6)`` at set-points ``readings (N, 10)`` (m, rad):
+    loaded minus unloaded (:func:`iwr_calib.model.elastostatics.loaded_readings`, the calibration's
+    stiffness or the robot's nominal)."""
+    from iwr_calib.model.elastostatics import loaded_readings
+
+    r = np.asarray(readings, dtype=float)
+    state = loaded_readings(geometry_of(rob, cal), r[:, :4], r[:, 4:], wrench,
+                            None if cal is None else cal.stiffness, rob.stiffness)
+    return np.hstack([state.q, state.legs]) - r
+
+
+def reading_limits(rob) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` of q1..q4, l1..l6 (m, rad): the config's joint ranges and the leg stroke."""
+    lo = np.array([rob.ranges[n][0] for n in READINGS], dtype=float)
+    hi = np.array([rob.ranges[n][1] for n in READINGS], dtype=float)
+    return lo, hi

@@ -95,3 +95,20 @@ def prediction_covariances(rob, cal, readings: np.ndarray, wrench: np.ndarray | 
     rot = not cal.position_only
     return {"tool_position": Sp_t, "tool_rotation": Sr_t if rot else None, "target_position": Sp,
             "target_rotation": Sr if rot else None}
+
+
+def joint_yield(rob, cal, readings: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """How far each joint yields under ``wrench (N, 6)`` on the tip at set-points ``readings`` (rad, m)."""
+    from iwr_calib.serial.loads import loaded_joint_readings
+
+    q = np.asarray(readings, dtype=float)
+    return loaded_joint_readings(rob, model_of(rob, cal), q, wrench, None if cal is None else cal.stiffness) - q
+
+
+def reading_limits(rob) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` of the joint readings: the URDF limits (continuous joints unbounded)."""
+    lo = np.array(rob.model.lowerPositionLimit[rob.idx_q], dtype=float)
+    hi = np.array(rob.model.upperPositionLimit[rob.idx_q], dtype=float)
+    cont = np.array([k == "continuous" for k in rob.kinds])
+    lo[cont], hi[cont] = -np.inf, np.inf
+    return np.where(np.isfinite(lo), lo, -np.inf), np.where(np.isfinite(hi), hi, np.inf)
