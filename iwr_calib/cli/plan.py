@@ -37,8 +37,8 @@ def add(sub) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--fixed", default=None, help="measurement CSV whose configurations stay in the plan")
     s.add_argument("--exclude", default=None, help=f"limit the planned readings: {REGION_HELP}")
-    s.add_argument("--model", choices=MODELS, default="full",
-                   help="error model: full, dh54, dh36, poe60 (IWR); full or offsets (serial robots)")
+    s.add_argument("--model", choices=MODELS, default=None,
+                   help="error model: full (default), dh54, dh36, poe60 (IWR); full or offsets (serial robots)")
     s.add_argument("--position-only", action="store_true", help="plan for measured positions (no orientation)")
     s.add_argument("--noise", default="laser-tracker",
                    help="measurement noise: laser-tracker, or SIGMA[,SIGMA_ROT[,SIGMA_LEG]] (m, rad, m); "
@@ -59,9 +59,11 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
+    from iwr_calib.family.registry import resolve
+    from iwr_calib.jobs.plan import plan_file
     from iwr_calib.measure.dataset import parse_noise
-    from iwr_calib.plan.job import plan_file
 
+    family = resolve(args.robot)
     noise = parse_noise(args.noise, allow_none=False)
     assert noise is not None   # allow_none=False
     parts = [p for p in args.noise.split(",")] if args.noise != "laser-tracker" else []
@@ -71,7 +73,7 @@ def run(args) -> int:
                            model=args.model, position_only=args.position_only, noise=noise, leg_noise=leg_noise,
                            targets=args.targets, units=args.units, curve_points=args.curve_points,
                            max_condition=args.max_condition, view=args.view, report=args.report, tip=args.tip,
-                           force=args.force)
+                           force=args.force, family=family)
     for line in res.lines():
         print(line)
     for p in paths.values():

@@ -32,6 +32,9 @@ import numpy as np
 
 if TYPE_CHECKING:
     from iwr_calib.measure.dataset import Dataset
+    from iwr_calib.plan.campaign import PlanOptions
+    from iwr_calib.plan.problem import Candidates, PlanModel
+    from iwr_calib.plan.region import RegionRules
 
 
 @dataclass
@@ -196,6 +199,36 @@ class RobotFamily(Protocol):
     def export(self, rob: Any, cal: Any, out_dir, *, name: str | None = None, force: bool = False,
                targets=None) -> list[Path]:
         """Model files of the calibrated (or, ``cal`` None, nominal) robot; the paths written."""
+        ...
+
+    # ---- plan
+    def check_plan_options(self, opts: PlanOptions) -> None:
+        """Refuse the ``plan`` options the family has not (its error models; the IWR's ``--max-condition``
+        and leg noise for serial robots...): one line naming the option."""
+        ...
+
+    def plan_region(self, rob: Any) -> RegionRules:
+        """How ``--exclude`` is read: the reading names and ranges (SI), the value a bare name holds."""
+        ...
+
+    def plan_candidates(self, rob: Any, n: int, rng: np.random.Generator, region: dict | None,
+                        opts: PlanOptions) -> Candidates:
+        """``n`` readings a user can command, sampled with ``rng`` inside ``region`` (``{name: (lo, hi)}``,
+        SI), with their nominal tool (tip) poses in M."""
+        ...
+
+    def plan_fixed(self, rob: Any, path: str, units: str = "si") -> Candidates:
+        """The readings of a CSV whose poses stay in the plan (``--fixed``), with their nominal tool poses."""
+        ...
+
+    def plan_model(self, rob: Any, opts: PlanOptions) -> PlanModel:
+        """The calibration problem at the nominal robot as the planner uses it (per-pose weighted
+        identification Jacobian blocks, residual covariances, held-out positions, identifiability)."""
+        ...
+
+    def draw_plan_robots(self, scene: Any, rob: Any, readings: np.ndarray) -> None:
+        """Draw the nominal robot at each of ``readings (k, n_readings)`` into a meshcat
+        :class:`~iwr_calib.present.scene.RobotScene` (frames in M)."""
         ...
 
 

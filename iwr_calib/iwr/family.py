@@ -184,5 +184,44 @@ class IWRFamily:
 
         return load_calibration(path)
 
+    # ---- plan
+    def check_plan_options(self, opts) -> None:
+        """Refuse plan options the IWR does not have (the model: :meth:`check_model`)."""
+        from iwr_calib.iwr.planning import check_options
+
+        self.check_model(opts.model)
+        check_options(opts)
+
+    def plan_region(self, rob):
+        """``--exclude``: a carriage reading q1..q4 held (bare: at home) or any reading limited (m, rad)."""
+        from iwr_calib.iwr.planning import region_rules
+
+        return region_rules(rob)
+
+    def plan_candidates(self, rob, n: int, rng, region, opts):
+        """Configurations sampled in the workspace (``region``, ``opts.limits``), loops closing from home,
+        the hexapod's condition number at most ``opts.max_condition`` (default 20)."""
+        from iwr_calib.iwr.planning import plan_candidates
+
+        return plan_candidates(rob, n, rng, region, opts)
+
+    def plan_fixed(self, rob, path: str, units: str = "si"):
+        """The configurations of a measurement CSV (``--fixed``) with their nominal tool poses."""
+        from iwr_calib.iwr.planning import fixed_poses
+
+        return fixed_poses(rob, path, units)
+
+    def plan_model(self, rob, opts):
+        """The error model's identification problem at the nominal robot (inverse or forward objective)."""
+        from iwr_calib.iwr.planning import plan_model
+
+        return plan_model(rob, opts)
+
+    def draw_plan_robots(self, scene, rob, readings) -> None:
+        """The frames M, S and the robot's meshes at each of ``readings (k, 10)``."""
+        from iwr_calib.iwr.planning import draw_robots
+
+        draw_robots(scene, rob, readings)
+
 
 FAMILY = IWRFamily()

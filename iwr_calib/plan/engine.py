@@ -1,10 +1,10 @@
 """The planning engine shared by every robot family: per-pose information, predictions, the campaign.
 
-A robot family (the IWR: :mod:`iwr_calib.plan.problem`; serial robots:
-:mod:`iwr_calib.plan.serial_problem`) builds a :class:`DesignProblem`: the whitened,
-column-scaled identification Jacobian blocks of its candidate and kept poses on the identifiable
-parameters, the held-out position Jacobians and a prior.  Everything after that is here and the
-same for every family:
+:func:`iwr_calib.plan.problem.build_problem` builds a :class:`DesignProblem` from a robot family's
+calibration problem: the column-scaled identification Jacobian blocks of the candidate and kept
+poses on the identifiable parameters (with their residual covariances where the residuals are not
+white), the held-out position Jacobians and a prior.  Everything after that is here and the same
+for every family:
 
 * :meth:`DesignProblem.covariance` / :meth:`DesignProblem.predicted_rms`: the linearised
   covariance of the weighted least-squares fit on a set of poses (the sandwich
@@ -117,8 +117,7 @@ def scaled_blocks(F: np.ndarray, n: int) -> np.ndarray:
 @dataclass(kw_only=True)
 class PlanOutcome:
     """The family-independent part of a planned campaign (accuracies: RMS position errors in m);
-    :class:`~iwr_calib.plan.campaign.PlanResult` (IWR) and
-    :class:`~iwr_calib.plan.serial_campaign.SerialPlanResult` add the robot, the problem and the poses."""
+    :class:`~iwr_calib.plan.campaign.PlanResult` adds the family, the robot, the problem and the poses."""
 
     n_fixed: int                         # kept (fixed) poses, first in the plan
     chosen: np.ndarray                   # candidate indices of the planned poses

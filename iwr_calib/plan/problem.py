@@ -1,185 +1,188 @@
-"""The planning problem of a robot: candidate configurations, per-pose information, predictions.
+"""The planning problem of any robot: candidate readings, per-pose information, held-out predictions.
 
-* :func:`~iwr_calib.plan.region.parse_region` (re-exported here) reads ``--exclude`` (``q1=0.1,q3=-0.2:0.2,q4``): readings held fixed or
-  limited to a sub-range;
-* :func:`candidate_configurations` samples commandable configurations (readings within the
-  joint ranges and the leg stroke, the loops close from the home pose, the hexapod away from
-  singular poses) with :func:`iwr_calib.model.workspace.sample_configurations`;
-* :class:`Problem` holds, for candidates, kept (``fixed``) and held-out configurations, the
-  whitened, column-scaled identification Jacobian blocks of the identifiable parameters
-  (:mod:`iwr_calib.calibrate.objectives`, :mod:`iwr_calib.calibrate.identifiability`), and
-  predicts the held-out position error of any set of poses from the linearised covariance.
+A robot family gives the planner two things (:mod:`iwr_calib.family.protocol`, block ``plan``):
 
-Noise model: the measured tool poses carry the stated noise (position ``sigma_p`` in M, rotation
-``sigma_r`` about the tool axes), the leg readings ``leg_noise`` (0 unless stated), as in
-:func:`iwr_calib.measure.simulate.simulate`.  The fit is the weighted least squares of
-:func:`iwr_calib.calibrate.identify.calibrate` (weights 1/stated noise); when its residuals are
-not white (inverse objective: pose noise seen through the leg Jacobian) the covariance is the
-sandwich ``A^-1 (sum F_i^T C_i F_i) A^-1`` and the design uses the whitened blocks
-``C_i^-1/2 F_i``.
+* :class:`Candidates`: readings a user can command (``(n, n_readings)``, SI, the family's reading
+  columns) with the nominal tool (tip) pose in M of each, sampled by
+  :meth:`~iwr_calib.family.protocol.RobotFamily.plan_candidates` (the IWR: its workspace with the
+  hexapod's condition filter; serial robots: their joint ranges) or read from ``--fixed``;
+* a :class:`PlanModel` (:meth:`~iwr_calib.family.protocol.RobotFamily.plan_model`): its calibration
+  problem at the nominal robot, as the calibration would fit it.  Per pose the weighted
+  identification Jacobian block (residuals / stated noise per unit parameter: the family's
+  :class:`~iwr_calib.calibrate.problem.Problem`, e.g. the shared
+  :class:`~iwr_calib.calibrate.target_objective.TargetProblem` of measured targets), the residual
+  covariance where the residuals are not white, the Jacobian of the measured points' positions
+  (the held-out error), the prior and the identifiability analysis with the family's drop order.
+
+:func:`build_problem` turns them into a :class:`PlanProblem` (an
+:class:`~iwr_calib.plan.engine.DesignProblem`): the blocks of candidates and kept poses on the
+parameters the candidates and kept poses identify together, column-scaled, the held-out position
+Jacobians ``G`` (m per scaled parameter) and the prior.  Parameters a family's model does not have
+(e.g. joint stiffnesses seen through the loads a candidate is measured under) can be added per
+candidate as :class:`ExtraColumns`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from iwr_calib.calibrate import errormodels as EM
-from iwr_calib.calibrate.identifiability import analyse
-from iwr_calib.calibrate.objectives import Objective
-from iwr_calib.errors import DataError, UserError
-from iwr_calib.measure.dataset import Dataset, Noise
-from iwr_calib.model import kinematics as K
-from iwr_calib.model import se3
-from iwr_calib.model.workspace import Configurations, WorkspaceLimits, sample_configurations
 from iwr_calib.plan.engine import DesignProblem, scaled_blocks
-from iwr_calib.plan.region import REGION_HELP, parse_region  # noqa: F401  (re-exported)
 
-LEGS = ("l1", "l2", "l3", "l4", "l5", "l6")
-
-
-def hexapod_condition(geometry, q: np.ndarray, T_M_T: np.ndarray) -> np.ndarray:
-    """Condition numbers ``(N,)`` of the leg Jacobian d(legs)/d(twist of T), rotations scaled by the
-    mean platform radius |B_i| (dimensionless; large near a singular hexapod pose)."""
-    X = se3.inv(K.carriage_poses(geometry, q)) @ T_M_T
-    J = K.platform_jacobian(geometry, X).copy()
-    J[..., 3:] /= np.mean(np.linalg.norm(geometry.B, axis=1))
-    return np.linalg.cond(J)
-
-
-def candidate_configurations(robot, n: int, seed, *, region: dict | None = None,
-                             limits: WorkspaceLimits = WorkspaceLimits(), max_condition: float = 20.0,
-                             margin: float = 0.002) -> Configurations:
-    """``n`` commandable configurations of the nominal robot (see the module docstring)."""
-    ranges = dict(robot.ranges)
-    for name, lim in (region or {}).items():
-        ranges[name] = lim
-    rng = np.random.default_rng(seed)
-    g = robot.geometry
-    parts, have = [], 0
-    for _ in range(50):
-        c = sample_configurations(g, ranges, max(n - have, 8) + 8, rng, limits=limits, margin=margin)
-        ok = hexapod_condition(g, c.q, c.T_M_T) <= max_condition
-        ok &= K.tool_poses(g, c.q, c.legs, raise_on_failure=False).converged   # closes from home
-        parts.append(Configurations(q=c.q[ok], legs=c.legs[ok], T_M_T=c.T_M_T[ok]))
-        have += int(ok.sum())
-        if have >= n:
-            break
-    if have < n:
-        raise DataError(f"only {have} of {n} sampled configurations are away from singular hexapod poses "
-                        f"(condition number <= {max_condition:g}); widen the region or raise the bound")
-    return Configurations(q=np.concatenate([p.q for p in parts])[:n], legs=np.concatenate([p.legs for p in parts])[:n],
-                          T_M_T=np.concatenate([p.T_M_T for p in parts])[:n])
-
-
-def _dataset(c: Configurations, targets=None) -> Dataset:
-    """Noise-free measurements of configurations ``c``: their tool poses, or the declared targets."""
-    if targets:
-        from iwr_calib.measure.targets import observe
-
-        return Dataset(q=c.q, legs=c.legs, targets=observe(c.T_M_T, tuple(targets)))
-    return Dataset(q=c.q, legs=c.legs, T_M_T=c.T_M_T)
+if TYPE_CHECKING:
+    from iwr_calib.calibrate.identifiability import Identifiability
+    from iwr_calib.calibrate.parameters import Parameter
 
 
 @dataclass
-class Problem(DesignProblem):
-    """The IWR's planning problem: :class:`~iwr_calib.plan.engine.DesignProblem` blocks of
-    candidate, kept (``fixed``) and held-out configurations (see :func:`build_problem`)."""
+class Candidates:
+    """Poses of a plan: ``readings (n, n_readings)`` (SI, the family's reading columns), the nominal
+    tool (tip) poses ``tool (n, 4, 4)`` in M, and how they were sampled (``sampling``, for the
+    plan's settings)."""
 
-    objective: str                 # "inverse" or "forward"
-    position_only: bool
-    noise: Noise
-    leg_noise: float
-    model: EM.ErrorModel
-    candidates: Configurations
-    fixed: Configurations
-    heldout: Configurations
-    targets: tuple | None = None
+    readings: np.ndarray
+    tool: np.ndarray
+    sampling: dict = field(default_factory=dict)
 
+    @property
+    def n(self) -> int:
+        return len(self.readings)
 
-def _residual_covariance(problem_kind: str, position_only: bool, geometry, c: Configurations, noise: Noise,
-                         leg_noise: float) -> np.ndarray | None:
-    """Covariance ``(N, k, k)`` of the weighted residuals of poses ``c`` (None when it is the identity)."""
-    X = se3.inv(K.carriage_poses(geometry, c.q)) @ c.T_M_T
-    JX = K.platform_jacobian(geometry, X)                       # d legs / d twist of T (local)
-    if problem_kind == "inverse":
-        pose_var = np.r_[np.full(3, noise.position ** 2), np.full(3, noise.rotation ** 2)]
-        C = np.einsum("nij,j,nkj->nik", JX, pose_var, JX) + leg_noise ** 2 * np.eye(6)
-        return C / noise.leg ** 2
-    if leg_noise == 0:
-        return None
-    D = np.linalg.inv(JX)                                        # twist of T per leg reading
-    R = c.T_M_T[:, :3, :3]
-    P = np.concatenate([R @ D[:, :3] / noise.position, D[:, 3:] / noise.rotation], axis=1)
-    if position_only:
-        P = P[:, :3]
-    return np.eye(P.shape[1]) + leg_noise ** 2 * P @ np.swapaxes(P, 1, 2)
+    def take(self, idx) -> Candidates:
+        """The poses ``idx`` (in that order)."""
+        idx = np.asarray(idx, dtype=int)
+        return Candidates(self.readings[idx], self.tool[idx], dict(self.sampling))
+
+    def then(self, other: Candidates) -> Candidates:
+        """These poses followed by ``other``'s."""
+        return Candidates(np.concatenate([self.readings, other.readings]), np.concatenate([self.tool, other.tool]),
+                          dict(self.sampling or other.sampling))
+
+    @classmethod
+    def empty(cls, n_readings: int) -> Candidates:
+        return cls(np.zeros((0, n_readings)), np.zeros((0, 4, 4)))
 
 
-def _blocks(objective: str, position_only: bool, noise: Noise, em, c: Configurations, targets) -> np.ndarray:
-    """Weighted identification Jacobian blocks ``(N, k, n_model)`` at the nominal robot (``targets``:
-    the declared targets' rows, forward objective)."""
-    obj = Objective(_dataset(c, targets), objective, noise,
-                    position_only=position_only and objective == "forward" and not targets)
-    return obj.jacobian(em, em.zero()).reshape(c.n, obj.per_pose, -1)
+class PlanModel(Protocol):
+    """A family's calibration problem at the nominal robot, as the planner uses it (module docstring).
 
-
-def _position_rows(targets) -> np.ndarray:
-    """Rows of the position residuals in a pose's block: the tool's ``[0, 1, 2]`` or each target's."""
-    if not targets:
-        return np.arange(3)
-    rows, j = [], 0
-    for t in targets:
-        rows += [j, j + 1, j + 2]
-        j += t.dim
-    return np.array(rows)
-
-
-def build_problem(robot, candidates: Configurations, heldout: Configurations, *, fixed: Configurations | None = None,
-                  model: str = "full", objective: str = "inverse", position_only: bool = False,
-                  noise: Noise = Noise(), leg_noise: float = 0.0, targets=None, rtol: float = 1e-8) -> Problem:
-    """Blocks and identifiable set of ``model`` on candidate, kept and held-out configurations.
-
-    ``objective``: ``inverse`` (legs from measured full poses) or ``forward`` (measured poses, or
-    positions with ``position_only``), as :func:`iwr_calib.calibrate.identify.calibrate` fits.
-    ``targets``: the declared targets (:class:`iwr_calib.measure.targets.Target`; forward
-    objective; None: the tool frame T itself is measured): their unknown placements are
-    identified with the robot, known ones held, ``std`` ones enter as a prior; the held-out
-    error is then that of the targets' positions.  The identifiable set is that of all
-    candidates and kept poses together.
+    Blocks are per pose ``(n, k, p)`` over :attr:`parameters` (``p`` of them), weighted as the
+    calibration's residuals (residual / stated sigma, per unit parameter: m, rad).
     """
-    if objective == "inverse" and (position_only or targets):
-        raise UserError("position-only measurements and declared targets need the forward objective")
-    geometry = robot.geometry
-    targets = tuple(targets) if targets else None
-    if targets:
-        from iwr_calib.measure.targets import with_targets
 
-        geometry = with_targets(geometry, targets)
-    em = EM.make_error_model(model, geometry, robot.config)
-    fixed = fixed if fixed is not None else Configurations(np.zeros((0, 4)), np.zeros((0, 6)), np.zeros((0, 4, 4)))
-    Fc = _blocks(objective, position_only, noise, em, candidates, targets)
-    Ff = _blocks(objective, position_only, noise, em, fixed, targets) if fixed.n else np.zeros((0,) + Fc.shape[1:])
-    known, std = [], np.full(em.n, np.inf)
-    for t in targets or ():
-        for j, p in enumerate(em.parameters):
-            if p.element == t.name:
-                if t.known:
-                    known.append(j)
-                elif t.std is not None:
-                    std[j] = t.std[1] if p.unit == "rad" else t.std[0]
-    ident = analyse(np.concatenate([Fc, Ff]).reshape(-1, em.n), em.parameters, rtol=rtol, fixed=known, order=EM.drop_preference)
+    name: str                                   # the error model (plan.json "model")
+    objective: str                              # "inverse" or "forward"
+    position_only: bool
+    noise: Any                                  # the stated noise (measure.dataset.Noise)
+    measured: str                               # what is measured, in words ("full poses", "positions")
+    robot_label: str                            # the robot in the console summary ("'iwr'", "serial robot ...")
+    robot_kind: str                             # the robot in the report ("IWR hybrid robot", "serial, tip X")
+    tool_word: str                              # what the plan's poses are of ("tool", "tip")
+    parameters: tuple[Parameter, ...]
+    prior_std: np.ndarray                       # (p,) Gaussian prior std (m, rad; inf: none)
+
+    def blocks(self, c: Candidates) -> np.ndarray:
+        """Weighted identification Jacobian blocks ``(c.n, k, p)`` of noise-free measurements at ``c``."""
+        ...
+
+    def position_blocks(self, c: Candidates) -> np.ndarray:
+        """Weighted Jacobian ``(c.n, 3 K, p)`` of the measured points' positions in M (x, y, z per
+        target or the tool, divided by ``noise.position``): the held-out error's."""
+        ...
+
+    def residual_covariance(self, c: Candidates) -> np.ndarray | None:
+        """Covariance ``(c.n, k, k)`` of the weighted residuals (None: the identity, white residuals)."""
+        ...
+
+    def analyse(self, J: np.ndarray, parameters: tuple[Parameter, ...], prior_std: np.ndarray) -> Identifiability:
+        """Identifiability of stacked blocks ``J (rows, len(parameters))`` (the first ``p`` columns
+        the model's, then any extra ones) with the family's drop order and held parameters."""
+        ...
+
+    def noise_record(self) -> dict:
+        """The ``noise`` object of plan.json (SI)."""
+        ...
+
+    def record(self, poses: Candidates) -> dict:
+        """The family's own keys of plan.json for the plan's poses (e.g. the IWR's hexapod condition)."""
+        ...
+
+
+class ExtraColumns(Protocol):
+    """Per-candidate Jacobian columns of parameters beyond a family's model (hook for later: e.g. joint
+    stiffnesses, whose columns depend on the load a candidate is measured under)."""
+
+    parameters: tuple[Parameter, ...]
+    prior_std: np.ndarray                       # (e,) m, rad, N/m...; inf: none
+
+    def blocks(self, c: Candidates) -> np.ndarray:
+        """``(c.n, k, e)``, weighted and laid out as :meth:`PlanModel.blocks`."""
+        ...
+
+    def position_blocks(self, c: Candidates) -> np.ndarray:
+        """``(c.n, 3 K, e)``, as :meth:`PlanModel.position_blocks`."""
+        ...
+
+
+@dataclass
+class PlanProblem(DesignProblem):
+    """A robot's planning problem (see :func:`build_problem`); ``idx`` indexes :attr:`all_parameters`."""
+
+    model: PlanModel
+    all_parameters: tuple                       # the model's parameters, then the extra ones
+    candidates: Candidates
+    fixed: Candidates
+    heldout: Candidates
+
+    @property
+    def objective(self) -> str:
+        return self.model.objective
+
+    @property
+    def position_only(self) -> bool:
+        return self.model.position_only
+
+    @property
+    def noise(self):
+        return self.model.noise
+
+    @property
+    def parameters(self) -> tuple:
+        """The identifiable parameters (:class:`~iwr_calib.calibrate.parameters.Parameter`), in order."""
+        return tuple(self.all_parameters[i] for i in self.idx)
+
+
+def _with_extra(F: np.ndarray, extra: Sequence[ExtraColumns], c: Candidates, kind: str) -> np.ndarray:
+    parts = [F] + [getattr(x, kind)(c) for x in extra]
+    return F if len(parts) == 1 else np.concatenate(parts, axis=-1)
+
+
+def build_problem(model: PlanModel, candidates: Candidates, heldout: Candidates, *, fixed: Candidates | None = None,
+                  extra: Sequence[ExtraColumns] = ()) -> PlanProblem:
+    """Blocks and identifiable set of ``model`` on ``candidates``, ``fixed`` (kept) and ``heldout`` poses.
+
+    The identifiable set is that of all candidates and kept poses together (``model.analyse``);
+    ``extra``: further parameters with per-candidate columns (:class:`ExtraColumns`).
+    """
+    fixed = fixed if fixed is not None else Candidates.empty(candidates.readings.shape[1])
+    parameters = tuple(model.parameters) + tuple(p for x in extra for p in x.parameters)
+    std = np.concatenate([np.asarray(model.prior_std, dtype=float)] + [np.asarray(x.prior_std, dtype=float)
+                                                                       for x in extra])
+    Fc = _with_extra(model.blocks(candidates), extra, candidates, "blocks")
+    Ff = _with_extra(model.blocks(fixed), extra, fixed, "blocks") if fixed.n else np.zeros((0,) + Fc.shape[1:])
+    ident = model.analyse(np.concatenate([Fc, Ff]).reshape(-1, len(parameters)), parameters, std)
     idx = np.array(ident.identifiable, dtype=int)
     scale = scaled_blocks(Fc[:, :, idx], candidates.n)
     prior = np.diag(1.0 / (std[idx] * scale) ** 2)            # scaled parameters; 0 where no prior
-    Gh = _blocks("forward", True, noise, em, heldout, targets)[:, _position_rows(targets)]
-    G = Gh[:, :, idx] * noise.position / scale
-    Cc = _residual_covariance(objective, position_only, robot.geometry, candidates, noise, leg_noise)
-    Cf = _residual_covariance(objective, position_only, robot.geometry, fixed, noise, leg_noise) if fixed.n else None
+    Gh = _with_extra(model.position_blocks(heldout), extra, heldout, "position_blocks")
+    G = Gh[:, :, idx] * model.noise.position / scale
+    Cc = model.residual_covariance(candidates)
+    Cf = model.residual_covariance(fixed) if fixed.n else None
     if Cc is not None and Cf is None:
         Cf = np.zeros((0,) + Cc.shape[1:])
-    return Problem(objective=objective, position_only=position_only or bool(targets), noise=noise, leg_noise=leg_noise,
-                   model=em, identifiability=ident, idx=idx, scale=scale, candidates=candidates, fixed=fixed,
-                   heldout=heldout, F=Fc[:, :, idx] / scale, C=Cc, Ff=Ff[:, :, idx] / scale, Cf=Cf, G=G,
-                   prior=prior, targets=targets)
+    return PlanProblem(identifiability=ident, idx=idx, scale=scale, F=Fc[:, :, idx] / scale, C=Cc,
+                       Ff=Ff[:, :, idx] / scale, Cf=Cf, G=G, prior=prior, model=model, all_parameters=parameters,
+                       candidates=candidates, fixed=fixed, heldout=heldout)

@@ -7,8 +7,8 @@ figure embedded as a base64 PNG, and its table), ``view`` (the meshcat scene of
 :func:`iwr_calib.present.plan_view.plan_scene`, planned vs random poses, embedded in an
 ``<iframe srcdoc>`` so that the page is one file that opens offline), ``poses`` (the plan's
 readings, SI as in the plan CSV), ``identifiability`` (what the poses cannot identify) and
-``settings``.  For IWR and serial plans alike (:class:`~iwr_calib.plan.campaign.PlanResult`,
-:class:`~iwr_calib.plan.serial_campaign.SerialPlanResult`).  Accuracies in micrometres.
+``settings``.  For plans of every robot family (:class:`~iwr_calib.plan.campaign.PlanResult`: its
+reading names, the robot in words).  Accuracies in micrometres.
 """
 
 from __future__ import annotations
@@ -31,18 +31,11 @@ def _um(x) -> str:
     return H.num(x, ".3g", 1e6)
 
 
-def _columns(result) -> list[str]:
-    if getattr(result, "family", "hybrid") == "serial":
-        return list(result.robot.joint_names)
-    return ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
-
-
 def _summary(d: dict, result) -> str:
-    serial = d.get("family") == "serial"
     what = "positions" if d["position_only"] else "full poses"
     if d["settings"].get("targets"):
         what = "declared targets: " + ", ".join(f"{t['name']} ({t['kind']})" for t in d["settings"]["targets"])
-    rows = [("robot", f"{d['robot']} ({'serial, tip ' + d['tip'] if serial else 'IWR hybrid robot'})"),
+    rows = [("robot", f"{d['robot']} ({result.robot_kind})"),
             ("error model", d["model"]), ("objective", d["objective"]), ("measured", what),
             ("noise", f"{d['noise']}" if not isinstance(d["noise"], dict) else
              ", ".join(f"{k} {v:g}" for k, v in d["noise"].items() if isinstance(v, (int, float)))),
@@ -50,7 +43,7 @@ def _summary(d: dict, result) -> str:
                                                       f"{d['n_poses'] - d['n_fixed']} planned)"),
             ("identifiable parameters", d["n_identifiable"]),
             ("candidates sampled", d["settings"].get("candidates"))]
-    if serial:
+    if "joint_ranges" in d:
         rng = "; ".join(f"{k} [{v[0]:.4g}, {v[1]:.4g}]" for k, v in d["joint_ranges"].items())
         rows.append(("joint ranges sampled (rad, m)", rng))
     return H.table(("item", "value"), rows, left=(0, 1))
@@ -91,7 +84,7 @@ def _view(result, seed: int) -> str:
 
 
 def _poses(result, d: dict) -> str:
-    cols = _columns(result)
+    cols = list(result.reading_names)
     R = np.asarray(result.readings(), dtype=float)
     kept = d["n_fixed"]
     rows = [[i + 1, "kept" if i < kept else "planned"] + [f"{v:.6g}" for v in r] for i, r in enumerate(R)]

@@ -210,5 +210,43 @@ class SerialFamily:
 
         return load_serial_calibration(path)
 
+    # ---- plan
+    def check_plan_options(self, opts) -> None:
+        """Refuse plan options serial robots do not have (the IWR's ``--max-condition``, leg noise...)."""
+        from iwr_calib.serial.planning import check_options
+
+        self.check_model(opts.model)
+        check_options(opts)
+
+    def plan_region(self, rob):
+        """``--exclude``: a moving joint held (bare: at 0) or limited (rad, m)."""
+        from iwr_calib.serial.planning import region_rules
+
+        return region_rules(rob)
+
+    def plan_candidates(self, rob, n: int, rng, region, opts):
+        """Joint readings uniform in the joint ranges (continuous joints: one turn) limited by ``region``."""
+        from iwr_calib.serial.planning import plan_candidates
+
+        return plan_candidates(rob, n, rng, region, opts)
+
+    def plan_fixed(self, rob, path: str, units: str = "si"):
+        """The joint readings of a serial CSV (``--fixed``; target columns not needed)."""
+        from iwr_calib.serial.planning import fixed_poses
+
+        return fixed_poses(rob, path, units)
+
+    def plan_model(self, rob, opts):
+        """The forward objective of the measured targets (the tip frame by default) at the nominal robot."""
+        from iwr_calib.serial.planning import plan_model
+
+        return plan_model(rob, opts)
+
+    def draw_plan_robots(self, scene, rob, readings) -> None:
+        """The frame M and the nominal robot's skeleton at each of ``readings (k, n_joints)``."""
+        from iwr_calib.serial.planning import draw_robots
+
+        draw_robots(scene, rob, readings)
+
 
 FAMILY = SerialFamily()
