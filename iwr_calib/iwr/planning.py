@@ -35,7 +35,7 @@ from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
 from iwr_calib.model.config import CARRIAGE_JOINTS as CARRIAGE
 from iwr_calib.model.workspace import Configurations, WorkspaceLimits, sample_configurations
-from iwr_calib.plan.problem import Candidates
+from iwr_calib.plan.problem import Candidates, PlanModel
 from iwr_calib.plan.region import RegionRules
 
 #: The default bound on the hexapod leg Jacobian's condition number of a candidate.
@@ -186,6 +186,10 @@ class IWRPlanModel:
 
             geometry = with_targets(geometry, self.targets)
         self.em = EM.make_error_model(model, geometry, robot.config)
+        self.name, self.parameters = self.em.name, self.em.parameters
+        self.position_only = position_only or bool(self.targets)
+        self.measured = "positions" if self.position_only else "full poses"
+        self.robot_label = f"'{robot.name}'"
         self.known, std = [], np.full(self.em.n, np.inf)
         for t in self.targets or ():
             for j, p in enumerate(self.em.parameters):
@@ -195,27 +199,6 @@ class IWRPlanModel:
                     elif t.std is not None:
                         std[j] = t.std[1] if p.unit == "rad" else t.std[0]
         self.prior_std = std
-
-    # the PlanModel's words and records
-    @property
-    def name(self) -> str:
-        return self.em.name
-
-    @property
-    def parameters(self) -> tuple:
-        return self.em.parameters
-
-    @property
-    def position_only(self) -> bool:
-        return self.measured_positions or bool(self.targets)
-
-    @property
-    def measured(self) -> str:
-        return "positions" if self.position_only else "full poses"
-
-    @property
-    def robot_label(self) -> str:
-        return f"'{self.robot.name}'"
 
     def noise_record(self) -> dict:
         return self.noise.to_dict()
@@ -263,7 +246,7 @@ class IWRPlanModel:
         return analyse(J, parameters, rtol=self.rtol, fixed=self.known, order=EM.drop_preference)
 
 
-def plan_model(robot, opts) -> IWRPlanModel:
+def plan_model(robot, opts) -> PlanModel:
     """The IWR's :class:`IWRPlanModel` of a plan's options (``objective`` ``auto``: ``inverse`` for
     full poses, ``forward`` for positions or declared targets)."""
     objective = opts.objective

@@ -15,7 +15,7 @@ from typing import Any
 
 #: public name -> module of :mod:`iwr_calib.jobs` defining it (imported on first use).
 _NAMES = {"calibrate_file": "calibrate", "validate_file": "validate", "identifiability_file": "identifiability",
-          "predict_file": "predict", "export_calibration": "export"}
+          "predict_file": "predict", "export_calibration": "export", "plan_file": "plan"}
 
 __all__ = list(_NAMES)
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from iwr_calib.errors import ConfigError, UserError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise
-from iwr_calib.plan.problem import Candidates
+from iwr_calib.plan.problem import Candidates, PlanModel
 from iwr_calib.plan.region import RegionRules
 from iwr_calib.serial.robot import SerialRobot
 
@@ -145,23 +145,11 @@ class SerialPlanModel:
         self.parameters = tuple(robot.parameters[i] for i in active)
         self.prior_std = np.full(len(active), np.inf) if prior_std is None else \
             np.asarray(prior_std, dtype=float)[active]
-
-    @property
-    def position_only(self) -> bool:
-        return all(k == "point" for k in self.kinds)
-
-    @property
-    def measured(self) -> str:
-        return "positions" if self.position_only else "full poses" if all(k == "frame" for k in self.kinds) else \
-            "positions and poses"
-
-    @property
-    def robot_label(self) -> str:
-        return f"serial robot '{self.robot.name}' (tip {self.robot.tool_frame})"
-
-    @property
-    def robot_kind(self) -> str:
-        return f"serial, tip {self.robot.tool_frame}"
+        self.position_only = all(k == "point" for k in kinds)
+        self.measured = "positions" if self.position_only else "full poses" if all(k == "frame" for k in kinds) \
+            else "positions and poses"
+        self.robot_label = f"serial robot '{robot.name}' (tip {robot.tool_frame})"
+        self.robot_kind = f"serial, tip {robot.tool_frame}"
 
     def noise_record(self) -> dict:
         return {"position_m": self.noise.position, "rotation_rad": self.noise.rotation}
@@ -204,7 +192,7 @@ def _held_and_prior(robot: SerialRobot, targets) -> tuple[np.ndarray, np.ndarray
     return np.array(held, dtype=int), (std if np.isfinite(std).any() else None)
 
 
-def plan_model(robot: SerialRobot, opts) -> SerialPlanModel:
+def plan_model(robot: SerialRobot, opts) -> PlanModel:
     """The :class:`SerialPlanModel` of a plan's options: the robot with the declared targets
     (placements in the tip frame; ``known``, ``std``), else its tip frame's pose (positions with
     ``position_only``)."""
