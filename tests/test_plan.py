@@ -259,16 +259,18 @@ def test_extra_columns_enter_the_problem(family):
     plain = build_problem(pm, cand, held)
     N = plain.identifiability.null_space                      # a parameter no lost direction involves
     j = int(next(i for i in plain.idx if not np.any(N[i])))
-    noise = np.random.default_rng(2).normal(size=(cand.n + held.n, 6, 1))
+    rng = np.random.default_rng(2)
+    cand.extra["w"], held.extra["w"] = rng.normal(size=(cand.n, 6)), rng.normal(size=(held.n, 6))
+    assert np.array_equal(cand.take([3, 1]).extra["w"], cand.extra["w"][[3, 1]])
+    assert cand.take([0]).then(cand.take([2])).extra["w"].shape == (2, 6)
 
-    class Extra:
+    class Extra:                                # columns from a per-candidate value, as a load's would be
         parameters = (Parameter("q1", "offset"), Parameter("extra", "offset"))
         prior_std = np.array([np.inf, 0.5])
 
         def blocks(self, c):
             own = pm.blocks(c)[:, :, j:j + 1]
-            rnd = noise[:c.n] if c.n == cand.n else noise[cand.n:cand.n + c.n]
-            return np.concatenate([2.0 * own, rnd], axis=-1)
+            return np.concatenate([2.0 * own, c.extra["w"][:, :, None]], axis=-1)
 
         def position_blocks(self, c):
             return np.zeros((c.n, pm.position_blocks(c).shape[1], 2))
@@ -280,7 +282,7 @@ def test_extra_columns_enter_the_problem(family):
     assert n_model + 1 in pb.idx.tolist()
     assert (j in pb.idx.tolist()) != (n_model in pb.idx.tolist())       # one of the two repeated columns
     k = pb.idx.tolist().index(n_model + 1)
-    rnd = noise[:cand.n, :, 0]
+    rnd = cand.extra["w"]
     s = np.linalg.norm(rnd) / np.sqrt(cand.n)
     np.testing.assert_allclose(pb.F[:, :, k], rnd / s, rtol=1e-12)
     assert pb.prior[k, k] == pytest.approx(1.0 / (0.5 * s) ** 2, rel=1e-12)

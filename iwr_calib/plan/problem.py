@@ -40,12 +40,14 @@ if TYPE_CHECKING:
 @dataclass
 class Candidates:
     """Poses of a plan: ``readings (n, n_readings)`` (SI, the family's reading columns), the nominal
-    tool (tip) poses ``tool (n, 4, 4)`` in M, and how they were sampled (``sampling``, for the
+    tool (tip) poses ``tool (n, 4, 4)`` in M, further per-pose values ``extra`` (``{name: (n, ...)}``,
+    e.g. the load a pose would be measured under) and how they were sampled (``sampling``, for the
     plan's settings)."""
 
     readings: np.ndarray
     tool: np.ndarray
     sampling: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -54,12 +56,14 @@ class Candidates:
     def take(self, idx) -> Candidates:
         """The poses ``idx`` (in that order)."""
         idx = np.asarray(idx, dtype=int)
-        return Candidates(self.readings[idx], self.tool[idx], dict(self.sampling))
+        return Candidates(self.readings[idx], self.tool[idx], dict(self.sampling),
+                          {k: v[idx] for k, v in self.extra.items()})
 
     def then(self, other: Candidates) -> Candidates:
-        """These poses followed by ``other``'s."""
+        """These poses followed by ``other``'s (per-pose values both have)."""
+        extra = {k: np.concatenate([v, other.extra[k]]) for k, v in self.extra.items() if k in other.extra}
         return Candidates(np.concatenate([self.readings, other.readings]), np.concatenate([self.tool, other.tool]),
-                          dict(self.sampling or other.sampling))
+                          dict(self.sampling or other.sampling), extra)
 
     @classmethod
     def empty(cls, n_readings: int) -> Candidates:
