@@ -53,6 +53,17 @@ def curve() -> dict:
             "random_median_m": plan["random_rms_m"]["median"], "ratio_plan_to_random": plan["ratio_plan_to_random"]}
 
 
+def _conf(c):
+    """``(q, legs, T_M_T)`` of planned IWR poses (the IWR's readings: q1..q4, l1..l6)."""
+    return c.readings[:, :4], c.readings[:, 4:], c.tool
+
+
+def _iwr():
+    from iwr_calib.family.registry import resolve
+
+    return resolve("iwr")
+
+
 def _achieved(robot, pb, em, rng, idx) -> float:
     """Held-out RMS position error after calibrating a random true robot on candidates ``idx`` (tests/test_plan.py)."""
     from iwr_calib.calibrate.identify import calibrate
@@ -61,12 +72,13 @@ def _achieved(robot, pb, em, rng, idx) -> float:
     from iwr_calib.model import kinematics as K
 
     gt = em.geometry(true_errors(em, "random", rng))
-    c, h = pb.candidates, pb.heldout
-    T = K.tool_poses(gt, c.q[idx], c.legs[idx], c.T_M_T[idx]).T_M_T
-    data = Dataset(q=c.q[idx], legs=c.legs[idx], T_M_T=add_noise(T, LASER_TRACKER, rng))
+    q, legs, T0 = _conf(pb.candidates.take(idx))
+    hq, hl, hT = _conf(pb.heldout)
+    T = K.tool_poses(gt, q, legs, T0).T_M_T
+    data = Dataset(q=q, legs=legs, T_M_T=add_noise(T, LASER_TRACKER, rng))
     cal = calibrate(robot, data, reject_outliers=False)
-    t_true = K.tool_poses(gt, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
-    t_cal = K.tool_poses(cal.geometry, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
+    t_true = K.tool_poses(gt, hq, hl, hT).T_M_T[:, :3, 3]
+    t_cal = K.tool_poses(cal.geometry, hq, hl, hT).T_M_T[:, :3, 3]
     return float(np.sqrt(np.mean(np.sum((t_true - t_cal) ** 2, axis=1))))
 
 
@@ -79,17 +91,17 @@ def achieved(robot, seeds) -> dict:
     for n in (15, 30):
         plan_err, rand_err, pred_ratio = [], [], []
         for seed in seeds:
-            res = plan_poses(robot, n, candidates=1000, heldout=200, seed=seed, curve_points=0, n_random=10)
+            res = plan_poses(_iwr(), robot, n, candidates=1000, heldout=200, seed=seed, curve_points=0, n_random=10)
             pb = res.problem
             pred_ratio.append(res.predicted_rms_m / res.random_median_m)
             rng = np.random.default_rng(1000 + seed)
-            a = _achieved(robot, pb, pb.model, rng, res.chosen)
+            a = _achieved(robot, pb, pb.model.em, rng, res.chosen)
             plan_err.append(a)
             ach.append(a)
             pred.append(res.predicted_rms_m)
             for _ in range(3):
                 idx = rng.choice(pb.candidates.n, n, replace=False)
-                a = _achieved(robot, pb, pb.model, rng, idx)
+                a = _achieved(robot, pb, pb.model.em, rng, idx)
                 rand_err.append(a)
                 ach.append(a)
                 pred.append(pb.predicted_rms(idx))
@@ -110,19 +122,21 @@ def leg_noise(robot) -> dict:
     from iwr_calib.model import kinematics as K
     from iwr_calib.plan.campaign import plan_poses
 
-    res = plan_poses(robot, 30, candidates=600, heldout=150, seed=3, curve_points=0, n_random=5, leg_noise=1e-5)
+    res = plan_poses(_iwr(), robot, 30, candidates=600, heldout=150, seed=3, curve_points=0, n_random=5, leg_noise=1e-5)
     pb = res.problem
-    em, rng = pb.model, np.random.default_rng(9)
-    c, h = pb.candidates, pb.heldout
+    em, rng = pb.model.em, np.random.default_rng(9)
+    c = pb.candidates
+    hq, hl, hT = _conf(pb.heldout)
     ach, pred = [], []
     for idx in [res.chosen] + [rng.choice(c.n, 30, replace=False) for _ in range(3)]:
         gt = em.geometry(true_errors(em, "random", rng))
-        T = K.tool_poses(gt, c.q[idx], c.legs[idx], c.T_M_T[idx]).T_M_T
-        legs = K.leg_lengths(gt, c.q[idx], T) + rng.normal(0, 1e-5, (30, 6))
-        cal = calibrate(robot, Dataset(q=c.q[idx], legs=legs, T_M_T=add_noise(T, LASER_TRACKER, rng)),
+        q, _, T0 = _conf(c.take(idx))
+        T = K.tool_poses(gt, q, c.readings[idx, 4:], T0).T_M_T
+        legs = K.leg_lengths(gt, q, T) + rng.normal(0, 1e-5, (30, 6))
+        cal = calibrate(robot, Dataset(q=q, legs=legs, T_M_T=add_noise(T, LASER_TRACKER, rng)),
                         reject_outliers=False)
-        p_true = K.tool_poses(gt, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
-        p_cal = K.tool_poses(cal.geometry, h.q, h.legs, h.T_M_T).T_M_T[:, :3, 3]
+        p_true = K.tool_poses(gt, hq, hl, hT).T_M_T[:, :3, 3]
+        p_cal = K.tool_poses(cal.geometry, hq, hl, hT).T_M_T[:, :3, 3]
         ach.append(np.mean(np.sum((p_true - p_cal) ** 2, axis=1)))
         pred.append(pb.predicted_rms(idx) ** 2)
     return {"pooled_achieved_over_predicted": float(np.sqrt(np.sum(ach) / np.sum(pred)))}
@@ -144,22 +158,24 @@ def targets(robot, candidates: int, n_random_sets: int) -> dict:
         return TG.Target(f"target{i}", i, "point", T)
 
     tg = (point(1, [0.1, 0.0, 0.05]), point(2, [-0.05, 0.09, 0.05]), point(3, [-0.05, -0.09, 0.05]))
-    res = plan_poses(robot, 15, candidates=candidates, heldout=100, seed=0, curve_points=0, n_random=10, targets=tg)
+    res = plan_poses(_iwr(), robot, 15, candidates=candidates, heldout=100, seed=0, curve_points=0, n_random=10, targets=tg)
     pb = res.problem
     em = EM.make_error_model("full", robot.geometry, robot.config)
     rng = np.random.default_rng(50)
-    c, h = pb.candidates, pb.heldout
+    c = pb.candidates
+    hq, hl, hT = _conf(pb.heldout)
     ach, pred = [], []
     for idx in [res.chosen] + [rng.choice(c.n, 15, replace=False) for _ in range(n_random_sets)]:
         gt = em.geometry(true_errors(em, "random", rng))
         P = np.array([t.placement for t in tg])
         P[:, :3, 3] += rng.normal(0, 1e-3, (3, 3))
-        T = K.tool_poses(gt, c.q[idx], c.legs[idx], c.T_M_T[idx]).T_M_T
-        data = Dataset(q=c.q[idx], legs=c.legs[idx], targets=TG.observe(T, tg, P, sigma_p=LASER_TRACKER.position,
+        q, legs, T0 = _conf(c.take(idx))
+        T = K.tool_poses(gt, q, legs, T0).T_M_T
+        data = Dataset(q=q, legs=legs, targets=TG.observe(T, tg, P, sigma_p=LASER_TRACKER.position,
                                                                            rng=rng))
         cal = calibrate(robot, data, reject_outliers=False)
-        t_true = K.tool_poses(gt, h.q, h.legs, h.T_M_T).T_M_T
-        t_cal = K.tool_poses(cal.geometry, h.q, h.legs, h.T_M_T).T_M_T
+        t_true = K.tool_poses(gt, hq, hl, hT).T_M_T
+        t_cal = K.tool_poses(cal.geometry, hq, hl, hT).T_M_T
         p_true = np.einsum("nij,kj->nki", t_true[:, :3], np.c_[P[:, :3, 3], np.ones(3)])
         p_cal = np.einsum("nij,kj->nki", t_cal[:, :3], np.c_[cal.geometry.targets[:, :3, 3], np.ones(3)])
         ach.append(float(np.sqrt(np.mean(np.sum((p_true - p_cal) ** 2, axis=-1)))))
