@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from iwr_calib.cli.app import main
-from iwr_calib.measure.csvio import Measurements, write_measurements
+from iwr_calib.errors import InputError
+from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
 from iwr_calib.model import kinematics as K
 from iwr_calib.model.robot import load_robot
 from iwr_calib.model.workspace import sample_configurations
@@ -136,3 +137,23 @@ def test_plain_xyz_predictions_are_also_target_1(tmp_path):
     T = K.tool_poses(rob.geometry, cfg.q, cfg.legs).T_M_T
     np.testing.assert_allclose(np.column_stack([nom["x1"], nom["y1"], nom["z1"]]), T[:, :3, 3], atol=1e-12)
     np.testing.assert_array_equal(nom["qw1"], nom["qw"])
+
+
+def test_predictions_read_back_target_1_once(tmp_path):
+    """A prediction file (x,y,z and its copy x1,y1,z1) reads back as measurements: the copy is
+    checked against the plain columns and read once; a copy that differs is refused with its row."""
+    rob = load_robot("iwr")
+    cfg = sample_configurations(rob.geometry, rob.ranges, 12, 4)
+    write_measurements(tmp_path / "d.csv", Measurements(q=cfg.q, legs=cfg.legs, position=cfg.T_M_T[:, :3, 3]))
+    assert main(["predict", str(tmp_path / "d.csv"), "--out", str(tmp_path / "p.csv")]) == 0
+    back = read_measurements(tmp_path / "p.csv")
+    np.testing.assert_allclose(back.position, K.tool_poses(rob.geometry, cfg.q, cfg.legs).T_M_T[:, :3, 3], atol=1e-9)
+    assert not any(name.endswith("1") for name in back.extra)        # target 1 is the tool, not a second target
+    lines = (tmp_path / "p.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    cells = lines[3].split(",")
+    cells[head.index("y1")] = str(float(cells[head.index("y1")]) + 1e-4)
+    lines[3] = ",".join(cells)
+    (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"row 3: columns y and y1 are both target 1 but differ"):
+        read_measurements(tmp_path / "bad.csv")

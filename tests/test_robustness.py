@@ -409,11 +409,13 @@ def test_predict_reports_unclosable_rows_and_writes_the_rest(unclosable, base, t
     assert len(lines) == 1 and lines[0].startswith("iwr-calib: warning:") and f"{unclosable}: row 3:" in lines[0]
     assert "predicted 5 of 6" in stdout
     rows = rows_of(out)
-    assert rows[0] == HEADER and len(rows) == 7
+    target1 = ["x1", "y1", "z1", "qx1", "qy1", "qz1", "qw1"]        # the tool pose is also target 1
+    assert rows[0] == HEADER + target1 and len(rows) == 7
     for i, r in enumerate(rows[1:], start=1):
         pose = r[10:]
+        assert pose[7:] == pose[:7]
         if i == 3:
-            assert pose == [""] * 7
+            assert pose == [""] * 14
         else:
             assert all(math.isfinite(float(v)) for v in pose)
     with pytest.raises(InputError, match="row 3, column x: empty cell"):  # never used silently

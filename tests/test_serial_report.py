@@ -130,8 +130,10 @@ def test_validate_prints_the_rows_of_the_family(sim, capsys, tmp_path):
 
     d = sim["dir"]
     out = ok(capsys, "validate", d / "sim" / "validation.csv", "--calibration", d / "cal.json")
-    labels = [ln[:24].strip() for ln in out.splitlines()[2:]]
+    table, coverage = out.splitlines()[2:6], out.splitlines()[6:]
+    labels = [ln[:24].strip() for ln in table]
     assert labels == ["RMS position (mm)", "Max. position (mm)", "RMS orientation (deg)", "Max. orientation (deg)"]
+    assert len(coverage) == 1 and coverage[0].startswith("predicted uncertainty: ")     # the table's one follower
     assert "-" not in out.split()
     # position only: no orientation rows
     ok(capsys, "simulate", "--robot", "ur5", "--poses", "30", "--noise", "2e-5", "--position-only", "--seed", "4",
@@ -139,7 +141,8 @@ def test_validate_prints_the_rows_of_the_family(sim, capsys, tmp_path):
     ok(capsys, "calibrate", tmp_path / "p" / "identification.csv", "--robot", "ur5", "--out", tmp_path / "p.json",
        "--noise", "2e-5")
     out = ok(capsys, "validate", tmp_path / "p" / "validation.csv", "--calibration", tmp_path / "p.json")
-    assert [ln[:24].strip() for ln in out.splitlines()[2:]] == ["RMS position (mm)", "Max. position (mm)"]
+    assert [ln[:24].strip() for ln in out.splitlines()[2:4]] == ["RMS position (mm)", "Max. position (mm)"]
+    assert out.splitlines()[4].startswith("predicted uncertainty: ")
     # the IWR keeps its six rows (a missing value is "-")
     ba = {"before": {"pos_rms_m": 1e-3}, "after": None}
     assert len(format_before_after(ba).splitlines()) == 7 and len(format_before_after(ba, family="serial")

@@ -304,9 +304,10 @@ def test_bad_options_are_one_line_and_write_nothing(family, tmp_path, capsys):
     assert not (tmp_path / "x").exists() and not (tmp_path / "x.csv").exists()
 
 
-def test_loads_are_not_silently_ignored(family):
-    """The loaded-pose hook (issue 25) refuses a wrench until loads are simulated."""
-    from iwr_calib.errors import ConfigError
+def test_loaded_true_poses_are_linear_elastic(family):
+    """The loaded-pose hook (issue 25): no wrench is the unloaded pose exactly; a small wrench moves
+    the tool linearly (twice the wrench, twice the deflection, to 1 % at 20 N / 2 N m), and a softer
+    robot (every s = 1) deflects more; a serial robot's joint springs c = c0 (1 + s) exactly double."""
     from iwr_calib.family.protocol import SimulateOptions
     from iwr_calib.family.registry import resolve
 
@@ -319,8 +320,20 @@ def test_loads_are_not_silently_ignored(family):
     q, tool = fam.sample_readings(rob, truth, 3, rng)
     unloaded = fam.true_poses(rob, truth, q, tool=tool)
     np.testing.assert_array_equal(fam.true_poses(rob, truth, q, tool=tool, wrench=None).tool, unloaded.tool)
-    with pytest.raises(ConfigError, match="loaded poses"):
-        fam.true_poses(rob, truth, q, tool=tool, wrench=np.zeros((3, 6)))
+    W = np.tile([20.0, -10.0, 15.0, 2.0, -1.0, 1.5], (3, 1))
+    n_joints = q.shape[1]
+
+    def deflection(wrench, s):
+        T = fam.true_poses(rob, truth, q, tool=tool, wrench=wrench, stiffness=np.full(n_joints, s)).tool
+        return T[:, :3, 3] - unloaded.tool[:, :3, 3]
+
+    d1, d2, soft = deflection(W, 0.0), deflection(2 * W, 0.0), deflection(W, 1.0)
+    size = np.linalg.norm(d1, axis=1)
+    assert np.all(size > 1e-7)
+    assert np.all(np.linalg.norm(d2 - 2 * d1, axis=1) < 0.01 * size)
+    assert np.all(np.linalg.norm(soft, axis=1) > 1.05 * size)
+    if family.name == "serial":
+        assert np.all(np.linalg.norm(soft - 2 * d1, axis=1) < 0.01 * size)
 
 
 # ----------------------------------------------------------------------------- one job, the library's numbers

@@ -101,7 +101,7 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     warn_rows(input_path, rd.rows[bad], f"{fam.unevaluated}; pose written as empty cells")
     columns, values = fam.prediction_columns(rob, cal, rd.readings, pred)
     if uncertainty:
-        ucols, uvals = uncertainty_columns(fam.prediction_covariances(rob, cal, rd.readings, rd.wrench),
+        ucols, uvals = uncertainty_columns(covariances_where(fam, rob, cal, rd.readings, rd.wrench, pred.converged),
                                            pred.target_names, frame)
         uvals[bad] = np.nan
         columns, values = columns + ucols, np.concatenate([values, uvals], axis=1)
@@ -127,6 +127,22 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     tool[bad] = np.nan
     return PredictionRun(tool=tool, targets=pred.targets, converged=np.asarray(pred.converged), rows=rd.rows,
                          path=Path(path), q=q, joint_names=tuple(names))
+
+
+def covariances_where(fam, rob, cal, readings: np.ndarray, wrench: np.ndarray | None, ok: np.ndarray) -> dict:
+    """The family's prediction covariances (m^2, rad^2) of the rows ``ok`` (those whose pose could be
+    evaluated), NaN in the other rows: an unclosable pose has no prediction, nor an uncertainty."""
+    ok = np.asarray(ok, dtype=bool)
+    part = fam.prediction_covariances(rob, cal, readings[ok], None if wrench is None else wrench[ok])
+    out = {}
+    for key, value in part.items():
+        if value is None:
+            out[key] = None
+            continue
+        full = np.full((len(ok),) + value.shape[1:], np.nan)
+        full[ok] = value
+        out[key] = full
+    return out
 
 
 def uncertainty_columns(cov: dict, target_names, frame: np.ndarray | None) -> tuple[list[str], np.ndarray]:

@@ -52,8 +52,10 @@ def prediction_coverage(fam, rob, cal, data) -> dict | None:
     noise = noise_from_dict(cal.data.get("noise"))
     if noise is None or has_stations(data):
         return None
+    from iwr_calib.jobs.predict import covariances_where
+
     pred = fam.predict(rob, cal, data.readings, data.wrench)
-    cov = fam.prediction_covariances(rob, cal, data.readings, data.wrench)
+    cov = covariances_where(fam, rob, cal, np.asarray(data.readings), data.wrench, pred.converged)
     if data.targets is not None and pred.targets.shape[1] == len(data.targets.targets):
         measured, predicted, S = data.targets.position, pred.targets[..., :3, 3], cov["target_position"]
     elif data.position is not None:

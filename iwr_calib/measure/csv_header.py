@@ -25,7 +25,7 @@ from iwr_calib.measure.csv_columns import (
     _suggest,
 )
 from iwr_calib.measure.reading_columns import ReadingColumns
-from iwr_calib.measure.target_columns import PLAIN_TARGET, target_groups
+from iwr_calib.measure.target_columns import PLAIN_TARGET, target1_copy, target_groups
 
 __all__ = ["HeaderMap", "map_header"]
 
@@ -40,6 +40,8 @@ class HeaderMap:
     station: int | None
     extra: dict[str, int]
     unnamed: tuple[int, ...]
+    #: ``{x1: x, ...}``: target 1 written both plain and indexed (checked equal, read once)
+    copies: dict[str, str]
 
     @property
     def wrench(self) -> bool:
@@ -114,6 +116,7 @@ def map_header(src: str, header: list[str], line: int, spec: ReadingColumns) -> 
     if spec.pose_is_tool and "qx" in numbers and "x" not in numbers:
         raise InputError(f"{src}: header: orientation columns qx,qy,qz,qw need the position columns x,y,z")
     plain = [n for n in (_P + _O) if n in seen] if spec.pose_is_tool else []
-    target_groups(src, list(nullable) + plain)     # complete, each target given once (x and x1: twice)
+    copies = target1_copy(list(nullable) + plain)
+    target_groups(src, [n for n in list(nullable) + plain if n not in copies])   # complete, each target once
     return HeaderMap(names=tuple(names), numbers=numbers, nullable=nullable, station=station, extra=extra,
-                     unnamed=tuple(unnamed))
+                     unnamed=tuple(unnamed), copies=copies)

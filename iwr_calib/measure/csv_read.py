@@ -44,6 +44,7 @@ from iwr_calib.measure.csv_stream import (
 )
 from iwr_calib.measure.measurements import Measurements
 from iwr_calib.measure.reading_columns import ReadingColumns, iwr_columns
+from iwr_calib.measure.target_columns import drop_target1_copy
 
 __all__ = ["MAX_BYTES", "MAX_ROWS", "read_measurements"]
 
@@ -323,5 +324,7 @@ def _parse(src: str, text: Iterable[str], spec: ReadingColumns, max_rows: int):
                 raise too_many()
     data = np.frombuffer(buf, dtype=float).reshape(len(rows), len(names)) if rows else np.empty((0, len(names)))
     cols = {name: (data[:, k], j) for k, (name, j) in enumerate(order)}
+    row_numbers = np.frombuffer(rows, dtype=np.int64).copy()
+    drop_target1_copy(src, cols, row_numbers, hm.copies)
     texts_out = {name: (text_cells[name], j) for name, j in text_items}
-    return cols, np.frombuffer(rows, dtype=np.int64).copy(), texts_out
+    return cols, row_numbers, texts_out

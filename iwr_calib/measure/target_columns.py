@@ -20,7 +20,8 @@ from iwr_calib.errors import InputError
 from iwr_calib.measure.csv_cells import _normalize_quaternions
 from iwr_calib.model import se3
 
-__all__ = ["PLAIN_TARGET", "TargetColumns", "is_target_column", "read_targets", "target_groups"]
+__all__ = ["PLAIN_TARGET", "TargetColumns", "drop_target1_copy", "is_target_column", "read_targets", "target1_copy",
+           "target_groups"]
 
 #: The plain pose columns, read as target 1 where a plain pose is not the tool (serial robots).
 PLAIN_TARGET = re.compile(r"x|y|z|qx|qy|qz|qw")
@@ -33,6 +34,33 @@ MAX_DISTANCE_M = 50.0
 def is_target_column(name: str) -> bool:
     """True for ``xk..qwk`` (k >= 1) and the plain ``x..qw`` (target 1)."""
     return _ANY.fullmatch(name) is not None
+
+
+def target1_copy(names: Iterable[str]) -> dict[str, str]:
+    """``{indexed: plain}`` when target 1 is written both ways with the same columns (``x,y,z[,qx..qw]``
+    and ``x1,y1,z1[,qx1..qw1]``, as ``predict`` writes a plain measured point), else ``{}``.
+
+    The indexed copy is checked against the plain columns row by row (:func:`drop_target1_copy`)
+    and not read twice; a partial or different set of columns stays an error of :func:`target_groups`."""
+    have = set(names)
+    plain = [r for r in _POS + _ROT if r in have]
+    indexed = [r for r in _POS + _ROT if f"{r}1" in have]
+    if not plain or plain != indexed or not all(r in plain for r in _POS):
+        return {}
+    return {f"{r}1": r for r in plain}
+
+
+def drop_target1_copy(src: str, cols: dict, rows: np.ndarray, copies: Mapping[str, str]) -> None:
+    """Remove the indexed copy of target 1 from the parsed columns ``{name: (values, file index)}``
+    after checking that it equals the plain columns in every row (to 1e-9 relative, empty cells
+    alike); an :class:`InputError` names the first row and column where they differ."""
+    for copy, plain in copies.items():
+        a, b = cols[plain][0], cols.pop(copy)[0]
+        same = np.isclose(a, b, rtol=1e-9, atol=1e-12) | (np.isnan(a) & np.isnan(b))
+        if not np.all(same):
+            i = int(np.argmin(same))
+            raise InputError(f"{src}: row {rows[i]}: columns {plain} and {copy} are both target 1 but differ "
+                             f"({a[i]!r} and {b[i]!r}); keep one")
 
 
 def target_groups(src: str, names: Iterable[str]) -> dict[int, dict[str, str]]:
