@@ -134,7 +134,7 @@ def covariances_where(fam, rob, cal, readings: np.ndarray, wrench: np.ndarray | 
     evaluated), NaN in the other rows: an unclosable pose has no prediction, nor an uncertainty."""
     ok = np.asarray(ok, dtype=bool)
     part = fam.prediction_covariances(rob, cal, readings[ok], None if wrench is None else wrench[ok])
-    out = {}
+    out: dict[str, np.ndarray | None] = {}
     for key, value in part.items():
         if value is None:
             out[key] = None
