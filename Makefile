@@ -1,7 +1,7 @@
 # iwr-calib: the two set-up commands of the README.
 #   make demo   simulate the thesis' POE experiment, calibrate, validate, write out/
 #   make test   lint (ruff + mypy on iwr_calib/), then run the test suite
-#   make lint   ruff check iwr_calib and mypy (configured in pyproject.toml)
+#   make lint   ruff check iwr_calib, mypy and lint-imports (the layers; configured in pyproject.toml)
 #   make mutants  a sampled mutation-testing run over the core modules (tools/mutants.py, ~30 min)
 #   make notebooks  execute notebooks/*.ipynb (quick settings) and store them with their outputs
 # They bootstrap a local virtual environment (.venv) from pyproject.toml when it is missing
@@ -25,6 +25,7 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check iwr_calib
 	$(PY) -m mypy --cache-dir .mypy_cache
+	$(VENV)/bin/lint-imports
 
 test: lint
 	$(PY) -m pytest -n 2 -q

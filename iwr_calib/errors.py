@@ -8,6 +8,9 @@ shows a traceback.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 
 class UserError(Exception):
     """A problem with the user's input; ``str(err)`` is one self-contained line."""
@@ -33,3 +36,16 @@ class ClosureError(UserError):
 
 class OutputError(UserError):
     """An output would overwrite an input or an existing file (use ``--force``)."""
+
+
+@contextlib.contextmanager
+def about(path) -> Iterator[None]:
+    """Name the data file ``path`` in the messages of errors about what its data cannot support
+    (:class:`DataError`, :class:`ClosureError` raised inside the block), unless they name it already."""
+    try:
+        yield
+    except (DataError, ClosureError) as err:
+        msg = str(err).strip()
+        if str(path) in msg:
+            raise
+        raise type(err)(f"{path}: {msg}") from None

@@ -157,3 +157,25 @@ def test_predictions_read_back_target_1_once(tmp_path):
     (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
     with pytest.raises(InputError, match=r"row 3: columns y and y1 are both target 1 but differ"):
         read_measurements(tmp_path / "bad.csv")
+
+
+def test_n_report_errors_name_the_data_file(tmp_path, capsys):
+    """Defect N: what the --data file cannot support is said with its name (as validate does)."""
+    import csv
+
+    assert main(["simulate", "--poses", "30", "--validation-poses", "4", "--seed", "3", "--out",
+                 str(tmp_path / "sim")]) == 0
+    assert main(["calibrate", str(tmp_path / "sim" / "identification.csv"), "--out", str(tmp_path / "c.json"),
+                 "--quiet"]) == 0
+    rows = list(csv.reader(open(tmp_path / "sim" / "validation.csv", newline="")))
+    head = rows[0]
+    for r in rows[1:]:              # inside the stroke, but no platform pose has these legs
+        for k, v in zip(("l1", "l2", "l3", "l4", "l5", "l6"), (0.36, 0.59, 0.36, 0.59, 0.36, 0.59)):
+            r[head.index(k)] = repr(v)
+    bad = tmp_path / "unclosable.csv"
+    with open(bad, "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    capsys.readouterr()
+    assert main(["report", str(tmp_path / "c.json"), "--data", str(bad), "--out", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"iwr-calib: error: {bad}: "), err

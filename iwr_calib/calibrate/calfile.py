@@ -241,3 +241,12 @@ def stations_of(data: dict) -> dict | None:
         return None
     return {str(name): se3.pose_from_position_quat(np.asarray(f["xyz"], dtype=float), np.asarray(f["quat"], dtype=float))
             for name, f in block["frames"].items()}
+
+
+def calibration_targets(cal) -> tuple:
+    """The targets a loaded calibration knows (names, kinds, calibrated placements)."""
+    from iwr_calib.measure.targets import Target
+
+    g = cal.geometry
+    return tuple(Target(name=n, index=int(n[len("target"):]), kind=k, placement=g.targets[j], known=True)
+                 for j, (n, k) in enumerate(zip(g.target_names, g.target_kinds)))

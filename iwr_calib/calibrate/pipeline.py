@@ -5,15 +5,10 @@ The jobs themselves are in :mod:`iwr_calib.jobs`, one per command for every robo
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-
-from iwr_calib.errors import ClosureError, ConfigError, DataError
-
-if TYPE_CHECKING:
-    pass
+from iwr_calib import errors
+from iwr_calib.errors import ConfigError
 
 UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
 
@@ -48,16 +43,8 @@ def input_files(robot=None, *paths) -> list:
     return out
 
 
-@contextlib.contextmanager
-def about(path):
-    """Name the data file in the messages of errors about what its data cannot support."""
-    try:
-        yield
-    except (DataError, ClosureError) as err:
-        msg = str(err).strip()
-        if str(path) in msg:
-            raise
-        raise type(err)(f"{path}: {msg}") from None
+about = errors.about   # kept for older imports
+
 
 
 def load_calibration_file(path: str | None):
@@ -72,10 +59,3 @@ def load_calibration_file(path: str | None):
     from iwr_calib.calibrate.calfile import load_calibration
 
     return load_calibration(path)
-
-
-def calibration_targets(cal) -> tuple:
-    """The targets a loaded calibration knows (:func:`iwr_calib.iwr.validation.calibration_targets`)."""
-    from iwr_calib.iwr.validation import calibration_targets as targets
-
-    return targets(cal)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from iwr_calib.messages import warn_rows
+from iwr_calib.calibrate.calfile import calibration_targets
 
 UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
 
@@ -23,15 +24,6 @@ def validation_targets(cal, targets):
     from iwr_calib.measure.targets import load_targets
 
     return load_targets(targets) if not isinstance(targets, tuple) else targets
-
-
-def calibration_targets(cal) -> tuple:
-    """The targets a loaded calibration knows (names, kinds, calibrated placements)."""
-    from iwr_calib.measure.targets import Target
-
-    g = cal.geometry
-    return tuple(Target(name=n, index=int(n[len("target"):]), kind=k, placement=g.targets[j], known=True)
-                 for j, (n, k) in enumerate(zip(g.target_names, g.target_kinds)))
 
 
 def before_after(rob, cal, data, data_path) -> dict:

@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from iwr_calib.family.protocol import CalibrateOptions
-from iwr_calib.jobs.common import about, family_of, idle_readings, input_files, noise_mismatch
+from iwr_calib.errors import about
+from iwr_calib.jobs.common import family_of, idle_readings, input_files, noise_mismatch
 from iwr_calib.measure.dataset import LASER_TRACKER, AnyNoise
 from iwr_calib.messages import warn, warn_rows
 

@@ -1,16 +1,15 @@
-"""What every job shares: the family of a command, its input files, messages about the data file,
+"""What every job shares: the family of a command, its input files,
 the checks of a finished fit (divergence, the stated noise), joints that never move.
 """
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from iwr_calib.errors import ClosureError, ConfigError, DataError
+from iwr_calib.errors import ConfigError
 
 if TYPE_CHECKING:
     from iwr_calib.family.protocol import RobotFamily
@@ -42,18 +41,6 @@ def load_calibration(family: RobotFamily, path: str | Path | None):
     if not str(path).strip():
         raise ConfigError("--calibration: empty path")
     return family.load_calibration(path)
-
-
-@contextlib.contextmanager
-def about(path):
-    """Name the data file in the messages of errors about what its data cannot support."""
-    try:
-        yield
-    except (DataError, ClosureError) as err:
-        msg = str(err).strip()
-        if str(path) in msg:
-            raise
-        raise type(err)(f"{path}: {msg}") from None
 
 
 def noise_mismatch(fit: dict, noise=None, legs: bool = True) -> str | None:

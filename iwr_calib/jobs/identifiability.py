@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from iwr_calib.jobs.common import about, family_of, idle_readings
+from iwr_calib.errors import about
+from iwr_calib.jobs.common import family_of, idle_readings
 from iwr_calib.measure.dataset import LASER_TRACKER, AnyNoise
 
 

@@ -9,7 +9,8 @@ measured targets they pool every target and ``targets`` gives them per target.
 
 from __future__ import annotations
 
-from iwr_calib.jobs.common import about, family_of, load_calibration, station_frame
+from iwr_calib.errors import about
+from iwr_calib.jobs.common import family_of, load_calibration, station_frame
 
 
 def validate_file(data_path: str, calibration: str | None = None, *, robot: str | None = None,

@@ -134,7 +134,7 @@ def _declared(loaded):
     """The targets of a loaded calibration (None without targets)."""
     if not loaded.geometry.n_targets:
         return None
-    from iwr_calib.calibrate.pipeline import calibration_targets
+    from iwr_calib.calibrate.calfile import calibration_targets
 
     return calibration_targets(loaded)
 
@@ -191,6 +191,18 @@ def write_report(calibration_path, *, data=None, out_dir, force: bool = False, u
     3-D view are drawn this many times their length (default 100).  Raises :class:`~iwr_calib.errors.UserError` subclasses
     (``OutputError`` for an existing output without ``force`` or an output that is an input).
     """
+    import contextlib
+
+    from iwr_calib.errors import about
+
+    with about(data) if data is not None else contextlib.nullcontext():   # data errors name --data's file
+        return _write_report(calibration_path, data=data, out_dir=out_dir, force=force, units=units, truth=truth,
+                             view=view, targets=targets, error_scale=error_scale)
+
+
+def _write_report(calibration_path, *, data, out_dir, force: bool, units: str, truth, view: bool,
+                  targets: Sequence, error_scale: float) -> Path:
+    """:func:`write_report` (its docstring)."""
     from iwr_calib.calibrate.calfile import load_calibration
     from iwr_calib.model.robot import load_robot_from_dict
     from iwr_calib.calibrate.validate import before_after, pose_errors

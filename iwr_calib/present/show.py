@@ -70,17 +70,19 @@ def show_readings(robot: str | None, readings: str | None, out: str, *, force: b
     Readings outside the joint and leg ranges are refused (:class:`UserError`), as for measurement
     files; the tool pose is solved by the forward kinematics of the nominal robot (frame S).
     """
-    from iwr_calib.calibrate.pipeline import input_files, robot_for
     from iwr_calib.files import atomic_write_text, check_output_path
     from iwr_calib.model import kinematics as K
+    from iwr_calib.model.robot import load_robot
     from iwr_calib.present.view import robot_scene
 
-    rob = robot_for(robot)
+    rob = load_robot(robot or "iwr")
+    config = getattr(rob, "config_path", None)
+    inputs = [config] if config is not None and Path(config).is_file() else []
     values = parse_readings(readings)
     values = rob.home_readings() if values is None else values
     check_ranges(values, rob.ranges)
-    check_output_path(out, inputs=input_files(rob), force=force)
+    check_output_path(out, inputs=inputs, force=force)
     scene = robot_scene(rob, [values])
-    path = atomic_write_text(out, scene.static_html(), force=force, inputs=input_files(rob))
+    path = atomic_write_text(out, scene.static_html(), force=force, inputs=inputs)
     fk = K.tool_poses(rob.geometry, values[None, :4], values[None, 4:], raise_on_failure=False)
     return Shown(path=Path(path), readings=np.asarray(values, dtype=float), T_S_T=fk.T_M_T[0])
