@@ -644,3 +644,260 @@ def test_prior_std_of_a_prismatic_offset_is_1_mm(tmp_path):
     offsets = {p.element: s[i] for i, p in enumerate(robot.parameters) if p.kind == "offset"}
     assert robot.kinds[2] == "prismatic" and set(offsets) == {"j1", "j2", "j3"}
     np.testing.assert_allclose([offsets["j1"], offsets["j2"], offsets["j3"]], [0.5e-3] * 3, rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------- issue 27: URDF structure, names, limits
+def _tree_urdf(kind: str) -> str:
+    """``tiny`` with one structural defect (or, for the accepted cases, a legal oddity)."""
+    lim = '<limit lower="-1" upper="1" effort="1" velocity="1"/>'
+    extra = {
+        # legal: a fixed joint's axis means nothing (FIGAROH's TIAGo, stock UR5)
+        "fixed_zero_axis": '<link name="flange"/><joint name="fl" type="fixed"><parent link="tool0"/>'
+                           '<child link="flange"/><axis xyz="0 0 0"/></joint>',
+        "cycle": '<joint name="back" type="fixed"><parent link="l3"/><child link="l1"/></joint>',
+        "self_loop": '<joint name="loop" type="fixed"><parent link="l2"/><child link="l2"/></joint>',
+        "two_parents": f'<joint name="jy" type="revolute"><parent link="l1"/><child link="l3"/><axis xyz="0 0 1"/>'
+                       f'{lim}</joint>',
+        "two_roots": '<link name="orphan"/>',
+    }
+    if kind in extra:
+        return urdf().replace("</robot>", extra[kind] + "</robot>")
+    if kind == "no_limit":
+        return urdf({1: dict(limit="")})
+    if kind == "limit_no_effort":
+        return urdf({1: dict(limit='<limit lower="-1" upper="1" velocity="1"/>')})
+    if kind == "unknown_type":
+        return urdf({1: dict(kind="hinge")})
+    if kind == "no_type":
+        return urdf().replace('name="j2" type="revolute"', 'name="j2"')
+    if kind == "empty_robot":
+        return '<?xml version="1.0"?>\n<robot name="empty"></robot>\n'
+    if kind == "undefined_link":
+        return urdf({1: dict(child="nowhere")})
+    if kind == "missing_parent":
+        return urdf().replace('<parent link="l1"/>', "")
+    if kind == "mimic_no_joint":
+        return urdf({2: dict(extra='<mimic multiplier="1"/>')})
+    if kind == "robot_no_name":
+        return urdf().replace('<robot name="tiny">', "<robot>")
+    if kind == "joint_no_name":
+        return urdf({1: dict(name="")})
+    if kind == "dynamics_text":
+        return urdf({2: dict(extra='<dynamics damping="abc"/>')})
+    if kind.startswith("column_"):            # a joint named like a measurement column
+        return urdf({1: dict(name=kind[len("column_"):])})
+    raise KeyError(kind)
+
+
+#: (case, needles of the one line beyond the file name)
+TREE_CASES = [
+    ("cycle", ("kinematic loop", "j2", "j3", "back")),
+    ("self_loop", ("kinematic loop", "loop")),
+    ("two_parents", ("link 'l3'", "two parent joints", "j3", "jy")),
+    ("no_limit", ("joint 'j2'", "<limit>")),
+    ("limit_no_effort", ("joint 'j2'", "effort")),
+    ("unknown_type", ("joint 'j2'", "'hinge'")),
+    ("no_type", ("joint 'j2'", "no type")),
+    ("empty_robot", ("no <link>",)),
+    ("two_roots", ("root", "base_link", "orphan")),
+    ("undefined_link", ("joint 'j2'", "'nowhere'")),
+    ("missing_parent", ("joint 'j2'", "<parent")),
+    ("mimic_no_joint", ("joint 'j3'", "<mimic")),
+    ("robot_no_name", ("<robot>", "name")),
+    ("joint_no_name", ("joint", "name")),
+    ("dynamics_text", ("joint 'j3'", "damping")),
+]
+
+
+def test_fixed_joint_axis_is_ignored(w, tmp_path):
+    """A zero <axis> on a fixed joint is legal URDF: the robot loads, calibrate gives the same numbers."""
+    robot = tmp_path / "flange.urdf"
+    robot.write_text(_tree_urdf("fixed_zero_axis"))
+    ok("calibrate", w / "sim" / "identification.csv", "--robot", robot, "--tip", "tool0", "--out", tmp_path / "c.json")
+    a, b = json.loads((tmp_path / "c.json").read_text()), json.loads((w / "cal.json").read_text())
+    assert [p["value"] for p in a["parameters"]] == pytest.approx([p["value"] for p in b["parameters"]], abs=1e-12)
+    moving = urdf({1: dict(axis="0 0 0")})          # ... while a moving joint still needs one
+    robot.write_text(moving)
+    rc, _, err = call("simulate", "--robot", robot, "--poses", 5, "--out", tmp_path / "s.csv")
+    assert_one_line(rc, err, robot, "joint 'j2'", "zero length")
+
+
+_DRIVER = r"""
+import json, os, sys
+from iwr_calib import cli
+res = {}
+for name, argv in json.loads(sys.argv[1]):
+    fd = os.open(os.path.join(sys.argv[2], name + ".err"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+    sys.stderr.flush()
+    saved = os.dup(2)
+    os.dup2(fd, 2)
+    try:
+        try:
+            rc = cli.main(argv)
+        except SystemExit as exc:
+            rc = exc.code
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(fd)
+    res[name] = rc
+print(json.dumps(res))
+"""
+
+
+def _run_driver(cases, tmp_path: Path) -> dict:
+    """Run ``cli.main`` on each ``(name, argv)`` in ONE subprocess, file descriptor 2 of each call
+    (native writes of urdfdom included) going to ``<name>.err``: ``{name: (rc, stderr text)}``."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[1]),
+                                                        os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", _DRIVER, json.dumps([(n, [str(a) for a in argv]) for n, argv in cases]),
+                           str(tmp_path)], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-3000:])
+    rcs = json.loads(proc.stdout.strip().splitlines()[-1])
+    return {n: (rcs[n], (tmp_path / f"{n}.err").read_text()) for n, _ in cases}
+
+
+def test_urdf_structure_one_line_and_nothing_native_on_stderr(w, tmp_path):
+    """Cycles (a segfault of Pinocchio's parser), two parents, and what urdfdom prints on stderr (no
+    <limit>, unknown type, empty robot, two roots, undefined link, no parent...): exit 2, and the
+    WHOLE of file descriptor 2 is our one line, naming the file and the reason."""
+    cases, paths = [], {}
+    for kind, _ in TREE_CASES:
+        paths[kind] = tmp_path / f"{kind}.urdf"
+        paths[kind].write_text(_tree_urdf(kind))
+        cases.append((kind, ["simulate", "--robot", paths[kind], "--poses", 5, "--out", tmp_path / "out" / f"{kind}.csv"]))
+    cases.append(("predict_cycle", ["predict", w / "q.csv", "--robot", paths["cycle"], "--out", tmp_path / "out" / "p.csv"]))
+    got = _run_driver(cases, tmp_path)
+    for kind, needles in TREE_CASES + [("predict_cycle", TREE_CASES[0][1])]:
+        rc, err = got[kind]
+        robot = paths["cycle" if kind == "predict_cycle" else kind]
+        assert_one_line(rc, err, robot, *needles)
+        assert err == err.strip() + "\n", (kind, err)        # nothing else on fd 2
+    assert not (tmp_path / "out").exists()
+
+
+def test_cycle_in_the_real_command_line(tmp_path):
+    """``python -m iwr_calib`` on a URDF with a loop: exit 2 and one line (it was a segfault, exit 139)."""
+    import os
+    import subprocess
+    import sys
+
+    robot = tmp_path / "loop.urdf"
+    robot.write_text(_tree_urdf("cycle"))
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.run([sys.executable, "-m", "iwr_calib", "simulate", "--robot", str(robot), "--poses", "5",
+                           "--out", str(tmp_path / "s.csv")], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert_one_line(proc.returncode, proc.stderr, robot, "kinematic loop", "back")
+    assert proc.stderr.count("\n") == 1
+
+
+def test_parser_messages_are_captured_when_the_checks_miss_them(tmp_path, monkeypatch):
+    """A defect only urdfdom sees (here: the pre-checks switched off): its native message is caught
+    at the file descriptor and becomes the reason in our line."""
+    import os
+
+    from iwr_calib.serial import load, urdf_check
+
+    robot = tmp_path / "nolimit.urdf"
+    robot.write_text(_tree_urdf("no_limit"))
+    monkeypatch.setattr(urdf_check, "check_urdf", lambda path: set())
+    r, wfd = os.pipe()
+    saved = os.dup(2)
+    os.dup2(wfd, 2)
+    try:
+        with pytest.raises(load.InputError) as exc:
+            load.robot_from_urdf(robot)
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(wfd)
+    leaked = os.read(r, 65536).decode()
+    os.close(r)
+    assert leaked == ""
+    msg = str(exc.value)
+    assert msg.startswith(f"{robot}: ") and "does not specify limits" in msg and "\n" not in msg
+
+
+COLUMN_NAMES = ["z1", "x", "qx2", "qw", "y12", "tip_x"]
+
+
+@pytest.mark.parametrize("name", COLUMN_NAMES)
+def test_joint_named_like_a_measurement_column_refused(tmp_path, name):
+    """simulate would write a header ``j1,z1,j3,x1,y1,z1`` that no reader can read: refused at loading."""
+    robot = tmp_path / "cols.urdf"
+    robot.write_text(_tree_urdf(f"column_{name}"))
+    out = tmp_path / "out" / "s.csv"
+    rc, _, err = call("simulate", "--robot", robot, "--poses", 5, "--out", out)
+    assert_one_line(rc, err, robot, f"joint {name!r}", "measurement column")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", ["x0", "xy", "q1", "tip", "qx_1", "X1"])
+def test_joint_names_that_are_not_columns_accepted(tmp_path, name):
+    robot = tmp_path / "cols.urdf"
+    robot.write_text(_tree_urdf(f"column_{name}"))
+    ok("simulate", "--robot", robot, "--poses", 5, "--out", tmp_path / "s.csv")
+    assert (tmp_path / "s.csv").read_text().splitlines()[0].split(",")[:3] == ["j1", name, "j3"]
+
+
+# ----------------------------------------------------------------------------- issue 27 F: a locked joint
+def _locked(tmp_path: Path, value: float = 0.5) -> Path:
+    robot = tmp_path / "locked.urdf"
+    robot.write_text(urdf({1: dict(limit=LIMIT.format(lo=value, hi=value))}))
+    return robot
+
+
+def test_locked_joint_is_sampled_at_its_value(tmp_path):
+    """lower = upper = 0.5: simulate and plan draw j2 = 0.5 exactly (it was drawn from [-pi, pi])."""
+    import numpy as np
+
+    from iwr_calib.serial.load import load_serial
+
+    robot = _locked(tmp_path)
+    rob = load_serial(str(robot))
+    lo, hi = rob.limits()
+    assert (lo[1], hi[1]) == (0.5, 0.5) and (lo[0], hi[0]) == (-2.0, 2.0)
+    q = rob.random_configurations(200, np.random.default_rng(1), margin=0.1)
+    assert np.all(q[:, 1] == 0.5) and np.ptp(q[:, 0]) > 3
+    ok("simulate", "--robot", robot, "--poses", 20, "--noise", "none", "--out", tmp_path / "s.csv")
+    rows = [r.split(",") for r in (tmp_path / "s.csv").read_text().splitlines()]
+    assert rows[0][:3] == ["j1", "j2", "j3"] and {r[1] for r in rows[1:]} == {"0.5"}
+    ok("plan", "--robot", robot, "--poses", 5, "--candidates", 40, "--out", tmp_path / "plan.csv")
+    rows = [r.split(",") for r in (tmp_path / "plan.csv").read_text().splitlines()]
+    col = rows[0].index("j2")
+    assert {float(r[col]) for r in rows[1:]} == {0.5}
+
+
+def test_locked_joint_reading_elsewhere_refused(tmp_path):
+    """predict of j2 = 2.0 on a [0.5, 0.5] joint: refused naming row and column (it was accepted);
+    0.5 and 0.5 + 1e-7 (a reading in degrees to 6 digits) are accepted."""
+    robot = _locked(tmp_path)
+    q = tmp_path / "q.csv"
+    q.write_text("j1,j2,j3\n0.1,0.5,0.2\n0.1,0.5000001,0.2\n0.3,2.0,0.1\n")
+    out = tmp_path / "out" / "p.csv"
+    rc, _, err = call("predict", q, "--robot", robot, "--out", out)
+    assert_one_line(rc, err, q, "row 3, column j2", "locked at 0.5")
+    assert not (tmp_path / "out").exists()
+    q.write_text("j1,j2,j3\n0.1,0.5,0.2\n0.1,0.5000001,0.2\n")
+    ok("predict", q, "--robot", robot, "--out", out)
+
+
+def test_zero_zero_limits_still_mean_no_limits(tmp_path):
+    """lower = upper = 0 is what urdfdom gives when lower/upper are not written (ERD's double pendulum
+    writes them so for joints that swing): a revolute joint is sampled in [-pi, pi], as before."""
+    import numpy as np
+
+    from iwr_calib.serial.load import load_serial
+
+    rob = load_serial(str(_locked(tmp_path, 0.0)))
+    lo, hi = rob.limits()
+    assert (lo[1], hi[1]) == (-np.pi, np.pi)
+    q = tmp_path / "q.csv"
+    q.write_text("j1,j2,j3\n0.1,3.0,0.2\n")
+    ok("predict", q, "--robot", _locked(tmp_path, 0.0), "--out", tmp_path / "p.csv")

@@ -193,23 +193,27 @@ LIMIT_MARGIN = 0.05
 
 
 def _check_limits(src: str, robot: SerialRobot, q: np.ndarray, rows: np.ndarray, units: str) -> None:
-    """Readings (SI) outside the URDF limits of a joint (beyond :data:`LIMIT_MARGIN` of its range):
-    InputError naming the row and column (degrees read as radians, millimetres as metres...)."""
+    """Readings (SI) outside the URDF limits of a joint (beyond :data:`LIMIT_MARGIN` of its range, and
+    beyond :data:`~iwr_calib.serial.robot.READING_SLACK`; a locked joint, lower = upper, only has the
+    slack): InputError naming the row and column (degrees read as radians, millimetres as metres...)."""
+    from iwr_calib.serial.robot import READING_SLACK
+
     lo = np.asarray(robot.model.lowerPositionLimit[robot.idx_q], dtype=float)
     hi = np.asarray(robot.model.upperPositionLimit[robot.idx_q], dtype=float)
-    for k, (name, kind) in enumerate(zip(robot.joint_names, robot.kinds)):
-        if kind == "continuous" or not (np.isfinite(lo[k]) and np.isfinite(hi[k]) and hi[k] > lo[k]):
+    for k, (name, kind, limit) in enumerate(zip(robot.joint_names, robot.kinds, robot.limit_kinds())):
+        if limit == "none":
             continue
-        tol = LIMIT_MARGIN * (hi[k] - lo[k])
+        tol = max(LIMIT_MARGIN * (hi[k] - lo[k]), READING_SLACK)
         bad = np.flatnonzero((q[:, k] < lo[k] - tol) | (q[:, k] > hi[k] + tol))
         if bad.size:
             i = int(bad[0])
             unit = "m" if kind == "prismatic" else "rad"
             hint = "read with --units mm-deg (mm, deg)" if units == "mm-deg" else \
                 "the file is read in SI (m, rad): give --units mm-deg for mm and degrees"
-            raise InputError(f"{src}: row {rows[i]}, column {name}: {q[i, k]:.6g} {unit} is outside the limits "
-                             f"[{lo[k]:.6g}, {hi[k]:.6g}] {unit} of joint {name} in the URDF ({len(bad)} such row(s); "
-                             f"{hint})")
+            where = f"joint {name} is locked at {lo[k]:.6g} {unit} in the URDF (lower = upper)" if limit == "locked" \
+                else f"is outside the limits [{lo[k]:.6g}, {hi[k]:.6g}] {unit} of joint {name} in the URDF"
+            raise InputError(f"{src}: row {rows[i]}, column {name}: {q[i, k]:.6g} {unit} "
+                             f"{'but ' if limit == 'locked' else ''}{where} ({len(bad)} such row(s); {hint})")
 
 
 def target_columns(numbers: list[int], kinds: list[str]) -> list[str]:

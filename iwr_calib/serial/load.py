@@ -71,11 +71,18 @@ def robot_from_model(model: pin.Model, tool_frame: str | None = None, *, joints=
 
 
 def _load_urdf_model(path: Path) -> pin.Model:
-    try:
-        return pin.buildModelFromUrdf(str(path))
-    except Exception as exc:  # pinocchio raises ValueError/RuntimeError with long messages
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise InputError(f"{path}: cannot read the URDF ({first})") from None
+    """Pinocchio's model of the URDF; urdfdom's messages on stderr are caught and become the reason
+    of the one-line :class:`InputError` (they are dropped when the model is built: a defect in an
+    ``<inertial>`` or ``<visual>`` element does not touch the kinematics)."""
+    from iwr_calib.native_stderr import native_stderr
+
+    with native_stderr() as native:
+        try:
+            return pin.buildModelFromUrdf(str(path))
+        except Exception as exc:  # pinocchio raises ValueError/RuntimeError with long messages
+            error = exc
+    reason = native.first_error() or (str(error).splitlines()[0] if str(error) else type(error).__name__)
+    raise InputError(f"{path}: cannot read the URDF ({reason})") from None
 
 
 def robot_from_urdf(path, tool_frame: str | None = None, **kw) -> SerialRobot:

@@ -30,6 +30,7 @@ motion, so offsets are exact for revolute, continuous and prismatic joints.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,13 @@ from iwr_calib.model import se3
 BASE = "base"
 TOOL = "tool"
 _RESERVED = (BASE, TOOL)
+#: Column names of the measurement and prediction files (:mod:`iwr_calib.serial.csvdata`: ``x,y,z``,
+#: ``qx..qw``, ``xk..qwk``; predict's ``tip_x..tip_qw``): a moving joint may not be named so, its
+#: reading column would be read as a coordinate (or clash with one).
+MEASUREMENT_COLUMN = re.compile(r"(x|y|z|qx|qy|qz|qw)([1-9][0-9]*)?|tip_(x|y|z|qx|qy|qz|qw)")
+#: Readings beyond a limit by less than this (rad or m) always pass: a locked joint (lower = upper)
+#: read in degrees to 6 digits, or a value written rounded.
+READING_SLACK = 1e-6
 
 
 def _se3(T: np.ndarray) -> pin.SE3:
@@ -100,6 +108,10 @@ class SerialRobot:
             if nm in _RESERVED or (nm.startswith("target") and nm[6:].isdigit()):
                 raise ConfigError(f"joint {nm!r} of {self.name!r} clashes with a parameter element name; "
                                   "rename it in the URDF")
+            if MEASUREMENT_COLUMN.fullmatch(nm):
+                raise ConfigError(f"joint {nm!r} of {self.name!r} has the name of a measurement column (x,y,z, "
+                                  "qx..qw, xk..qwk, tip_x..tip_qw): its readings could not be told from a target's "
+                                  "coordinates in a measurement file; rename it in the URDF")
         self.idx_q = np.array([m.joints[j].idx_q for j in chain])
         self.idx_v = np.array([m.joints[j].idx_v for j in chain])
         self.joint_nq = np.array([m.joints[j].nq for j in chain])
@@ -199,23 +211,42 @@ class SerialRobot:
     def zero(self) -> np.ndarray:
         return np.zeros(self.n_parameters)
 
+    def limit_kinds(self) -> list[str]:
+        """Per moving joint, what its URDF limits say: ``"range"`` (lower < upper, finite), ``"locked"``
+        (lower = upper, not both 0: the joint stays at that value) or ``"none"`` (continuous, not finite,
+        or lower = upper = 0, urdfdom's value when the URDF gives none)."""
+        lo = np.asarray(self.model.lowerPositionLimit[self.idx_q], dtype=float)
+        hi = np.asarray(self.model.upperPositionLimit[self.idx_q], dtype=float)
+        out = []
+        for k, kind in enumerate(self.kinds):
+            finite = bool(np.isfinite(lo[k]) and np.isfinite(hi[k]))
+            if kind == "continuous" or not finite or hi[k] < lo[k] or (lo[k] == 0 and hi[k] == 0):
+                out.append("none")
+            else:
+                out.append("locked" if lo[k] == hi[k] else "range")
+        return out
+
     def limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """Reading ranges used for sampling: the model limits, revolute ones clipped to [-pi, pi] when
-        absent or wider than a turn (continuous: [-pi, pi]), prismatic ones required finite."""
+        """Reading ranges used for sampling: the model limits (a locked joint: its value twice), revolute
+        ones clipped to [-pi, pi] when absent or wider than a turn (continuous: [-pi, pi]), prismatic
+        ones required finite."""
         lo = np.array(self.model.lowerPositionLimit[self.idx_q], dtype=float)
         hi = np.array(self.model.upperPositionLimit[self.idx_q], dtype=float)
-        for k, kind in enumerate(self.kinds):
-            if kind == "continuous" or (kind == "revolute" and (
-                    not np.isfinite(lo[k]) or not np.isfinite(hi[k]) or hi[k] - lo[k] > 2 * np.pi or hi[k] <= lo[k])):
+        for k, (kind, limit) in enumerate(zip(self.kinds, self.limit_kinds())):
+            if kind != "prismatic" and (limit == "none" or hi[k] - lo[k] > 2 * np.pi):
                 lo[k], hi[k] = -np.pi, np.pi
-            elif kind == "prismatic" and (not np.isfinite(lo[k]) or not np.isfinite(hi[k]) or hi[k] <= lo[k]):
-                raise ConfigError(f"prismatic joint {self.joint_names[k]!r} of {self.name!r} has no finite limits")
+            elif kind == "prismatic" and limit == "none":
+                raise ConfigError(f"prismatic joint {self.joint_names[k]!r} of {self.name!r} has no finite limits "
+                                  "(lower = upper = 0 is what a <limit> without lower and upper gives)")
         return lo, hi
 
     def random_configurations(self, n: int, rng: np.random.Generator, margin: float = 0.0) -> np.ndarray:
         """``n`` readings ``(n, n_joints)`` uniformly inside the ranges (shrunk by ``margin`` each side)."""
         lo, hi = self.limits()
-        return rng.uniform(lo + margin, hi - margin, size=(n, self.n_joints))
+        a, b = lo + margin, hi - margin
+        locked = lo == hi
+        a[locked] = b[locked] = lo[locked]        # a locked joint is at its value, whatever the margin
+        return rng.uniform(a, b, size=(n, self.n_joints))
 
     def check_q(self, q) -> np.ndarray:
         """Readings ``(N, n_joints)`` (also accepted: the source model's full configuration)."""
