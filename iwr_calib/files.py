@@ -220,4 +220,4 @@ def read_input_text(src: str, *, limit: int | None = None, what: str = "a CSV fi
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InputError(f"{src}: not UTF-8 text (undecodable byte at offset {exc.start}); save the file as "
-                         "UTF-8 CSV") from None
+                         f"UTF-8{' CSV' if 'CSV' in what else ''}") from None

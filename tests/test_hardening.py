@@ -403,3 +403,95 @@ def test_empty_calibration_path_is_a_mistake(base, tmp_path, command):
     line = one_error_line(rc, err)
     assert line.endswith("calibration: empty path"), line
     assert not list(tmp_path.iterdir())
+
+
+# ----------------------------------------------------------------------------- issue 27: CAL.json nesting, BOM
+def _cal_commands(base, cal, tmp_path):
+    return {"predict": ["predict", base["valid"], "--calibration", cal, "--out", tmp_path / "o" / "p.csv"],
+            "validate": ["validate", base["valid"], "--calibration", cal],
+            "export": ["export", cal, "--out", tmp_path / "o"],
+            "report": ["report", cal, "--out", tmp_path / "o"]}
+
+
+@pytest.mark.parametrize("shape", ["array", "in_a_field"])
+@pytest.mark.parametrize("command", ["predict", "validate", "export", "report"])
+def test_deeply_nested_calibration_refused(base, tmp_path, command, shape):
+    """A CAL.json nested 100 000 deep was an internal RecursionError (exit 1), and one nested 500 deep
+    inside a field passed the parser: both are one line naming the file."""
+    cal = tmp_path / "deep.json"
+    if shape == "array":
+        cal.write_text("[" * 100_000 + "]" * 100_000)
+    else:
+        d = json.loads(base["cal"].read_text())
+        d["fit"]["extra"] = json.loads("[" * 500 + "]" * 500)
+        cal.write_text(json.dumps(d))
+    rc, _, err = call(*_cal_commands(base, cal, tmp_path)[command])
+    line = one_error_line(rc, err)
+    assert str(cal) in line and "nested" in line, line
+    assert not (tmp_path / "o").exists()
+
+
+def test_calibration_with_a_bom_is_read(base, tmp_path):
+    """A CAL.json saved with a UTF-8 byte-order mark (as CSV and YAML files may be): the same predictions."""
+    cal = tmp_path / "bom.json"
+    cal.write_bytes(b"\xef\xbb\xbf" + base["cal"].read_bytes())
+    for c, name in ((base["cal"], "plain.csv"), (cal, "bom.csv")):
+        rc, _, err = call("predict", base["valid"], "--calibration", c, "--out", tmp_path / name)
+        assert rc == 0, err
+    assert (tmp_path / "bom.csv").read_text() == (tmp_path / "plain.csv").read_text()
+    rc, out, err = call("validate", base["valid"], "--calibration", cal)
+    assert rc == 0, err
+    rc, _, err = call("report", cal, "--out", tmp_path / "rep")
+    assert rc == 0, err
+
+
+# ----------------------------------------------------------------------------- issue 27 O, R
+@pytest.mark.parametrize("name", ["iwr", "thesis_dh"])
+def test_show_default_readings_valid_for_every_builtin_robot(tmp_path, name):
+    """``show --robot thesis_dh`` refused its own home ("l2 = 0.349998 m is outside its range": the
+    thesis' rounded coordinates give legs 2 um short): the default readings lie in the ranges, within
+    a few um of the geometric home, and their tool pose is the forward kinematics of them."""
+    from iwr_calib.model import kinematics as K
+    from iwr_calib.model.config import builtin_configs
+    from iwr_calib.present.show import check_ranges, default_readings
+
+    assert name in builtin_configs()
+    robot = load_robot(name)
+    q = default_readings(robot)
+    check_ranges(q, robot.ranges)                                 # no slack needed
+    for n, v in zip(["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"], q):
+        lo, hi = robot.ranges[n]
+        assert lo <= v <= hi, (n, v)
+    np.testing.assert_allclose(q, robot.home_readings(), rtol=0, atol=1e-5)
+    out = tmp_path / "robot.html"
+    rc, text, err = call("show", "--robot", name, "--out", out)
+    assert rc == 0, err
+    assert out.is_file()
+    fk = K.tool_poses(robot.geometry, q[None, :4], q[None, 4:], raise_on_failure=False)
+    xyz = fk.T_M_T[0, :3, 3]
+    assert f"xyz [{xyz[0]:.6f}, {xyz[1]:.6f}, {xyz[2]:.6f}] m" in text
+    assert sorted(builtin_configs()) == ["iwr", "thesis_dh"], "a new built-in robot: add it above"
+
+
+def test_noise_zero_means_noiseless_for_simulate_only(base, tmp_path):
+    """docs/hardening.md said --noise "must be positive", but simulate accepts 0 (= none): the code is
+    right (a zero component gives a noiseless part, --noise 0 is none), the docs say so now; a stated
+    uncertainty (calibrate, identifiability, plan) must still be positive."""
+    from iwr_calib.errors import UserError
+    from iwr_calib.measure.dataset import parse_noise
+
+    assert parse_noise("0") is None and parse_noise("0,0,0") is None
+    n = parse_noise("0,1e-5")
+    assert n.rotation == 1e-5 and n.position <= 1e-12
+    with pytest.raises(UserError, match="must be positive"):
+        parse_noise("0", allow_none=False)
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out, noise in ((a, "0"), (b, "none")):
+        rc, _, err = call("simulate", "--poses", 5, "--validation-poses", 2, "--seed", 4, "--noise", noise, "--out", out)
+        assert rc == 0, err
+    assert (a / "identification.csv").read_text() == (b / "identification.csv").read_text()
+    rc, _, err = call("calibrate", a / "identification.csv", "--noise", "0", "--out", tmp_path / "c.json")
+    assert "must be positive" in one_error_line(rc, err)
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "hardening.md").read_text()
+    assert "must be positive and finite" not in doc
+    assert "`simulate --noise 0` is `--noise none`" in doc

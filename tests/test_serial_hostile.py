@@ -901,3 +901,29 @@ def test_zero_zero_limits_still_mean_no_limits(tmp_path):
     q = tmp_path / "q.csv"
     q.write_text("j1,j2,j3\n0.1,3.0,0.2\n")
     ok("predict", q, "--robot", _locked(tmp_path, 0.0), "--out", tmp_path / "p.csv")
+
+
+# ----------------------------------------------------------------------------- issue 27: CAL.json nesting, BOM
+@pytest.mark.parametrize("command", ["predict", "validate", "export", "report", "compensate"])
+def test_deeply_nested_serial_calibration_refused(w, tmp_path, command):
+    """A serial CAL.json nested 100 000 deep: one line naming the file (it was an internal RecursionError)."""
+    cal = tmp_path / "deep.json"
+    cal.write_text('{"robot": "serial", "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    out = tmp_path / "out" / "o.csv"
+    argv = {"predict": ["predict", w / "q.csv", "--calibration", cal, "--out", out],
+            "validate": ["validate", w / "sim" / "validation.csv", "--calibration", cal],
+            "export": ["export", cal, "--out", tmp_path / "out"],
+            "report": ["report", cal, "--out", tmp_path / "out"],
+            "compensate": ["compensate", w / "poses.csv", "--calibration", cal, "--out", out]}[command]
+    rc, _, err = call(*argv)
+    assert_one_line(rc, err, cal, "nested")
+    assert not (tmp_path / "out").exists()
+
+
+def test_serial_calibration_with_a_bom_is_read(w, tmp_path):
+    """A serial CAL.json with a UTF-8 BOM: recognised as serial and read, the same predictions."""
+    cal = tmp_path / "bom.json"
+    cal.write_bytes(b"\xef\xbb\xbf" + (w / "cal.json").read_bytes())
+    ok("predict", w / "q.csv", "--calibration", cal, "--out", tmp_path / "p.csv")
+    assert (tmp_path / "p.csv").read_text() == (w / "pred.csv").read_text()
+    ok("validate", w / "sim" / "validation.csv", "--calibration", cal)

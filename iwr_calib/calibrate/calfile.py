@@ -117,14 +117,15 @@ class LoadedCalibration:
 
 def read_json(path: str | Path) -> dict:
     """The JSON object of a calibration file (any robot family); :class:`ConfigError` when it is
-    missing, unreadable or not an iwr-calib calibration."""
+    missing, unreadable, nested too deep (:func:`iwr_calib.jsonfile.read_json_file`) or not an
+    iwr-calib calibration."""
+    from iwr_calib.jsonfile import read_json_file
+
     path = Path(path)
     try:
-        d = json.loads(path.read_text())
+        d = read_json_file(path)        # UTF-8 (BOM or not) or UTF-16; size and nesting limits
     except FileNotFoundError:
         raise ConfigError(f"{path}: calibration file not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ConfigError(f"{path}: not a readable calibration file ({err})") from None
     if not isinstance(d, dict) or d.get("format") != FORMAT:
         raise ConfigError(f"{path}: not an iwr-calib calibration file "
                           f"(format {d.get('format') if isinstance(d, dict) else None!r})")

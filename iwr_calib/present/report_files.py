@@ -6,7 +6,6 @@ provenance, the heading and the 3-D view section (:mod:`iwr_calib.present.report
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Sequence
 
@@ -81,13 +80,16 @@ def _load_truth(truth):
         return None, None
     if isinstance(truth, dict):
         return truth, None
+    from iwr_calib.errors import UserError
+    from iwr_calib.jsonfile import read_json_file
+
     p = Path(truth)
     try:
-        d = json.loads(p.read_text())
+        d = read_json_file(p, "truth file")
     except FileNotFoundError:
         raise DataError(f"{p}: truth file not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise DataError(f"{p}: not a readable truth file ({err})") from None
+    except UserError as err:
+        raise DataError(str(err)) from None
     if not isinstance(d, dict) or not isinstance(d.get("parameters"), list):
         raise DataError(f"{p}: not a simulation truth file (no 'parameters' list)")
     return d, p

@@ -35,11 +35,12 @@ def robot_family(robot: str | Path | None, calibration: str | Path | None = None
 
 def _calibration_family(path) -> str | None:
     """The ``robot`` key of a calibration file (None when unreadable: the loaders name the problem)."""
-    import json
+    from iwr_calib.errors import UserError
+    from iwr_calib.jsonfile import read_json_file
 
     try:
-        d = json.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
+        d = read_json_file(path)        # a BOM, UTF-16; a RecursionError of deep nesting is a UserError
+    except (OSError, UserError):
         return None
     return d.get("robot") if isinstance(d, dict) else None
 
