@@ -64,8 +64,20 @@ def check_ranges(readings: np.ndarray, ranges: dict) -> None:
             raise UserError(f"--readings: {name} = {v:g} {unit} is outside its range [{lo:g}, {hi:g}] {unit}")
 
 
+def default_readings(robot) -> np.ndarray:
+    """The readings ``show`` draws without ``--readings``: the home configuration's (carriage 0, legs
+    closing the loops), each brought into its range.  The legs of a geometry whose coordinates are
+    rounded (thesis_dh: Table 3's, to 0.1 mm) fall a few um short of their range at home
+    (0.349998 m for [0.35, 0.6]); the nearest valid reading is drawn instead (SI: m, rad)."""
+    home = np.asarray(robot.home_readings(), dtype=float)
+    lo = np.array([robot.ranges[n][0] for n in ACTUATED_JOINTS], dtype=float)
+    hi = np.array([robot.ranges[n][1] for n in ACTUATED_JOINTS], dtype=float)
+    return np.clip(home, lo, hi)
+
+
 def show_readings(robot: str | None, readings: str | None, out: str, *, force: bool = False) -> Shown:
-    """Write ``out``: the robot (config name or path, default ``iwr``) at ``readings`` (default home).
+    """Write ``out``: the robot (config name or path, default ``iwr``) at ``readings`` (default: home,
+    :func:`default_readings`).
 
     Readings outside the joint and leg ranges are refused (:class:`UserError`), as for measurement
     files; the tool pose is solved by the forward kinematics of the nominal robot (frame S).
@@ -77,7 +89,7 @@ def show_readings(robot: str | None, readings: str | None, out: str, *, force: b
 
     rob = robot_for(robot)
     values = parse_readings(readings)
-    values = rob.home_readings() if values is None else values
+    values = default_readings(rob) if values is None else values
     check_ranges(values, rob.ranges)
     check_output_path(out, inputs=input_files(rob), force=force)
     scene = robot_scene(rob, [values])
