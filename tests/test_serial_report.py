@@ -235,11 +235,14 @@ def test_report_prior_cross_validation_identification_data_and_view(sim, tmp_pat
     _, errors = target_before_after(loaded.robot, data.q, data.p, data.R, calibration=loaded)
     scene, words = serial_pose_scene(loaded, data, errors, max_poses=4)
     paths = scene.object_paths()
-    drawn = sorted({p.split("/")[3] for p in paths if p.startswith("/meshcat/calibrated/")})
-    assert len(drawn) == 4 and "4 of the 15 poses" in words
-    assert all(f"/meshcat/nominal/{lab}/joint0" in paths for lab in drawn)
+    table = scene.pose_table                 # the skeletons of the 4 poses: one set of objects, 4 poses
+    assert table.n == 4 and "4 of the 15 poses" in words and not table.kept
+    assert {"/meshcat/nominal/joint0", "/meshcat/calibrated/joint0"} <= set(paths)
+    assert not any("pose_" in p for p in paths)
     root = loaded.robot.base_pose(loaded.theta, loaded.base_registered)
     pts, _ = skeleton_points(loaded.robot, loaded.model, data.q, root)
+    shown = np.unique(np.linspace(0, data.n - 1, 4).round().astype(int))
+    np.testing.assert_allclose(table.channel("calibrated/joint2").T[:, :3, 3], pts[shown, 2], rtol=0, atol=1e-12)
     assert main(["predict", str(d / "sim" / "validation.csv"), "--calibration", str(d / "cal.json"), "--out",
                  str(tmp_path / "pred.csv")]) == 0
     tip = np.array([[float(r[c]) for c in ("tip_x", "tip_y", "tip_z")] for r in rows_of(tmp_path / "pred.csv")])

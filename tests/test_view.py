@@ -50,6 +50,14 @@ def commands_of(html: str) -> list[dict]:
     return [umsgpack.unpackb(base64.b64decode(s)) for s in re.findall(r'"([A-Za-z0-9+/=]+)"', block)]
 
 
+def inlined_viewer(html: str) -> str:
+    """The viewer's JavaScript a page carries (gzip, base64 in ``<script id="iwr-viewer-gz">``)."""
+    import gzip
+
+    m = re.search(r'<script id="iwr-viewer-gz" type="application/octet-stream">([A-Za-z0-9+/=]+)</script>', html)
+    return gzip.decompress(base64.b64decode(m.group(1))).decode("utf-8")
+
+
 def by_path(cmds: list[dict], kind: str) -> dict[str, dict]:
     return {c["path"]: c for c in cmds if c["type"] == kind}
 
@@ -70,8 +78,9 @@ def test_home_html_is_standalone(robot, tmp_path, monkeypatch):
     assert path == tmp_path / "home.html"
     html = path.read_text(encoding="utf-8")
     assert html.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in html
-    assert len(html) > 500_000  # meshcat's viewer (three.js) is inlined
-    assert external_urls(html) == set(), "the page would fetch from the network"
+    viewer = inlined_viewer(html)               # meshcat's viewer (three.js) is inlined, gzip-compressed
+    assert viewer == V.viewer_js() and len(viewer) > 500_000 and len(html) < 0.45 * len(viewer)
+    assert external_urls(html) == set() and external_urls(viewer) == set(), "the page would fetch from the network"
     assert not re.search(r"""<(script|link|img)[^>]+(src|href)\s*=""", html), "the page loads external files"
     cmds = commands_of(html)
     objects = by_path(cmds, "set_object")

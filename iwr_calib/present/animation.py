@@ -11,11 +11,16 @@ the file):
   pose_07``) and of the calibrated robot (black, ``/meshcat/errors_after/pose_07``), both drawn
   ``error_scale`` times their length (the scale is written on screen).
 
-With ``animate`` (the default) a meshcat animation shows one pose at a time (``dwell`` seconds
-each, looping; meshcat's Open Controls > Animations panel pauses and scrubs it) and an on-screen
-label gives the pose number and its errors in mm and deg.  The page reads its URL fragment:
+With ``animate`` (the default) the view shows one pose at a time (``dwell`` seconds each,
+looping; meshcat's Open Controls > Animations panel pauses and scrubs it) and an on-screen label
+gives the pose number and its errors in mm and deg.  Then the per-pose subtrees are folded
+(:func:`iwr_calib.present.pose_table.compact_layers`): each object is sent once
+(``/meshcat/calibrated/visuals/...``, ``/meshcat/measured/point``, ``/meshcat/errors_after``...)
+with a table of its transform in every pose, which the page's script applies; meshcat's
+animation is the clock (:data:`CLOCK_PATH`).  The page reads its URL fragment:
 ``view.html#pose=7`` stops at the pose numbered 7, ``#frame=2`` at the third pose drawn,
-``#all`` shows every pose at once.  ``animate=False`` draws every pose at once.
+``#all`` shows every pose at once.  ``animate=False`` draws every pose at once (one subtree per
+pose, as listed above).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import numpy as np
 from iwr_calib.errors import DataError, UserError
 from iwr_calib.present import palette as C
 from iwr_calib.present.drawing import as_robot, pose_labels, readings_rows, safe_name
+from iwr_calib.present.pose_table import PoseTable, compact_layers
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
 
 DWELL_S = 1.5  # seconds each pose is shown by the animation
@@ -91,10 +97,32 @@ def pose_texts(numbers, targets: Sequence[Target], rot_before=None, rot_after=No
     return out
 
 
-_ANIMATION_JS = """  (function (paths, texts, dwell) {
-    var label = document.getElementById("iwr-label"), anim = viewer.animator, shown = -1;
+_ANIMATION_JS = """  (function (texts, numbers, dwell) {
+    var table = JSON.parse(document.getElementById("iwr-poses").textContent);
+    var label = document.getElementById("iwr-label"), anim = viewer.animator, shown = -1, n = texts.length;
+    function f32(b64) {
+      var s = atob(b64), b = new Uint8Array(s.length);
+      for (var i = 0; i < s.length; i++) b[i] = s.charCodeAt(i);
+      return new Float32Array(b.buffer);
+    }
+    var nodes = table.nodes.map(function (d) {
+      return {obj: viewer.scene_tree.find(d.path).object, p: d.p ? f32(d.p) : null, q: d.q ? f32(d.q) : null,
+              s: d.s ? f32(d.s) : null, v: d.v || null, own: !!d.own, attach: d.attach};
+    });
+    nodes.forEach(function (d) { if (d.attach !== undefined) nodes[d.attach].obj.attach(d.obj); });
+    function put(o, d, k) {
+      if (d.p) o.position.fromArray(d.p, 3 * k);
+      if (d.q) o.quaternion.fromArray(d.q, 4 * k);
+      if (d.s) o.scale.fromArray(d.s, 3 * k);
+      if (d.v) o.visible = d.v.charAt(k) === "1";
+    }
     function show(k) {
-      if (k !== shown) { shown = k; label.textContent = texts[k]; document.body.dataset.pose = k; }
+      if (k === shown) return;
+      shown = k;
+      for (var i = 0; i < nodes.length; i++) put(nodes[i].obj, nodes[i], k);
+      label.textContent = texts[k];
+      document.body.dataset.pose = k;
+      viewer.set_dirty();
     }
     function now() {
       var t = 0;
@@ -102,40 +130,50 @@ _ANIMATION_JS = """  (function (paths, texts, dwell) {
       return t;
     }
     var h = decodeURIComponent(location.hash.replace(/^#/, "")), m, k = null;
-    if ((m = /^frame=(\\d+)$/.exec(h))) k = Math.min(texts.length - 1, parseInt(m[1], 10));
+    if ((m = /^frame=(\\d+)$/.exec(h))) k = Math.min(n - 1, parseInt(m[1], 10));
     if ((m = /^pose=(\\d+)$/.exec(h))) {
-      for (var i = 0; i < texts.length; i++) if (paths[i][0] === parseInt(m[1], 10)) k = i;
+      for (var i = 0; i < n; i++) if (numbers[i] === parseInt(m[1], 10)) k = i;
     }
     if (h === "all") {
       anim.pause();
-      paths.forEach(function (p) { p[1].forEach(function (q) { viewer.scene_tree.find(q).object.visible = true; }); });
-      label.textContent = "all " + texts.length + " poses at once (" + texts[0].split("\\n").pop() + ")";
+      nodes.forEach(function (d) {
+        if (d.attach !== undefined) return;          // cloned with the node it is attached to
+        if (d.own) { d.obj.visible = true; return; }
+        put(d.obj, d, 0);
+        for (var j = 1; j < n; j++) { var c = d.obj.clone(); put(c, d, j); d.obj.parent.add(c); }
+      });
+      label.textContent = "all " + n + " poses at once (" + texts[0].split("\\n").pop() + ")";
       viewer.set_dirty();
       return;
     }
     if (k !== null) { anim.pause(); anim.seek((k + 0.5) * dwell); show(k); return; }
     show(0);
     (function tick() {
-      show(Math.max(0, Math.min(texts.length - 1, Math.floor(now() / dwell))));
+      show(Math.max(0, Math.min(n - 1, Math.floor(now() / dwell))));
       requestAnimationFrame(tick);
     })();
   })(%s, %s, %s);"""
 
+#: the empty scene node whose (trivial) meshcat animation is the view's clock: meshcat's Animations
+#: panel plays, pauses and scrubs it, and the page shows the pose of its time
+CLOCK_PATH = "pose_clock"
 
-def _animate(scene: RobotScene, numbers, groups: list[list[str]], texts: list[str], dwell: float) -> None:
-    """One pose visible at a time: a meshcat animation of the ``visible`` property of each group."""
+
+def _animate(scene: RobotScene, numbers, table: PoseTable, texts: list[str], dwell: float) -> None:
+    """One pose at a time: the pose table ``table`` in the page, shown by a script that follows a
+    meshcat animation of ``len(numbers) * dwell`` seconds (the clock, looping)."""
     import meshcat.animation as ma
 
     n = len(numbers)
     anim = ma.Animation(default_framerate=1)  # key times in seconds
-    for i, paths in enumerate(groups):
-        for path in paths:
-            for k in range(n + 1):
-                with anim.at_frame(scene.vis, k * dwell) as frame:
-                    frame[path].set_property("visible", "boolean", bool(min(k, n - 1) == i))
+    for t in (0.0, n * dwell):
+        with anim.at_frame(scene.vis, t) as frame:
+            frame[CLOCK_PATH].set_property("visible", "boolean", True)
     scene.vis.set_animation(anim, play=True, repetitions=math.inf)
-    js_paths = [[int(num), [["meshcat", *p.split("/")] for p in paths]] for num, paths in zip(numbers, groups)]
-    scene.scripts.append(_ANIMATION_JS % (json.dumps(js_paths), json.dumps(texts), json.dumps(float(dwell))))
+    scene.pose_table = table
+    scene.recorder.data["iwr-poses"] = table.to_json()
+    scene.scripts.append(_ANIMATION_JS % (json.dumps(texts), json.dumps([int(x) for x in numbers]),
+                                          json.dumps(float(dwell))))
 
 
 def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequence[int] | None = None,
@@ -239,7 +277,8 @@ def finish_pose_scene(scene: RobotScene, numbers: Sequence[int], drawn: Sequence
     if not drawn:
         scene.recorder.label = nothing
     elif animate and len(drawn) > 1:
-        _animate(scene, [numbers[i] for i in drawn], groups, texts, dwell)
+        table = compact_layers(scene.recorder, [labels[i] for i in drawn], groups)
+        _animate(scene, [numbers[i] for i in drawn], table, texts, dwell)
         scene.add_legend(f"one pose at a time, {dwell:g} s each (Open Controls > Animations to pause); "
                          "add #all to the address to see all poses, #pose=N for pose N")
         scene.recorder.label = texts[0]

@@ -13,7 +13,9 @@ numbered 7 in the data file)::
     /meshcat/<errors>/<label>              the error vector of that pose, predicted -> measured
 
 Colours are those of :mod:`iwr_calib.present.palette`.  A legend in the page names every layer
-and the error scale; the layers can be toggled in meshcat's "Open Controls" panel.
+and the error scale; the layers can be toggled in meshcat's "Open Controls" panel.  A pose-by-pose
+view (:mod:`iwr_calib.present.animation`) folds the ``<label>`` level away: one copy of each
+object and a table of poses (:mod:`iwr_calib.present.pose_table`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from iwr_calib.errors import DataError, OutputError
 from iwr_calib.present import palette as C
 from iwr_calib.present.drawing import (Bounds, axis_cylinder_pose, check_labels, positions, safe_name,
                                        segment_pose, visual_model)
+from iwr_calib.present.pose_table import PoseTable
 from iwr_calib.present.scene_html import SceneRecorder, import_meshcat
 
 #: error vectors are drawn this many times their length unless told otherwise (README: "x100")
@@ -66,6 +69,7 @@ class RobotScene:
         self._camera: tuple = (None, None)
         self._names: set[str] = set()
         self.scripts: list[str] = []  # JavaScript run after the scene is built (``viewer`` in scope)
+        self.pose_table: PoseTable | None = None   # a pose-by-pose view's table (present.pose_table), once animated
         self.vis["/Axes"].set_property("visible", False)  # replaced by the labelled frame M
         if not grid:
             self.vis["/Grid"].set_property("visible", False)
@@ -177,9 +181,13 @@ class RobotScene:
 
         Each goes from the predicted position p to ``p + scale * (m - p)``, so a 0.1 mm error is
         1 cm long at x100.  With ``per_pose`` each vector is its own group
-        ``/meshcat/<name>/<label>`` (a line and a thin cylinder); otherwise one LineSegments
-        object at ``/meshcat/<name>`` holds them all, with the cylinders (``markers``) under it.
-        Rows with a NaN are skipped.  Returns the meshcat path (``errors_x100`` by default).
+        ``/meshcat/<name>/<label>`` whose transform puts its local y axis along the vector, scaled
+        to its length (:func:`~iwr_calib.present.drawing.segment_pose`, y column times the length),
+        holding a line and a thin cylinder of unit length: every pose's objects are the same, only
+        the transform differs (a pose-by-pose view sends them once, :mod:`~iwr_calib.present.pose_table`);
+        a zero vector is not drawn.  Otherwise one LineSegments object at ``/meshcat/<name>`` holds
+        them all, with the cylinders (``markers``) under it.  Rows with a NaN are skipped.  Returns
+        the meshcat path (``errors_x100`` by default).
         """
         import meshcat.geometry as mg
 
@@ -206,13 +214,16 @@ class RobotScene:
             node.set_object(lines(P[ok], ends[ok]))
         for i in np.flatnonzero(ok):
             sub = node[safe_name(labels[i])]
-            if per_pose:
-                sub["line"].set_object(lines(P[i:i + 1], ends[i:i + 1]))
             T, n = segment_pose(P[i], ends[i])
-            if (markers or per_pose) and n > 0:  # thin cylinders too: WebGL draws lines one pixel wide
-                shaft = sub["shaft"] if per_pose else sub
-                shaft.set_object(mg.Cylinder(n, radius), mg.MeshLambertMaterial(color=color))
-                shaft.set_transform(T)
+            if per_pose and n > 0:   # unit line and cylinder along y, the group's transform stretched to n
+                sub["line"].set_object(lines(np.array([[0, -0.5, 0]]), np.array([[0, 0.5, 0]])))
+                sub["shaft"].set_object(mg.Cylinder(1.0, radius), mg.MeshLambertMaterial(color=color))
+                S = T.copy()
+                S[:3, 1] *= n
+                sub.set_transform(S)
+            elif markers and n > 0:  # thin cylinders too: WebGL draws lines one pixel wide
+                sub.set_object(mg.Cylinder(n, radius), mg.MeshLambertMaterial(color=color))
+                sub.set_transform(T)
         err = np.linalg.norm(E[ok], axis=1)
         if legend and err.size:
             self.add_legend(f"{legend}, drawn x{scale:g} (rms {1e3 * np.sqrt(np.mean(err ** 2)):.3g} mm, "

@@ -4,7 +4,8 @@ A :class:`SceneRecorder` is a meshcat "window": :class:`meshcat.Visualizer` send
 ``set_object`` / ``set_transform`` / ``set_property`` / ``set_animation`` / ``delete`` commands and it
 keeps the final scene tree (the bookkeeping meshcat's own server does).  :func:`scene_html` writes
 the commands, with meshcat's JavaScript viewer (``meshcat/viewer/dist/main.min.js``, three.js
-included) inlined, into one page that replays them when opened.  The page has a legend (top left)
+included; inlined gzip-compressed, :func:`viewer_gzip_base64`), into one page that unpacks the
+viewer and replays them when opened.  The page has a legend (top left)
 and an on-screen label (``<div id="iwr-label">``, bottom left) that scripts may update.
 """
 
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 _VIEWER_JS: str | None = None  # cached text of meshcat's main.min.js
+_VIEWER_GZ: str | None = None  # ... gzip-compressed, in base64
 
 
 def import_meshcat():
@@ -48,10 +50,12 @@ class SceneRecorder:
         self.tree = SceneTree()
         self.animation: bytes | None = None  # the last set_animation command (replayed last)
         self.n_commands = 0
+        self._n_uuids = 0
         self.title = title
         self.legend: list[tuple[str, str]] = list(legend)
         self.label = ""
         self.extra_js = ""
+        self.data: dict[str, str] = {}  # id -> JSON text, written as <script type="application/json">
 
     # meshcat.Visualizer's window interface ---------------------------------------------------
     def send(self, command) -> None:
@@ -61,6 +65,8 @@ class SceneRecorder:
         data = command.lower()
         kind = data["type"]
         path = [p for p in data.get("path", "").split("/") if p]
+        if kind == "set_object":
+            self._short_uuids(data["object"])
         packed = umsgpack.packb(data)
         self.n_commands += 1
         if kind == "set_object":
@@ -83,9 +89,37 @@ class SceneRecorder:
         else:
             raise ValueError(f"an offline meshcat scene cannot handle {kind!r} commands")
 
+    def _short_uuids(self, obj: dict) -> None:
+        """Replace the 36-character uuids meshcat gives each geometry, material and object by short
+        ones unique in the page (``u17``): a third of a small object's bytes."""
+        names: dict[str, str] = {}
+
+        def collect(x):
+            if isinstance(x, dict):
+                for k, v in x.items():
+                    if k == "uuid" and isinstance(v, str) and v not in names:
+                        self._n_uuids += 1
+                        names[v] = f"u{self._n_uuids}"
+                    collect(v)
+            elif isinstance(x, list):
+                for v in x:
+                    collect(v)
+
+        def rename(x):
+            if isinstance(x, dict):
+                for k, v in x.items():
+                    x[k] = names.get(v, v) if isinstance(v, str) else rename(v)
+            elif isinstance(x, list):
+                for i, v in enumerate(x):
+                    x[i] = names.get(v, v) if isinstance(v, str) else rename(v)
+            return x
+
+        collect(obj)
+        rename(obj)
+
     def get_scene(self) -> str:
         return scene_html(self.commands(), title=self.title, legend=self.legend, label=self.label,
-                          extra_js=self.extra_js)
+                          extra_js=self.extra_js, data=self.data)
 
     def open(self):
         raise RuntimeError("an offline meshcat scene has no server to open: write it with save_html()")
@@ -144,6 +178,18 @@ def viewer_js() -> str:
     return _VIEWER_JS
 
 
+def viewer_gzip_base64() -> str:
+    """:func:`viewer_js` gzip-compressed (level 9, no time stamp: the same bytes every time) and in
+    base64: 0.29 MB instead of 0.85 MB.  The page unpacks it with the browser's
+    ``DecompressionStream`` (Chrome/Edge 80+, Firefox 113+, Safari 16.4+) before it builds the scene."""
+    global _VIEWER_GZ
+    if _VIEWER_GZ is None:
+        import gzip
+
+        _VIEWER_GZ = base64.b64encode(gzip.compress(viewer_js().encode("utf-8"), compresslevel=9, mtime=0)).decode()
+    return _VIEWER_GZ
+
+
 _PAGE = """<!DOCTYPE html>
 <html>
 <head>
@@ -169,52 +215,78 @@ _PAGE = """<!DOCTYPE html>
 <div id="meshcat-pane"></div>
 <div id="iwr-legend"><b>{title}</b>{legend}</div>
 <div id="iwr-label">{label}</div>
-<script>
-{viewer_js}
-</script>
+{data}<script id="iwr-viewer-gz" type="application/octet-stream">{viewer_gz}</script>
 <script>
 var viewer = null;
-try {{
-  viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-}} catch (e) {{
-  var msg = document.createElement("div");
-  msg.id = "iwr-error";
-  msg.textContent = "This browser cannot draw the 3-D scene (WebGL unavailable?): " + e;
-  document.getElementById("iwr-legend").appendChild(msg);
-}}
-if (viewer) (function () {{
-  var commands = [
-{commands}
-  ];
-  for (var i = 0; i < commands.length; i++) {{
-    var s = atob(commands[i]), b = new Uint8Array(s.length);
-    for (var k = 0; k < s.length; k++) b[k] = s.charCodeAt(k);
-    viewer.handle_command_bytearray(b);
+(function () {{
+  function fail(text) {{
+    var msg = document.createElement("div");
+    msg.id = "iwr-error";
+    msg.textContent = text;
+    document.getElementById("iwr-legend").appendChild(msg);
   }}
+  function start() {{
+    try {{
+      viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+    }} catch (e) {{
+      fail("This browser cannot draw the 3-D scene (WebGL unavailable?): " + e);
+      return;
+    }}
+    var commands = [
+{commands}
+    ];
+    for (var i = 0; i < commands.length; i++) {{
+      var s = atob(commands[i]), b = new Uint8Array(s.length);
+      for (var k = 0; k < s.length; k++) b[k] = s.charCodeAt(k);
+      viewer.handle_command_bytearray(b);
+    }}
+    requestAnimationFrame(function () {{       // the scene's first frame is drawn: for tests, benchmarks
+      requestAnimationFrame(function () {{ document.body.dataset.firstFrameMs = Math.round(performance.now()); }});
+    }});
 {extra_js}
+  }}
+  if (typeof DecompressionStream === "undefined") {{
+    fail("This browser cannot unpack the 3-D viewer (no DecompressionStream): open the page in Chrome or Edge 80+, "
+         + "Firefox 113+ or Safari 16.4+");
+    return;
+  }}
+  var z = atob(document.getElementById("iwr-viewer-gz").textContent), bytes = new Uint8Array(z.length);
+  for (var i = 0; i < z.length; i++) bytes[i] = z.charCodeAt(i);
+  new Response(new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"))).text().then(function (js) {{
+    var el = document.createElement("script");
+    el.textContent = js;
+    document.head.appendChild(el);
+  }}).then(start, function (e) {{ fail("The 3-D viewer could not be unpacked: " + e); }});
 }})();
 </script>
-<script id="embedded-json"></script>
 </body>
 </html>
 """
 
 
+def _json_in_script(text: str) -> str:
+    """JSON text that cannot end its ``<script>`` element early (``</`` written ``<\\/``, the same JSON)."""
+    return text.replace("</", "<\\/")
+
+
 def scene_html(commands: Iterable[bytes], *, title: str = "iwr-calib", legend: Sequence[tuple[str, str]] = (),
-               label: str = "", extra_js: str = "") -> str:
+               label: str = "", extra_js: str = "", data: dict[str, str] | None = None) -> str:
     """A standalone HTML page that replays msgpack-encoded meshcat ``commands`` offline.
 
     ``legend`` rows are ``(css colour, text)``; an empty colour gives a plain line.  ``label``:
     the initial text of the on-screen label.  ``extra_js`` runs after the commands, with
-    ``viewer`` (the :class:`MeshCat.Viewer`) in scope.
+    ``viewer`` (the :class:`MeshCat.Viewer`) in scope.  ``data``: ``{id: JSON text}``, each
+    written as ``<script type="application/json" id="...">`` for ``extra_js`` to read.
     """
     rows = []
     for color, text in legend:
         swatch = f'<span class="sw" style="background:{_html.escape(color)}"></span>' if color else ""
         rows.append(f"<br>{swatch}{_html.escape(text)}")
     cmds = ",\n".join(f'    "{base64.b64encode(c).decode("ascii")}"' for c in commands)
+    blocks = "".join(f'<script type="application/json" id="{_html.escape(key)}">{_json_in_script(text)}</script>\n'
+                     for key, text in (data or {}).items())
     return _PAGE.format(title=_html.escape(title), legend="".join(rows), label=_html.escape(label),
-                        viewer_js=viewer_js(), commands=cmds, extra_js=extra_js)
+                        viewer_gz=viewer_gzip_base64(), commands=cmds, extra_js=extra_js, data=blocks)
 
 
-__all__ = ["SceneRecorder", "scene_html", "viewer_js", "import_meshcat"]
+__all__ = ["SceneRecorder", "scene_html", "viewer_js", "viewer_gzip_base64", "import_meshcat"]
