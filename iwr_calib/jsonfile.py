@@ -44,8 +44,9 @@ def read_json_file(path: str | Path, what: str = "calibration file"):
         raise FileNotFoundError(str(p))
     try:
         text = _read_text(p, what)
-    except InputError as err:
-        raise ConfigError(str(err)) from None
+    except InputError as err:       # "PATH: not UTF-8 text ...", "PATH: is a directory ..."
+        reason = str(err).removeprefix(f"{p}: ")
+        raise ConfigError(f"{p}: not a readable {what} ({reason})") from None
     try:
         doc = json.loads(text)
     except RecursionError:

@@ -684,6 +684,8 @@ def _tree_urdf(kind: str) -> str:
         return urdf({1: dict(name="")})
     if kind == "dynamics_text":
         return urdf({2: dict(extra='<dynamics damping="abc"/>')})
+    if kind == "safety_no_k_velocity":
+        return urdf({2: dict(extra='<safety_controller k_position="1"/>')})
     if kind.startswith("column_"):            # a joint named like a measurement column
         return urdf({1: dict(name=kind[len("column_"):])})
     raise KeyError(kind)
@@ -706,6 +708,7 @@ TREE_CASES = [
     ("robot_no_name", ("<robot>", "name")),
     ("joint_no_name", ("joint", "name")),
     ("dynamics_text", ("joint 'j3'", "damping")),
+    ("safety_no_k_velocity", ("joint 'j3'", "k_velocity")),
 ]
 
 

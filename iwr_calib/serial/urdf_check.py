@@ -17,7 +17,7 @@ a link with two parents loses one of them) and crashes on a kinematic loop (a se
   ``safety_controller``, ``mimic`` (``multiplier``, ``offset``); an ``axis`` of zero length on a
   moving joint, a ``limit`` with ``lower > upper``;
 * a revolute or prismatic joint without ``<limit>``, a ``<limit>`` without ``effort`` or
-  ``velocity``, a ``<mimic>`` without ``joint``;
+  ``velocity``, a ``<safety_controller>`` without ``k_velocity``, a ``<mimic>`` without ``joint``;
 * the tree (:mod:`iwr_calib.serial.urdf_tree`): a kinematic loop (naming its joints), a link with
   two parent joints, two root links.
 
@@ -135,6 +135,9 @@ def _check_joint(path: Path, j: ET.Element, links: set[str]) -> None:
             lo, hi = (float(lim.get(a, "")) for a in ("lower", "upper"))
             if lo > hi:
                 raise InputError(f"{path}: joint {name!r}, <limit>: lower {lo:g} is above upper {hi:g}")
+    safety = j.find("safety_controller")
+    if safety is not None and safety.get("k_velocity") is None:
+        raise InputError(f"{path}: joint {name!r}, <safety_controller>: no k_velocity attribute (urdfdom requires it)")
     mimic = j.find("mimic")
     if mimic is not None and not mimic.get("joint"):
         raise InputError(f"{path}: joint {name!r}, <mimic>: no joint attribute (the joint it follows)")
