@@ -166,6 +166,15 @@ def markdown_table(result: dict) -> str:
     return "\n".join(rows)
 
 
+def summary(result: dict, before: str) -> str:
+    """The sentence docs/hardening.md quotes: page ``before`` (a ``--page``) against this view."""
+    b, a = result["pages"][before], result["pages"]["view"]
+    return (f"{result['poses']} IWR poses: {b['bytes'] / 1e6:.2f} MB and {b['commands']:,} meshcat commands before, "
+            f"{a['bytes'] / 1e6:.2f} MB and {a['commands']} now; first frame in headless Chromium "
+            f"{b['first_frame_ms_median'] / 1e3:.1f} s before, {a['first_frame_ms_median'] / 1e3:.1f} s now (medians "
+            f"of {result['runs']}, load average {result['load_average'][0]:.1f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=60)
@@ -204,6 +213,8 @@ def main() -> None:
     print(f"report (simulated {args.poses} poses) written in {result['report_wall_s']:.1f} s; load average "
           f"{result['load_average'][0]:.1f}; wrote {args.out}")
     print(markdown_table(result))
+    for p in args.page:
+        print(summary(result, str(p)))
 
 
 if __name__ == "__main__":

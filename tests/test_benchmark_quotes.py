@@ -64,3 +64,19 @@ def test_thesis_de_preset_quotes_are_the_committed_run():
     assert f"{g} generations in {run['seconds']:.1f} s ({run['ms_per_generation']} ms per generation" in docs
     assert (f"{ss['1']:.0f} mm^2 (generation 1) to {ss['100']:.0f} mm^2 at generation 100, {ss['1000']:.0f} mm^2 "
             f"at 1000 and {ss[str(g)]:.0f} mm^2 at {g}") in docs
+
+
+def test_view_benchmark_quoted_in_docs():
+    """docs/views.md and docs/hardening.md quote benchmarks/bench_view.json (size and first frame of the
+    report's 3-D view, issue 27); the committed run met the size goal (under 1 MB for 60 poses)."""
+    spec = importlib.util.spec_from_file_location("bench_view", ROOT / "benchmarks" / "bench_view.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    result = json.loads((ROOT / "benchmarks" / "bench_view.json").read_text())
+    assert bench.markdown_table(result) in (ROOT / "docs" / "views.md").read_text()
+    before = [k for k, v in result["pages"].items() if v.get("title", "").endswith("(before)")]
+    assert len(before) == 1
+    hardening = " ".join((ROOT / "docs" / "hardening.md").read_text().split())
+    assert bench.summary(result, before[0]) in hardening
+    view = result["pages"]["view"]
+    assert result["poses"] == 60 and view["bytes"] < 1_000_000 and view["by_type"]["set_object"] < 100
