@@ -14,7 +14,6 @@ family; without either, the IWR.
 from __future__ import annotations
 
 import importlib
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -62,9 +61,12 @@ def family_named(name: str) -> RobotFamily:
 def calibration_family(path: str | Path) -> str | None:
     """The ``robot`` key of a calibration file, or None when it cannot be read (its family's loader
     then names the problem)."""
+    from iwr_calib.errors import ConfigError
+    from iwr_calib.jsonfile import read_json_file
+
     try:
-        d = json.loads(Path(path).read_text(encoding="utf-8-sig"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        d = read_json_file(path)          # BOMs, UTF-16, nesting and size limits as every CAL.json read
+    except (OSError, ConfigError):
         return None
     key = d.get("robot") if isinstance(d, dict) else None
     return key if isinstance(key, str) else None

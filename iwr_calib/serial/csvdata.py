@@ -78,19 +78,8 @@ LIMIT_MARGIN = 0.05
 
 
 def limit_kinds(robot: SerialRobot) -> list[str]:
-    """Per moving joint, what its URDF limits say: ``"range"`` (lower < upper, finite), ``"locked"``
-    (lower = upper, not both 0: the joint stays at that value) or ``"none"`` (continuous, not finite,
-    upper < lower, or lower = upper = 0, urdfdom's value when the URDF gives none)."""
-    lo = np.asarray(robot.model.lowerPositionLimit[robot.idx_q], dtype=float)
-    hi = np.asarray(robot.model.upperPositionLimit[robot.idx_q], dtype=float)
-    out = []
-    for k, kind in enumerate(robot.kinds):
-        finite = bool(np.isfinite(lo[k]) and np.isfinite(hi[k]))
-        if kind == "continuous" or not finite or hi[k] < lo[k] or (lo[k] == 0 and hi[k] == 0):
-            out.append("none")
-        else:
-            out.append("locked" if lo[k] == hi[k] else "range")
-    return out
+    """:meth:`SerialRobot.limit_kinds` (``"range"``, ``"locked"`` or ``"none"`` per moving joint)."""
+    return robot.limit_kinds()
 
 
 def check_joint_names(robot: SerialRobot) -> None:
