@@ -33,7 +33,7 @@ import re
 import numpy as np
 
 from iwr_calib.errors import InputError
-from iwr_calib.measure.csv_columns import WRENCH
+from iwr_calib.measure.csv_columns import MAX_LENGTH_M, WRENCH
 from iwr_calib.family.protocol import DesiredColumns, DesiredPoses, DesiredTarget
 from iwr_calib.files import read_input_text
 from iwr_calib.measure import csvio as C
@@ -190,10 +190,10 @@ def read_desired_poses(path, spec: DesiredColumns, *, units: str = "si", keep: t
         angular = np.array([u == "rad" for u in spec.start_units], dtype=bool)
         start[:, angular] = np.deg2rad(start[:, angular])
         start[:, ~angular] /= 1000.0
-    elif np.any(np.abs(p) > C._MAX_LENGTH_M):
-        i = int(np.argwhere(np.abs(p) > C._MAX_LENGTH_M)[0, 0])
+    elif np.any(np.abs(p) > MAX_LENGTH_M):
+        i = int(np.argwhere(np.abs(p) > MAX_LENGTH_M)[0, 0])
         raise InputError(f"{src}: row {rows[i]}: position {p[i].tolist()} m is not plausible (above "
-                         f"{C._MAX_LENGTH_M:g} m); the file looks like millimetres; use --units mm-deg")
+                         f"{MAX_LENGTH_M:g} m); the file looks like millimetres; use --units mm-deg")
     T = None
     if "qx" in cols:
         quat = C._normalize_quaternions(src, np.column_stack([vals[cols[c]] for c in _ROT]), rows)

@@ -12,14 +12,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from iwr_calib.errors import InputError
-from iwr_calib.measure.csv_columns import _NONFINITE, _NUMBER, _cell
+from iwr_calib.measure.csv_columns import _NONFINITE, _NUMBER, MAX_LEG_M, MAX_LENGTH_M, _cell
 
 if TYPE_CHECKING:
     from iwr_calib.measure.reading_columns import ReadingColumns
 
 # Plausibility limits (SI) used to detect a wrong unit system.
-_MAX_LEG_M = 5.0  # a leg longer than 5 m: millimetres read as metres
-_MAX_LENGTH_M = 50.0  # positions, wires, linear carriage joints
+_MAX_LEG_M = MAX_LEG_M  # a leg longer than 5 m: millimetres read as metres (csv_columns)
+_MAX_LENGTH_M = MAX_LENGTH_M  # positions, wires, linear carriage joints
 _MIN_LEG_MM = 5.0  # with mm-deg, all legs shorter than 5 mm: metres read as millimetres
 _MAX_ANGLE_RAD = 2.0 * math.pi  # beyond one turn: degrees read as radians
 

@@ -33,6 +33,10 @@ STATION = "station"
 TARGET_COLUMN = re.compile(r"(x|y|z|qx|qy|qz|qw)([1-9][0-9]*)")
 _MEASUREMENT_COLUMN = re.compile(
     r"(?:x|y|z|qx|qy|qz|qw)(?:[1-9][0-9]*)?|tip_(?:x|y|z|qx|qy|qz|qw)|fx|fy|fz|mx|my|mz|station")
+#: Plausibility limits (SI) that tell a wrong unit system: a leg longer than this (m) is millimetres
+#: read as metres; so is a position, wire or linear carriage joint beyond :data:`MAX_LENGTH_M`.
+MAX_LEG_M = 5.0
+MAX_LENGTH_M = 50.0
 #: The names :func:`is_measurement_column` reserves, as said in messages.
 MEASUREMENT_COLUMNS_TEXT = "x,y,z, qx..qw, xk..qwk, tip_x..tip_qw, fx..mz, station"
 

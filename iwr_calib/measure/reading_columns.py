@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from iwr_calib.errors import InputError
-from iwr_calib.measure.csv_cells import _MAX_LEG_M, _MAX_LENGTH_M
+from iwr_calib.measure.csv_columns import MAX_LEG_M, MAX_LENGTH_M
 from iwr_calib.measure.csv_columns import _ANGLES, _L, _P, _Q, _R, _RANGE_KEYS
 
 __all__ = ["READING_SLACK", "ReadingColumns", "ReadingGroup", "ReadingLimit", "IWR_COLUMNS", "iwr_columns"]
@@ -196,8 +196,8 @@ def iwr_columns(require_legs: bool = True, ranges: Mapping[str, tuple[float, flo
     return ReadingColumns(
         groups=(ReadingGroup("q", _Q), ReadingGroup("legs", _L, required=require_legs, label="leg")),
         angles=_ANGLES, limits=limits, wires=True, pose_is_tool=True,
-        plausible=(("leg length", _L, _MAX_LEG_M), ("position", _P, _MAX_LENGTH_M),
-                   ("wire length", _R, _MAX_LENGTH_M), ("carriage position", ("q1", "q2"), _MAX_LENGTH_M)),
+        plausible=(("leg length", _L, MAX_LEG_M), ("position", _P, MAX_LENGTH_M),
+                   ("wire length", _R, MAX_LENGTH_M), ("carriage position", ("q1", "q2"), MAX_LENGTH_M)),
         turns=("q3", "q4"), metre_check=_L)
 
 
