@@ -2,7 +2,7 @@
 
 A *family* (:class:`RobotFamily`) is a kind of robot: the IWR hybrid (``iwr_calib.iwr``), plain
 serial chains from a URDF (``iwr_calib.serial``), or any new one (``docs/architecture.md`` says
-how to add one; ``tests/test_family_plugin.py`` adds a planar two-link arm).  The registry
+how to add one).  The registry
 (:mod:`iwr_calib.family.registry`) resolves ``--robot`` or a CAL.json to a family once, at the
 command line's edge; the jobs (:mod:`iwr_calib.jobs`) then only talk to these interfaces.
 
