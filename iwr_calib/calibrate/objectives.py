@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate import tangent as EM   # the full tangent's layout (re-exported by errormodels)
 from iwr_calib.calibrate import target_residuals
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3

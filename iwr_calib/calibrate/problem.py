@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 if TYPE_CHECKING:
-    from iwr_calib.calibrate.errormodels import ErrorModel
+    from iwr_calib.calibrate.tangent import ErrorModel
     from iwr_calib.calibrate.objectives import Objective
     from iwr_calib.calibrate.parameters import Parameter
 
