@@ -268,3 +268,39 @@ def test_compensate_under_load_puts_the_true_loaded_robot_at_the_desired_pose(iw
 
     plain = compensate(loaded.geometry, ROBOT.ranges, T_des[order], r[:, :4], free=np.zeros(4, dtype=bool))
     assert np.median(np.abs(plain.readings[:, 4:] - r[:, 4:])) > 1e-6
+
+
+def test_identifiability_of_loaded_data_is_the_calibrations(iwr_case):
+    """``iwr-calib identifiability`` on a file under load analyses the problem ``calibrate`` solves: the
+    forward objective with the ten compliances, the same identifiable parameters (it used to analyse the
+    unloaded inverse problem, 82 parameters, and say nothing of the stiffnesses)."""
+    from iwr_calib.calibrate.identify import analyse_data
+
+    cal = iwr_case["cal"]
+    ident, kind, unclosed = analyse_data(ROBOT, iwr_case["data"], model="full", noise=NOISE)
+    assert kind == "forward" and unclosed == []
+    assert [p.name for p in ident.parameters] == [p.name for p in cal.parameters]
+    assert ident.identifiable == cal.identifiability.identifiable
+    assert [p.name for p in ident.parameters[-10:]] == [f"{n}.compliance" for n in
+                                                         ("q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6")]
+
+
+def test_stiffness_words_tell_held_by_the_option_from_not_determined():
+    """The words of the stiffness block: the joints --stiffness holds are named as held by it, not as
+    stiffnesses the loads cannot determine."""
+    from types import SimpleNamespace
+
+    from iwr_calib.calibrate.identify_forward import held_stiffness, stiffness_words
+
+    n = 7
+    none = stiffness_words(SimpleNamespace(identifiable=[0, 1, 2]), n, held_stiffness("none", n), "none")
+    assert "determine" not in none and "held at nominal by --stiffness none: lambda_1, lambda_2" in none
+    carriage = stiffness_words(SimpleNamespace(identifiable=[0, 7, 8, 9, 10]), n, held_stiffness("carriage", n),
+                               "carriage")
+    assert carriage.startswith("the loads in these data determine lambda_1, lambda_2, lambda_3, lambda_4")
+    assert "held at nominal by --stiffness carriage: B_h,1, B_h,2, B_h,3, B_h,4, B_h,5, B_h,6" in carriage
+    assert "not separable" not in carriage
+    # all fitted but q4 and l6 lost to the geometry (e.g. loads along one direction)
+    lost = stiffness_words(SimpleNamespace(identifiable=[n + i for i in range(10) if i not in (3, 9)]), n, [], "all")
+    assert lost.endswith("held at nominal, not separable from the geometry with these loads: lambda_4, B_h,6")
+    assert "--stiffness" not in lost

@@ -168,8 +168,19 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
     """Identifiability of ``model`` on ``data`` at the (registered) nominal geometry.
 
     Returns ``(Identifiability, objective_kind, unclosed_rows)``; the descriptions say which
-    joints never move in the data.
+    joints never move in the data.  Data under load: the problem :func:`calibrate` solves on them
+    (the forward objective, the ten compliances with the geometry;
+    :func:`~iwr_calib.calibrate.identify_forward.analyse_forward`).
     """
+    from iwr_calib.calibrate.loads import has_loads
+
+    if has_loads(data.wrench):           # the problem calibrate solves: forward, with the compliances
+        if objective == "inverse":
+            raise UserError("data under load (columns fx..mz): analysed with the forward objective (--objective "
+                            "auto or forward)")
+        from iwr_calib.calibrate.identify_forward import analyse_forward
+
+        return analyse_forward(robot, data, model=model, noise=noise, register=register, rtol=rtol)
     kind = objective if objective != "auto" else ("inverse" if data.has_pose and not data.has_targets else "forward")
     data, unclosed = closable_subset(robot.geometry, data, kind)
     em, _, _ = registered_error_model(robot, data, model, register, noise)

@@ -58,20 +58,25 @@ def forward_problem(robot, em: EM.ErrorModel, data: Dataset, noise: Noise, layou
     return TargetProblem(model, obj._measured, noise)
 
 
-def stiffness_words(ident, n_geometry: int) -> str:
-    """Which stiffnesses these loads determine, in words."""
+def stiffness_words(ident, n_geometry: int, held: list[int] | tuple[int, ...] = (), choice: str = "all") -> str:
+    """Which stiffnesses these loads determine, in words: those fitted, those ``--stiffness choice`` holds
+    (``held``: their indices in the parameters) and those the loads cannot separate from the geometry."""
     from iwr_calib.model.stiffness import STIFFNESS_NAMES
 
     names = [("lambda_" if i < 4 else "B_h,") + (STIFFNESS_NAMES[i][1:]) for i in range(10)]
     fitted = [names[i] for i in range(10) if n_geometry + i in ident.identifiable]
-    held = [names[i] for i in range(10) if n_geometry + i not in ident.identifiable]
-    if not fitted:
-        return "the loads in these data determine no stiffness; all are held at nominal"
-    out = f"the loads in these data determine {', '.join(fitted)}"
-    if held:
-        out += f"; held at nominal (not separable from the geometry with these loads, or held by --stiffness): " \
-               f"{', '.join(held)}"
-    return out
+    by_option = [names[i] for i in range(10) if n_geometry + i in held]
+    lost = [names[i] for i in range(10) if names[i] not in fitted and names[i] not in by_option]
+    parts = []
+    if fitted:
+        parts.append(f"the loads in these data determine {', '.join(fitted)}")
+    elif lost:
+        parts.append("the loads in these data determine no stiffness")
+    if by_option:
+        parts.append(f"held at nominal by --stiffness {choice}: {', '.join(by_option)}")
+    if lost:
+        parts.append(f"held at nominal, not separable from the geometry with these loads: {', '.join(lost)}")
+    return "; ".join(parts)
 
 
 def station_start(robot, data: Dataset, model: str, register, noise: Noise, reference: str | None):
@@ -108,19 +113,15 @@ def station_start(robot, data: Dataset, model: str, register, noise: Noise, refe
     return em, nominal, do_register, station_layout(labels, ref, frames)
 
 
-def calibrate_forward(robot, data: Dataset, *, model: str = "full", noise: Noise = LASER_TRACKER,
-                      register: str | bool = "auto", reject_outliers: bool = True, outlier_threshold: float = 6.0,
-                      rtol: float = 1e-8, stiffness: str = "all", prior_std: np.ndarray | None = None,
-                      reference_station: str | None = None):
-    """Calibrate ``robot`` (an IWR) with the forward objective of the module docstring: a
-    :class:`~iwr_calib.calibrate.identify.Calibration` whose parameters end with the compliances
-    ``s`` (loaded data) and the stations' twists (several stations); ``stiffness`` holds ``s``,
-    ``stations`` the stations' frames."""
-    from iwr_calib.calibrate.identify import (Calibration, closable_subset, idle_joint_notes, registered_error_model,
-                                              tangent_covariance, target_fit_statistics, target_prior_and_fixed)
+def forward_analysis(robot, data: Dataset, *, model: str, noise: Noise, register: str | bool, rtol: float,
+                     stiffness: str = "all", reference_station: str | None = None):
+    """The forward problem of :func:`calibrate_forward` and its identifiability at the start (what
+    ``iwr-calib identifiability`` reports and what the fit then frees): ``(closable data, unclosed rows,
+    error model, nominal, registered, station layout, problem, Identifiability, held stiffness indices,
+    target prior std)``."""
+    from iwr_calib.calibrate.identify import (closable_subset, idle_joint_notes, registered_error_model,
+                                              target_prior_and_fixed)
 
-    t_start = time.perf_counter()
-    n_given = data.n
     data, unclosed = closable_subset(robot.geometry, data, "forward")
     layout = None
     if data.station is not None and len(set(map(str, data.station))) > 1:
@@ -130,17 +131,37 @@ def calibrate_forward(robot, data: Dataset, *, model: str = "full", noise: Noise
     problem = forward_problem(robot, em, data, noise, layout)
     params = problem.parameters
     n_g = em.n
-    loaded = has_loads(data.wrench)
     target_std, fixed = target_prior_and_fixed(em, data)
-    held = held_stiffness(stiffness, n_g) if loaded else []
-    theta0 = np.zeros(len(params))
-    ident = analyse(problem.jacobian(theta0), params, rtol=rtol, fixed=sorted(set(fixed) | set(held)),
+    held = held_stiffness(stiffness, n_g) if has_loads(data.wrench) else []
+    ident = analyse(problem.jacobian(np.zeros(len(params))), params, rtol=rtol, fixed=sorted(set(fixed) | set(held)),
                     order=EM.drop_preference)
     gauge = EM.platform_gauge(em)
     ident.gauge = None if gauge is None else np.vstack([gauge, np.zeros((len(params) - n_g, gauge.shape[1]))])
     ident.notes.update(idle_joint_notes(em, data))
     for i in held:
         ident.notes[params[i].name] = f"held at nominal by --stiffness {stiffness}"
+    return data, unclosed, em, nominal, do_register, layout, problem, ident, held, target_std
+
+
+def calibrate_forward(robot, data: Dataset, *, model: str = "full", noise: Noise = LASER_TRACKER,
+                      register: str | bool = "auto", reject_outliers: bool = True, outlier_threshold: float = 6.0,
+                      rtol: float = 1e-8, stiffness: str = "all", prior_std: np.ndarray | None = None,
+                      reference_station: str | None = None):
+    """Calibrate ``robot`` (an IWR) with the forward objective of the module docstring: a
+    :class:`~iwr_calib.calibrate.identify.Calibration` whose parameters end with the compliances
+    ``s`` (loaded data) and the stations' twists (several stations); ``stiffness`` holds ``s``,
+    ``stations`` the stations' frames."""
+    from iwr_calib.calibrate.identify import Calibration, tangent_covariance, target_fit_statistics
+
+    t_start = time.perf_counter()
+    n_given = data.n
+    data, unclosed, em, nominal, do_register, layout, problem, ident, held, target_std = forward_analysis(
+        robot, data, model=model, noise=noise, register=register, rtol=rtol, stiffness=stiffness,
+        reference_station=reference_station)
+    params = problem.parameters
+    n_g = em.n
+    loaded = has_loads(data.wrench)
+    theta0 = np.zeros(len(params))
     idx = ident.identifiable
     if int(problem.observed.sum()) <= len(idx):
         need = int(np.floor(len(idx) / problem.per_pose)) + 1
@@ -171,7 +192,7 @@ def calibrate_forward(robot, data: Dataset, *, model: str = "full", noise: Noise
     fit: dict = dict(out.stats, n_poses=int(n_given), seconds=time.perf_counter() - t_start,
                      registered_base=bool(do_register), prior=None, unclosed_rows=unclosed)
     if loaded:
-        fit["stiffness"] = {"choice": stiffness, "words": stiffness_words(ident, n_g)}
+        fit["stiffness"] = {"choice": stiffness, "words": stiffness_words(ident, n_g, held, stiffness)}
     if used.targets is not None:
         fit.update(target_fit_statistics(Objective(used, "forward", noise), phys))
     else:
@@ -198,3 +219,12 @@ def stations_record(model: Any, theta: np.ndarray, std: np.ndarray, start: int) 
     for i, name in enumerate(labels[1:]):
         stds[name] = std[start + 6 * i:start + 6 * i + 6]
     return {"reference": labels[0], "frames": {name: F[i] for i, name in enumerate(labels)}, "std": stds}
+
+
+def analyse_forward(robot, data: Dataset, *, model: str = "full", noise: Noise = LASER_TRACKER,
+                    register: str | bool = "auto", rtol: float = 1e-8, stiffness: str = "all"):
+    """``(Identifiability, "forward", unclosed rows)`` of the problem :func:`calibrate_forward` solves on
+    ``data`` (under load: the compliances with the geometry, ``stiffness`` holding some)."""
+    data, unclosed, *_, ident, _, _ = forward_analysis(robot, data, model=model, noise=noise, register=register,
+                                                       rtol=rtol, stiffness=stiffness)
+    return ident, "forward", unclosed
