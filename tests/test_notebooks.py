@@ -28,7 +28,7 @@ need_module("ipykernel")
 NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 EXPECTED = ["01_robot_model", "02_dh_model_de", "03_mcmc_correlation", "04_poe_model_de", "05_solidworks",
-            "06_serial_robot", "08_planning", "09_error_budget"]
+            "06_serial_robot", "08_planning", "09_error_budget", "10_robot_under_load"]
 KERNEL_NAME = "iwr-calib-notebook-test"
 CELL_TIMEOUT = 300  # s per cell; the quick settings take a few seconds per cell
 
