@@ -302,5 +302,6 @@ def test_stiffness_words_tell_held_by_the_option_from_not_determined():
     assert "not separable" not in carriage
     # all fitted but q4 and l6 lost to the geometry (e.g. loads along one direction)
     lost = stiffness_words(SimpleNamespace(identifiable=[n + i for i in range(10) if i not in (3, 9)]), n, [], "all")
-    assert lost.endswith("held at nominal, not separable from the geometry with these loads: lambda_4, B_h,6")
+    assert lost.endswith("held at nominal, not separable from the geometry and the other stiffnesses with these "
+                         "loads: lambda_4, B_h,6")
     assert "--stiffness" not in lost

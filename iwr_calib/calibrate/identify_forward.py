@@ -75,7 +75,8 @@ def stiffness_words(ident, n_geometry: int, held: list[int] | tuple[int, ...] = 
     if by_option:
         parts.append(f"held at nominal by --stiffness {choice}: {', '.join(by_option)}")
     if lost:
-        parts.append(f"held at nominal, not separable from the geometry with these loads: {', '.join(lost)}")
+        parts.append(f"held at nominal, not separable from the geometry and the other stiffnesses with these "
+                     f"loads: {', '.join(lost)}")
     return "; ".join(parts)
 
 
