@@ -50,7 +50,8 @@ def parse_prior(text: str | None):
 def read_data(rob, path: str, *, units: str = "si", targets=None, need_measurements: bool = True):
     """A serial measurement CSV as a :class:`~iwr_calib.measure.dataset.Dataset`: ``q`` the joint
     readings, no legs, ``targets`` the measured targets (declared by ``targets``, a YAML path or
-    Target tuple, else unknown targets at the tip frame)."""
+    Target tuple, else unknown targets at the tip frame), the loads ``wrench`` (``fx..mz``) and the
+    tracker ``station`` of each row when the file has them."""
     from iwr_calib.files import file_sha256
     from iwr_calib.measure.dataset import Dataset
     from iwr_calib.measure.targets import Target, TargetData, default_target, load_targets
@@ -74,7 +75,7 @@ def read_data(rob, path: str, *, units: str = "si", targets=None, need_measureme
     R = np.full(sd.p.shape[:2] + (3, 3), np.nan) if sd.R is None else sd.R
     td = TargetData(tg, sd.p, R) if tg else None
     return Dataset(q=sd.q, legs=np.zeros((sd.n, 0)), rows=sd.rows, source=str(path), sha256=file_sha256(path),
-                   extra=sd.extra, targets=td)
+                   extra=sd.extra, targets=td, wrench=sd.wrench, station=sd.station)
 
 
 def robot_with_targets(robot_arg, tip, data):
