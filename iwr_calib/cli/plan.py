@@ -48,6 +48,13 @@ def add(sub) -> None:
                         "on the tip frame), as calibrate --targets")
     s.add_argument("--max-condition", type=_positive, default=None,
                    help="IWR: largest condition number of the hexapod leg Jacobian (default 20)")
+    s.add_argument("--loads", default=None, metavar="LOADS.csv",
+                   help="a CSV of the loads you can apply (columns fx,fy,fz,mx,my,mz: N, N m on the tool (tip) frame, "
+                        "moment about its origin; one load per row, a row of zeros = no load): plan (configuration, "
+                        "load) pairs so that the joint stiffnesses become identifiable; OUT gets the fx..mz columns")
+    s.add_argument("--stiffness", choices=("all", "carriage", "legs", "none"), default=None,
+                   help="with --loads: which joint stiffnesses the plan makes identifiable, as calibrate --stiffness "
+                        "(default all; serial robots: all or none)")
     s.add_argument("--curve-points", type=count(0, "number of points"), default=8,
                    help="plan sizes on the accuracy curve (default 8; 0: the plan's size only)")
     s.add_argument("--view", action="store_true",
@@ -73,7 +80,7 @@ def run(args) -> int:
                            model=args.model, position_only=args.position_only, noise=noise, leg_noise=leg_noise,
                            targets=args.targets, units=args.units, curve_points=args.curve_points,
                            max_condition=args.max_condition, view=args.view, report=args.report, tip=args.tip,
-                           force=args.force, family=family)
+                           force=args.force, family=family, loads=args.loads, stiffness=args.stiffness)
     for line in res.lines():
         print(line)
     for p in paths.values():

@@ -33,6 +33,7 @@ import numpy as np
 if TYPE_CHECKING:
     from iwr_calib.measure.dataset import Dataset
     from iwr_calib.plan.campaign import PlanOptions
+    from iwr_calib.plan.loads import PlanCompliance
     from iwr_calib.plan.problem import Candidates, PlanModel
     from iwr_calib.plan.region import RegionRules
 
@@ -446,6 +447,13 @@ class RobotFamily(Protocol):
     def draw_plan_robots(self, scene: Any, rob: Any, readings: np.ndarray) -> None:
         """Draw the nominal robot at each of ``readings (k, n_readings)`` into a meshcat
         :class:`~iwr_calib.present.scene.RobotScene` (frames in M)."""
+        ...
+
+    def plan_compliance(self, rob: Any, stiffness: str) -> PlanCompliance:
+        """Optional (plans under load, ``plan --loads``): the joint compliance model of the loaded pose model
+        (one relative compliance ``s`` per reading), the ones ``--stiffness`` (``stiffness``) lets be
+        identified, and each in words; a choice the family has not is refused (one line).  Its plan
+        model then also has ``pose_model(candidates)`` and ``target_kinds`` (:mod:`iwr_calib.plan.loads`)."""
         ...
 
 

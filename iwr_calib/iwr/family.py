@@ -316,5 +316,11 @@ class IWRFamily:
 
         draw_robots(scene, rob, readings)
 
+    def plan_compliance(self, rob, stiffness: str):
+        """q1..q4 (lambda_1..4) and the legs' hose term (B_h,1..6); ``--stiffness all|carriage|legs|none``."""
+        from iwr_calib.iwr.planning import plan_compliance
+
+        return plan_compliance(rob, stiffness)
+
 
 FAMILY = IWRFamily()

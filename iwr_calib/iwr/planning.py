@@ -121,7 +121,8 @@ def plan_candidates(robot, n: int, rng: np.random.Generator, region: dict | None
 
 
 def fixed_poses(robot, path: str, units: str = "si") -> Candidates:
-    """The configurations of a measurement CSV (its ``q1..q4, l1..l6``) with their nominal tool poses.
+    """The configurations of a measurement CSV (its ``q1..q4, l1..l6``) with their nominal tool poses,
+    and its loads ``fx..mz`` in ``extra["wrench"]`` when it has them.
 
     Rows whose loops cannot be closed are an error naming the rows.
     """
@@ -136,7 +137,10 @@ def fixed_poses(robot, path: str, units: str = "si") -> Candidates:
         rows = [int(r) for r in data.rows[~fk.converged]]
         raise DataError(f"{path}: row(s) {', '.join(map(str, rows[:10]))}: the loops cannot be closed with the "
                         "nominal robot (outside the workspace or at a singularity?)")
-    return as_candidates(Configurations(q=data.q, legs=data.legs, T_M_T=fk.T_M_T))
+    out = as_candidates(Configurations(q=data.q, legs=data.legs, T_M_T=fk.T_M_T))
+    if data.wrench is not None:                 # the file's loads (fx..mz; no load: zero)
+        out.extra["wrench"] = np.asarray(data.wrench, dtype=float)
+    return out
 
 
 def _dataset(c: Configurations, targets=None) -> Dataset:
@@ -199,6 +203,16 @@ class IWRPlanModel:
                     elif t.std is not None:
                         std[j] = t.std[1] if p.unit == "rad" else t.std[0]
         self.prior_std = std
+        self.target_kinds = tuple(t.kind for t in self.targets) if self.targets else \
+            ("point" if position_only else "frame",)
+
+    def pose_model(self, c: Candidates):
+        """The error model's pose model at the nominal robot (:class:`~iwr_calib.calibrate.iwr_poses.IWRPoseModel`,
+        the forward objective's kinematics) at the readings of ``c``, warm-started from ``c``'s tool poses."""
+        from iwr_calib.calibrate.iwr_poses import IWRPoseModel
+
+        cf = configurations(c)
+        return IWRPoseModel(self.em, cf.q, cf.legs, tool_only=not self.targets, T0=cf.T_M_T)
 
     def noise_record(self) -> dict:
         return self.noise.to_dict()
@@ -246,12 +260,29 @@ class IWRPlanModel:
         return analyse(J, parameters, rtol=self.rtol, fixed=self.known, order=EM.drop_preference)
 
 
+def plan_compliance(robot, stiffness: str):
+    """The IWR's compliances for a plan under load (:class:`iwr_calib.plan.loads.PlanCompliance`):
+    q1..q4 (``lambda_1..4``) and the legs' hose term (``B_h,1..6``, Eq. 26), ``stiffness`` of
+    ``--stiffness`` (``all``, ``carriage``, ``legs``, ``none``) choosing the free ones, as calibrate."""
+    from iwr_calib.calibrate.identify_forward import held_stiffness
+    from iwr_calib.calibrate.iwr_poses import IWRCompliance
+    from iwr_calib.model.stiffness import STIFFNESS_NAMES
+    from iwr_calib.plan.loads import PlanCompliance
+
+    held = held_stiffness(stiffness, 0)
+    names = tuple(("lambda_" if i < 4 else "B_h,") + name[1:] for i, name in enumerate(STIFFNESS_NAMES))
+    return PlanCompliance(model=IWRCompliance(robot.stiffness), free=tuple(i for i in range(10) if i not in held),
+                          names=names, choice=stiffness)
+
+
 def plan_model(robot, opts) -> PlanModel:
     """The IWR's :class:`IWRPlanModel` of a plan's options (``objective`` ``auto``: ``inverse`` for
-    full poses, ``forward`` for positions or declared targets)."""
+    full poses, ``forward`` for positions, declared targets or poses under load)."""
     objective = opts.objective
     if objective == "auto":
-        objective = "forward" if opts.position_only or opts.targets else "inverse"
+        objective = "forward" if opts.position_only or opts.targets or opts.loaded else "inverse"
+    if opts.loaded and objective != "forward":
+        raise UserError("--loads: data under load are calibrated with the forward objective, not the inverse one")
     return IWRPlanModel(robot, opts.model or "full", objective, opts.position_only, opts.noise, opts.leg_noise,
                         opts.targets)
 

@@ -3,9 +3,10 @@
 Files written (every one checked before anything is computed, atomically, never over an input):
 
 * ``OUT`` (e.g. ``plan.csv``): the family's reading columns (the IWR: ``q1..q4, l1..l6``; a serial
-  robot: its moving joints, named as in the URDF; SI: m, rad), the kept poses of ``--fixed`` first,
-  then the planned ones in the order they were chosen.  Add the measured columns after measuring
-  and it is a measurement CSV for ``iwr-calib calibrate``;
+  robot: its moving joints, named as in the URDF; SI: m, rad), with ``--loads`` then the load of each
+  pose ``fx,fy,fz,mx,my,mz`` (N, N m on the tool (tip) frame; zeros: no load), the kept poses of
+  ``--fixed`` first, then the planned ones in the order they were chosen.  Add the measured columns
+  after measuring and it is a measurement CSV for ``iwr-calib calibrate``;
 * ``OUT.json`` beside it (``plan.json``): predicted accuracies, the curve, identifiable
   parameters, settings (:meth:`iwr_calib.plan.campaign.PlanResult.to_dict`);
 * ``<stem>_curve.csv`` and ``<stem>_curve.png``: predicted accuracy against the number of poses;
@@ -60,7 +61,8 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
               position_only: bool = False, noise: Noise = LASER_TRACKER, leg_noise: float = 0.0,
               targets: str | None = None, units: str = "si", heldout: int = 300, n_random: int = 20,
               curve_points: int = 8, max_condition: float | None = None, view: bool = False,
-              report: str | bool | None = None, tip: str | None = None, force: bool = False, family=None):
+              report: str | bool | None = None, tip: str | None = None, force: bool = False, family=None,
+              loads: str | None = None, stiffness: str | None = None):
     """Plan ``n`` new poses of ``robot`` and write the files listed in the module docstring.
 
     Returns ``(PlanResult, paths dict)``.  ``family``: the robot family (default: resolved from
@@ -69,8 +71,12 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
     ``targets``: a targets YAML (:func:`iwr_calib.measure.targets.load_targets`): plan for measuring
     those targets.  ``max_condition`` (the IWR: bound on the hexapod's condition number, default 20)
     and ``leg_noise`` (the IWR's leg readings, m) are refused by families without them, as is
-    ``tip`` (serial robots: the frame the targets are fixed to) by the IWR.
+    ``tip`` (serial robots: the frame the targets are fixed to) by the IWR.  ``loads``: a CSV of the
+    loads the user can apply (:mod:`iwr_calib.measure.wrench_list`): the plan chooses (configuration,
+    load) pairs so that the stiffnesses ``stiffness`` (``--stiffness``, default ``all``) become
+    identifiable (:mod:`iwr_calib.plan.loads`), and OUT gets the ``fx..mz`` columns.
     """
+    from iwr_calib.measure.csv_columns import WRENCH
     from iwr_calib.measure.csv_table import write_table
     from iwr_calib.plan.campaign import PlanOptions, plan_poses
     from iwr_calib.plan.region import parse_region
@@ -78,8 +84,15 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
     fam = family_of(family, robot)
     fam.check_plan_options(PlanOptions(model=model, position_only=position_only, noise=noise, leg_noise=leg_noise,
                                        max_condition=max_condition))
+    if stiffness is not None and loads is None:
+        raise UserError("--stiffness: only with --loads (it chooses the stiffnesses the planned loads identify)")
+    wrenches = None
+    if loads is not None:
+        from iwr_calib.measure.wrench_list import read_wrench_list
+
+        wrenches = read_wrench_list(loads)
     rob = fam.load_robot(robot, tip=tip)
-    inputs = input_files(fam, rob, fixed, targets)
+    inputs = input_files(fam, rob, fixed, targets, loads)
     paths = output_paths(out, view, report)
     check_outputs(out, paths, inputs, force)
     rules = fam.plan_region(rob)
@@ -94,11 +107,16 @@ def plan_file(out: str, n: int, *, robot: str | None = None, criterion: str = "d
         declared = load_targets(targets)
     res = plan_poses(fam, rob, n, criterion=criterion, model=model, position_only=position_only, noise=noise,
                      leg_noise=leg_noise, candidates=candidates, heldout=heldout, seed=seed, fixed=fx, region=region,
-                     targets=declared, max_condition=max_condition, n_random=n_random, curve_points=curve_points)
-    write_table(paths["plan"], list(res.reading_names), res.readings(), {}, force=force, inputs=inputs)
+                     targets=declared, max_condition=max_condition, n_random=n_random, curve_points=curve_points,
+                     loads=wrenches, stiffness=stiffness, loads_source=loads or "")
+    W = res.wrenches()
+    columns = {} if W is None else {c: W[:, j] for j, c in enumerate(WRENCH)}
+    write_table(paths["plan"], list(res.reading_names), res.readings(), columns, force=force, inputs=inputs)
+    under = "" if W is None else ", under load"
     write_side_files(res, paths, title=f"{rob.name}: predicted accuracy (criterion {criterion}, model "
-                                       f"{res.problem.model.name})",
-                     seed=seed, settings={"fixed": fixed, "exclude": exclude}, force=force, inputs=inputs)
+                                       f"{res.problem.model.name}{under})",
+                     seed=seed, settings={"fixed": fixed, "exclude": exclude, "loads": loads}, force=force,
+                     inputs=inputs)
     return res, paths
 
 

@@ -7,7 +7,8 @@
 * :mod:`iwr_calib.plan.problem`: the planning problem of any robot from its family's candidates
   and calibration problem (:func:`~iwr_calib.plan.problem.build_problem`);
 * :mod:`iwr_calib.plan.campaign`: :func:`~iwr_calib.plan.campaign.plan_poses` and its result;
-* :mod:`iwr_calib.plan.region`: ``--exclude`` with the family's rules.
+* :mod:`iwr_calib.plan.region`: ``--exclude`` with the family's rules;
+* :mod:`iwr_calib.plan.loads`: ``--loads``: (configuration, load) candidates and the compliance columns.
 
 What each family does differently is in its folder (``iwr_calib/iwr/planning.py``,
 ``iwr_calib/serial/planning.py``); the ``iwr-calib plan`` job is :mod:`iwr_calib.jobs.plan`.

@@ -21,6 +21,8 @@ import numpy as np
 from iwr_calib.errors import UserError
 from iwr_calib.measure.dataset import LASER_TRACKER, Noise
 from iwr_calib.plan.engine import PLAN_CRITERIA, PlanOutcome, finite, run_campaign, summary_lines
+from iwr_calib.plan import loads as PL
+from iwr_calib.plan.loads import LoadsPlan, loads_lines, loads_record, wrench_of
 from iwr_calib.plan.problem import Candidates, PlanProblem, build_problem
 
 __all__ = ["PLAN_CRITERIA", "PlanOptions", "PlanResult", "plan_poses"]
@@ -35,7 +37,8 @@ class PlanOptions:
     ``leg_noise`` (m) of the IWR's leg readings; ``targets``: the declared targets
     (:class:`~iwr_calib.measure.targets.Target`; None: the tool / tip frame is measured);
     ``max_condition`` and ``limits``: the IWR's hexapod condition bound and platform excursions
-    (None: the family's default).
+    (None: the family's default); ``loaded``: the poses are measured under loads (``--loads``: the
+    calibration under load fits the forward objective).
     """
 
     model: str | None = None
@@ -46,6 +49,7 @@ class PlanOptions:
     targets: tuple | None = None
     max_condition: float | None = None
     limits: Any = None
+    loaded: bool = False
 
 
 @dataclass(kw_only=True)
@@ -57,6 +61,7 @@ class PlanResult(PlanOutcome):
     problem: PlanProblem
     configurations: Candidates           # kept (fixed) poses first, then the planned ones
     reading_names: tuple[str, ...]
+    loads: LoadsPlan | None = None       # plans under load (--loads): the list and what it determines
 
     @property
     def n(self) -> int:
@@ -65,6 +70,11 @@ class PlanResult(PlanOutcome):
     def readings(self) -> np.ndarray:
         """``(N, n_readings)``: the readings of every pose of the plan (SI, :attr:`reading_names`)."""
         return self.configurations.readings
+
+    def wrenches(self) -> np.ndarray | None:
+        """``(N, 6)``: the load of every pose of the plan (``fx..mz``, N and N m on the tool frame), None
+        for a plan without loads."""
+        return None if self.loads is None else wrench_of(self.configurations)
 
     @property
     def robot_kind(self) -> str:
@@ -95,6 +105,7 @@ class PlanResult(PlanOutcome):
                                  "values": [finite(v) for v in self.random_rms_m]},
                 "ratio_plan_to_random": finite(self.predicted_rms_m / self.random_median_m),
                 "readings": list(self.reading_names), **pm.record(self.configurations),
+                **({} if self.loads is None else {"loads": loads_record(self.loads, self.configurations)}),
                 "curve": self.curve, "settings": self.settings}
 
     def lines(self) -> list[str]:
@@ -105,14 +116,18 @@ class PlanResult(PlanOutcome):
         head = (f"planned {len(self.chosen)} new poses{kept} for {pm.robot_label}, model {pm.name} "
                 f"({len(pb.idx)} identifiable parameters, {pm.objective} objective, {pm.measured}), "
                 f"criterion {self.criterion}")
-        return summary_lines(head, self)
+        out = summary_lines(head, self)
+        if self.loads is not None:
+            out[2:2] = loads_lines(self.loads, self.configurations, self.tool_word)
+        return out
 
 
 def plan_poses(family, robot, n: int, *, criterion: str = "d", model: str | None = None, objective: str = "auto",
                position_only: bool = False, noise: Noise = LASER_TRACKER, leg_noise: float = 0.0,
                candidates: int = 2000, heldout: int = 300, seed: int = 0, fixed: Candidates | None = None,
                region: dict | None = None, targets=None, max_condition: float | None = None, limits=None,
-               n_random: int = 20, curve_points: int = 8, extra=(), progress=None) -> PlanResult:
+               n_random: int = 20, curve_points: int = 8, extra=(), loads: np.ndarray | None = None,
+               stiffness: str | None = None, loads_source: str = "", progress=None) -> PlanResult:
     """Choose ``n`` new configurations of ``robot`` (a robot of ``family``) to measure (module docstring).
 
     ``criterion``: ``d``, ``a``, ``e``, ``o1`` (of the column-scaled identification Jacobian of the
@@ -129,20 +144,38 @@ def plan_poses(family, robot, n: int, *, criterion: str = "d", model: str | None
     held-out poses are ``heldout`` further samples of the same region.  ``curve_points`` (0: the
     plan's size only) sizes from the fewest poses that identify the parameters to twice ``n``;
     ``n_random`` random sets per size.  ``extra``: :class:`~iwr_calib.plan.problem.ExtraColumns`.
+    ``loads (L, 6)``: the loads the user can apply (``fx..mz``, N and N m on the tool frame; a zero
+    row: no load; ``loads_source`` names their file): the candidates are then (configuration, load)
+    pairs, the compliances ``--stiffness`` (``stiffness``, default ``all``) lets be fitted are planned
+    with the geometry and the held-out poses are loaded (:mod:`iwr_calib.plan.loads`).  Without
+    ``loads`` the plan is the same, bit for bit, as before loads existed.
     """
     if criterion not in PLAN_CRITERIA:
         raise UserError(f"unknown criterion {criterion!r}; choose one of {', '.join(PLAN_CRITERIA)}")
     targets = tuple(targets) if targets else None
     if targets and position_only:
         raise UserError("--position-only with --targets: the targets' kinds (point, frame) say what is measured")
+    if stiffness is not None and loads is None:
+        raise UserError("--stiffness: only with --loads (it chooses the stiffnesses the planned loads identify)")
     opts = PlanOptions(model=model, objective=objective, position_only=position_only, noise=noise,
-                       leg_noise=leg_noise, targets=targets, max_condition=max_condition, limits=limits)
+                       leg_noise=leg_noise, targets=targets, max_condition=max_condition, limits=limits,
+                       loaded=loads is not None)
     family.check_plan_options(opts)
     pm = family.plan_model(robot, opts)
-    s_cand, s_held, s_rand = np.random.SeedSequence(seed).spawn(3)
     tick = progress or (lambda *_: None)
-    cand = family.plan_candidates(robot, candidates, np.random.default_rng(s_cand), region, opts)
-    held = family.plan_candidates(robot, heldout, np.random.default_rng(s_held), region, opts)
+    if loads is None:
+        s_cand, s_held, s_rand = np.random.SeedSequence(seed).spawn(3)
+        cand = family.plan_candidates(robot, candidates, np.random.default_rng(s_cand), region, opts)
+        held = family.plan_candidates(robot, heldout, np.random.default_rng(s_held), region, opts)
+        lp = None
+    else:
+        s_cand, s_held, s_rand, s_load = np.random.SeedSequence(seed).spawn(4)
+        lp, extra, fixed = PL.loaded_problem_parts(family, robot, pm, loads, stiffness, extra, fixed, loads_source)
+        conf = family.plan_candidates(robot, PL.configurations_for(candidates, lp.loads),
+                                      np.random.default_rng(s_cand), region, opts)
+        cand = PL.pair_with_loads(conf, lp.loads)
+        held = PL.draw_loads(family.plan_candidates(robot, heldout, np.random.default_rng(s_held), region, opts),
+                             lp.loads, np.random.default_rng(s_load))
     tick("candidates")
     pb = build_problem(pm, cand, held, fixed=fixed, extra=extra)
     tick("jacobians")
@@ -152,7 +185,10 @@ def plan_poses(family, robot, n: int, *, criterion: str = "d", model: str | None
     settings = {"seed": seed, "candidates": candidates, "heldout": heldout, "n_random": n_random,
                 "region": {k: list(v) for k, v in (region or {}).items()}, **cand.sampling,
                 "targets": [t.to_dict() for t in targets] if targets else None}
+    if lp is not None:
+        PL.stiffness_outcome(pb, camp.chosen, lp, pb.covariance(camp.chosen))
+        settings["configurations"] = int(cand.n // len(lp.loads))
     return PlanResult(family=family, robot=robot, problem=pb, configurations=poses, reading_names=tuple(
         family.reading_names(robot)), n_fixed=pb.n_fixed, chosen=camp.chosen, criterion=criterion,
         criterion_value=camp.value, predicted_rms_m=camp.predicted_rms_m, random_rms_m=camp.random_rms_m,
-        curve=camp.curve, settings=settings)
+        curve=camp.curve, settings=settings, loads=lp)

@@ -18,8 +18,8 @@ A robot family gives the planner two things (:mod:`iwr_calib.family.protocol`, b
 :class:`~iwr_calib.plan.engine.DesignProblem`): the blocks of candidates and kept poses on the
 parameters the candidates and kept poses identify together, column-scaled, the held-out position
 Jacobians ``G`` (m per scaled parameter) and the prior.  Parameters a family's model does not have
-(e.g. joint stiffnesses seen through the loads a candidate is measured under) can be added per
-candidate as :class:`ExtraColumns`.
+(e.g. joint stiffnesses seen through the loads a candidate is measured under, :mod:`iwr_calib.plan.loads`)
+can be added per candidate as :class:`ExtraColumns`.
 """
 
 from __future__ import annotations
@@ -116,8 +116,8 @@ class PlanModel(Protocol):
 
 
 class ExtraColumns(Protocol):
-    """Per-candidate Jacobian columns of parameters beyond a family's model (hook for later: e.g. joint
-    stiffnesses, whose columns depend on the load a candidate is measured under)."""
+    """Per-candidate Jacobian columns of parameters beyond a family's model (e.g. the joint compliances,
+    whose columns depend on the load a candidate is measured under: :class:`iwr_calib.plan.loads.ComplianceColumns`)."""
 
     parameters: tuple[Parameter, ...]
     prior_std: np.ndarray                       # (e,) m, rad, N/m...; inf: none
@@ -140,6 +140,7 @@ class PlanProblem(DesignProblem):
     candidates: Candidates
     fixed: Candidates
     heldout: Candidates
+    extra: tuple = ()                           # the ExtraColumns of the parameters after the model's
 
     @property
     def objective(self) -> str:
@@ -189,4 +190,4 @@ def build_problem(model: PlanModel, candidates: Candidates, heldout: Candidates,
         Cf = np.zeros((0,) + Cc.shape[1:])
     return PlanProblem(identifiability=ident, idx=idx, scale=scale, F=Fc[:, :, idx] / scale, C=Cc,
                        Ff=Ff[:, :, idx] / scale, Cf=Cf, G=G, prior=prior, model=model, all_parameters=parameters,
-                       candidates=candidates, fixed=fixed, heldout=heldout)
+                       candidates=candidates, fixed=fixed, heldout=heldout, extra=tuple(extra))

@@ -43,6 +43,9 @@ def _summary(d: dict, result) -> str:
                                                       f"{d['n_poses'] - d['n_fixed']} planned)"),
             ("identifiable parameters", d["n_identifiable"]),
             ("candidates sampled", d["settings"].get("candidates"))]
+    if "loads" in d:
+        rows.append(("loads (N, N m on the tool frame)", f"{len(d['loads']['list'])} from {d['loads']['source'] or '-'}, "
+                                                         f"--stiffness {d['loads']['stiffness']}"))
     if "joint_ranges" in d:
         rng = "; ".join(f"{k} [{v[0]:.4g}, {v[1]:.4g}]" for k, v in d["joint_ranges"].items())
         rows.append(("joint ranges sampled (rad, m)", rng))
@@ -86,10 +89,15 @@ def _view(result, seed: int) -> str:
 def _poses(result, d: dict) -> str:
     cols = list(result.reading_names)
     R = np.asarray(result.readings(), dtype=float)
+    W = result.wrenches()
+    if W is not None:                        # the load of each pose: fx..mz (N, N m)
+        cols += ["fx", "fy", "fz", "mx", "my", "mz"]
+        R = np.concatenate([R, W], axis=1)
     kept = d["n_fixed"]
     rows = [[i + 1, "kept" if i < kept else "planned"] + [f"{v:.6g}" for v in r] for i, r in enumerate(R)]
-    return (H.p("The readings to command, in the order chosen (kept poses of --fixed first); SI (m, rad), as in the "
-                "plan CSV.") + H.table(["pose", "kind"] + cols, rows, left=(1,)))
+    under = "" if W is None else ", each under its load (fx..mz: N, N m on the tool frame)"
+    return (H.p(f"The readings to command{under}, in the order chosen (kept poses of --fixed first); SI (m, rad), "
+                "as in the plan CSV.") + H.table(["pose", "kind"] + cols, rows, left=(1,)))
 
 
 def _identifiability(d: dict) -> str:
@@ -98,6 +106,8 @@ def _identifiability(d: dict) -> str:
                "kept poses; the plan maximises the criterion on them.")
     if lost:
         body += "<ul class=\"dirs\">" + "".join(f"<li>{H.esc(x)}</li>" for x in lost) + "</ul>"
+    if "loads" in d:
+        body += H.p("Stiffness: " + d["loads"]["stiffness_words"] + ".")
     return body
 
 

@@ -334,5 +334,11 @@ class SerialFamily:
 
         draw_robots(scene, rob, readings)
 
+    def plan_compliance(self, rob, stiffness: str):
+        """One compliance per moving joint; ``--stiffness all|none``."""
+        from iwr_calib.serial.planning import plan_compliance
+
+        return plan_compliance(rob, stiffness)
+
 
 FAMILY = SerialFamily()

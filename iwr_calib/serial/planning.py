@@ -85,10 +85,15 @@ def plan_candidates(robot: SerialRobot, n: int, rng: np.random.Generator, region
 
 
 def fixed_poses(robot: SerialRobot, path: str, units: str = "si") -> Candidates:
-    """The joint readings of a serial CSV (``--fixed``; its target columns are not needed)."""
+    """The joint readings of a serial CSV (``--fixed``; its target columns are not needed), and its
+    loads ``fx..mz`` in ``extra["wrench"]`` when it has them."""
     from iwr_calib.serial.csvdata import read_serial_csv
 
-    return as_candidates(robot, read_serial_csv(path, robot, units, need_targets=False).q)
+    data = read_serial_csv(path, robot, units, need_targets=False)
+    out = as_candidates(robot, data.q)
+    if data.wrench is not None:
+        out.extra["wrench"] = np.asarray(data.wrench, dtype=float)
+    return out
 
 
 def nominal_measurements(robot: SerialRobot, q: np.ndarray, kinds) -> tuple[np.ndarray, np.ndarray | None]:
@@ -150,6 +155,14 @@ class SerialPlanModel:
             else "positions and poses"
         self.robot_label = f"serial robot '{robot.name}' (tip {robot.tool_frame})"
         self.robot_kind = f"serial, tip {robot.tool_frame}"
+        self.target_kinds = kinds
+
+    def pose_model(self, c: Candidates):
+        """The nominal robot's pose model (:class:`~iwr_calib.serial.objective.SerialPoseModel`, base at M)
+        at the readings of ``c``."""
+        from iwr_calib.serial.objective import SerialPoseModel
+
+        return SerialPoseModel(self.robot, c.readings)
 
     def noise_record(self) -> dict:
         return {"position_m": self.noise.position, "rotation_rad": self.noise.rotation}
@@ -190,6 +203,20 @@ def _held_and_prior(robot: SerialRobot, targets) -> tuple[np.ndarray, np.ndarray
         elif t.std is not None:
             std[sl[:3]], std[sl[3:]] = t.std
     return np.array(held, dtype=int), (std if np.isfinite(std).any() else None)
+
+
+def plan_compliance(robot: SerialRobot, stiffness: str):
+    """A serial robot's compliances for a plan under load (:class:`iwr_calib.plan.loads.PlanCompliance`):
+    one per moving joint (:class:`~iwr_calib.serial.loads.SerialCompliance`; in words ``k_<joint>``),
+    ``stiffness`` ``all`` or ``none`` (as calibrate)."""
+    from iwr_calib.plan.loads import PlanCompliance
+    from iwr_calib.serial.loads import SerialCompliance
+
+    if stiffness not in ("all", "none"):
+        raise ConfigError(f"--stiffness {stiffness}: serial robots take all or none")
+    free = tuple(range(robot.n_joints)) if stiffness == "all" else ()
+    return PlanCompliance(model=SerialCompliance(robot), free=free, names=tuple(f"k_{j}" for j in robot.joint_names),
+                          choice=stiffness)
 
 
 def plan_model(robot: SerialRobot, opts) -> PlanModel:
