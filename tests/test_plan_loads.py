@@ -224,6 +224,7 @@ def _achieved(fam, rob, poses, heldout, seed: int, tmp_path) -> float:
     write_measurement_csv(path, fam.reading_names(rob), poses.readings, T[..., :3, 3], T[..., :3, :3], labels, kinds,
                           extra={c: W[:, j] for j, c in enumerate(WRENCH)})
     data = fam.read_data(rob, str(path))
+    assert data.wrench is not None and np.array_equal(data.wrench, W)        # the loads reach the calibration
     cal = fam.calibrate(rob, data, CalibrateOptions(noise=LASER_TRACKER, reject_outliers=False))
     cal = fam.load_calibration(fam.save_calibration(cal, tmp_path / f"cal{seed}.json", force=False, inputs=[path],
                                                     provenance={}))
