@@ -56,6 +56,17 @@ def pose_covariances(T: np.ndarray, G: np.ndarray, C: np.ndarray) -> tuple[np.nd
     return Gv @ C @ np.swapaxes(Gv, -1, -2), Gw @ C @ np.swapaxes(Gw, -1, -2)
 
 
+def joint_position_covariance(T: np.ndarray, G: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """The joint covariance ``(N, 3, N, 3)`` (m^2, in M) of the positions of poses ``T (N, 4, 4)`` with local
+    twists per parameter ``G (N, 6, n)`` and parameter covariance ``C (n, n)``: block ``[i, :, j, :]`` is
+    ``(R_i G_v,i) C (R_j G_v,j)^T``, the cross-covariance of the predicted positions i and j (the
+    diagonal blocks are :func:`pose_covariances`' position covariances).  Two predictions share the
+    parameters' errors, so their errors are correlated: what a predicted distance needs."""
+    A = T[:, :3, :3] @ G[:, :3, :]                     # (N, 3, n): position in M per unit parameter
+    S = np.einsum("iak,kl,jbl->iajb", A, np.asarray(C, dtype=float), A)
+    return 0.5 * (S + S.transpose(2, 3, 0, 1))        # exactly symmetric (the sums' rounding is not)
+
+
 def mahalanobis2(e: np.ndarray, S: np.ndarray) -> np.ndarray:
     """``e^T S^-1 e`` of errors ``e (..., 3)`` under covariances ``S (..., 3, 3)`` (NaN where singular)."""
     out = np.full(e.shape[:-1], np.nan)

@@ -162,3 +162,27 @@ def reading_limits(rob) -> tuple[np.ndarray, np.ndarray]:
     lo = np.array([rob.ranges[n][0] for n in READINGS], dtype=float)
     hi = np.array([rob.ranges[n][1] for n in READINGS], dtype=float)
     return lo, hi
+
+
+# ---- iso9283: the joint covariance of several predictions
+def prediction_joint_covariance(rob, cal, readings: np.ndarray) -> np.ndarray:
+    """The joint covariance ``(N, 3, N, 3)`` (m^2, in M) of the predicted tool positions of ``readings (N, 10)``
+    (unloaded), from the calibration's parameter covariance: block ``[i, :, j, :]`` is the cross-covariance
+    of rows i and j (:func:`iwr_calib.calibrate.uncertainty.joint_position_covariance`; its diagonal blocks
+    are :func:`prediction_covariances`' ``tool_position``)."""
+    from iwr_calib.calibrate import errormodels as EM
+    from iwr_calib.calibrate.iwr_poses import IWRPoseModel
+    from iwr_calib.calibrate.uncertainty import joint_position_covariance, read_covariance
+    from iwr_calib.errors import ConfigError
+
+    record = cal.data.get("covariance")
+    if not record:
+        raise ConfigError(f"{cal.path}: a predicted uncertainty needs the calibration's parameter covariance, which "
+                          "this file does not hold (made by an older release, or the fit's covariance was singular); "
+                          "calibrate again")
+    em = EM.make_error_model("full", cal.geometry, cal.robot_config)
+    r = np.asarray(readings, dtype=float)
+    model = IWRPoseModel(em, r[:, :4], r[:, 4:], tool_only=True)
+    T, G = model.target_jacobian(em.zero())
+    C = read_covariance(record, [p.name for p in model.parameters])
+    return joint_position_covariance(T[:, 0], G[:, 0], C)

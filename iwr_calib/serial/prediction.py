@@ -70,7 +70,6 @@ def prediction_covariances(rob, cal, readings: np.ndarray, wrench: np.ndarray | 
     from iwr_calib.calibrate.loads import LoadedPoseModel, has_loads
     from iwr_calib.calibrate.uncertainty import pose_covariances, read_covariance
     from iwr_calib.errors import ConfigError
-    from iwr_calib.model import se3
     from iwr_calib.serial.loads import SerialCompliance
     from iwr_calib.serial.objective import SerialPoseModel
 
@@ -86,15 +85,27 @@ def prediction_covariances(rob, cal, readings: np.ndarray, wrench: np.ndarray | 
     T, G = model.target_jacobian(theta)
     C = read_covariance(record, [p.name for p in model.parameters])
     Sp, Sr = pose_covariances(T, G, C)
-    # the tip: T_tip = T_1 X^-1 with X = P_1 exp(tau_1) its placement; its twists Ad(X) G_1, none from tau_1
-    X = rob.target_placements[0] @ se3.exp6(theta[rob.s_targets[0]])
-    Gt = se3.adjoint(X) @ G[:, 0]
-    Gt[..., rob.s_targets[0]] = 0.0
-    Tt = T[:, 0] @ se3.inv(X)
+    Tt, Gt = _tip_twists(rob, theta, T, G)
     Sp_t, Sr_t = pose_covariances(Tt, Gt, C)
     rot = not cal.position_only
     return {"tool_position": Sp_t, "tool_rotation": Sr_t if rot else None, "target_position": Sp,
             "target_rotation": Sr if rot else None}
+
+
+def _tip_twists(rob, theta: np.ndarray, T: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The tip's poses ``(N, 4, 4)`` and local twists per parameter ``(N, 6, n)`` from target 1's ``T (N, K, 4, 4)``,
+    ``G (N, K, 6, n)``: ``T_tip = T_1 X^-1`` with ``X = P_1 exp(tau_1)`` its placement, so the tip's twists are
+    ``Ad(X) G_1``, none from ``tau_1``.  When the tip itself is the measured target (one target at the
+    identity: :attr:`SerialRobot.tip_is_target`) the model moves the tip frame to ``X``: the tip is target 1,
+    its placement parameters included."""
+    from iwr_calib.model import se3
+
+    if rob.tip_is_target:
+        return T[:, 0], G[:, 0]
+    X = rob.target_placements[0] @ se3.exp6(theta[rob.s_targets[0]])
+    Gt = se3.adjoint(X) @ G[:, 0]
+    Gt[..., rob.s_targets[0]] = 0.0
+    return T[:, 0] @ se3.inv(X), Gt
 
 
 def joint_yield(rob, cal, readings: np.ndarray, wrench: np.ndarray) -> np.ndarray:
@@ -112,3 +123,26 @@ def reading_limits(rob) -> tuple[np.ndarray, np.ndarray]:
     cont = np.array([k == "continuous" for k in rob.kinds])
     lo[cont], hi[cont] = -np.inf, np.inf
     return np.where(np.isfinite(lo), lo, -np.inf), np.where(np.isfinite(hi), hi, np.inf)
+
+
+# ---- iso9283: the joint covariance of several predictions
+def prediction_joint_covariance(rob, cal, readings: np.ndarray) -> np.ndarray:
+    """The joint covariance ``(N, 3, N, 3)`` (m^2, in M) of the predicted tip positions of ``readings (N, n_joints)``
+    (unloaded), from the calibration's parameter covariance: block ``[i, :, j, :]`` is the cross-covariance
+    of rows i and j (:func:`iwr_calib.calibrate.uncertainty.joint_position_covariance`; its diagonal blocks
+    are :func:`prediction_covariances`' ``tool_position``)."""
+    from iwr_calib.calibrate.uncertainty import joint_position_covariance, read_covariance
+    from iwr_calib.errors import ConfigError
+    from iwr_calib.serial.objective import SerialPoseModel
+
+    record = cal.data.get("covariance")
+    if not record:
+        raise ConfigError(f"{cal.path}: a predicted uncertainty needs the calibration's parameter covariance, which "
+                          "this file does not hold (made by an older release, or the fit's covariance was singular); "
+                          "calibrate again")
+    model = SerialPoseModel(rob, readings, cal.base_registered)
+    theta = np.asarray(cal.theta, dtype=float)
+    T, G = model.target_jacobian(theta)
+    C = read_covariance(record, [p.name for p in model.parameters])
+    Tt, Gt = _tip_twists(rob, theta, T, G)
+    return joint_position_covariance(Tt, Gt, C)
