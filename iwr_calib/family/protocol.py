@@ -32,6 +32,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from iwr_calib.measure.dataset import Dataset
+    from iwr_calib.metrology.iso_plan import IsoPlan
     from iwr_calib.plan.campaign import PlanOptions
     from iwr_calib.plan.problem import Candidates, PlanModel
     from iwr_calib.plan.region import RegionRules
@@ -446,6 +447,19 @@ class RobotFamily(Protocol):
     def draw_plan_robots(self, scene: Any, rob: Any, readings: np.ndarray) -> None:
         """Draw the nominal robot at each of ``readings (k, n_readings)`` into a meshcat
         :class:`~iwr_calib.present.scene.RobotScene` (frames in M)."""
+        ...
+    # ---- iso9283
+    def iso_positions(self, rob: Any, cal: Any, side: float | None = None) -> IsoPlan:
+        """The five ISO 9283 test poses in M (P1 the centre of a cube in the workspace, P2..P5 on its diagonal
+        plane: :mod:`iwr_calib.metrology.iso_plan`) of the calibrated (``cal``) or nominal robot and the
+        readings that reach each, within their ranges; ``side`` (m): the cube's, default the largest that
+        fits.  The family chooses the centre and the orientation (``docs/metrology.md``)."""
+        ...
+
+    def prediction_joint_covariance(self, rob: Any, cal: Any, readings: np.ndarray) -> np.ndarray:
+        """The joint covariance ``(N, 3, N, 3)`` (m^2, in M) of the predicted tool (tip) positions of ``readings
+        (N, n_readings)``, from the calibration's parameter covariance: block ``[i, :, j, :]`` is the
+        cross-covariance of rows i and j, the diagonal blocks :meth:`prediction_covariances`' ``tool_position``."""
         ...
 
 

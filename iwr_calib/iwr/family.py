@@ -316,5 +316,18 @@ class IWRFamily:
 
         draw_robots(scene, rob, readings)
 
+    # ---- iso9283
+    def iso_positions(self, rob, cal, side=None):
+        """P1 with the carriage at mid-range and the platform at mid-height, untilted; the carriage chosen
+        per position and the legs by the exact inverse kinematics (:mod:`iwr_calib.iwr.iso`)."""
+        from iwr_calib.iwr.iso import iso_positions
+
+        return iso_positions(rob, cal, side)
+
+    def prediction_joint_covariance(self, rob, cal, readings):
+        from iwr_calib.iwr.prediction import prediction_joint_covariance
+
+        return prediction_joint_covariance(rob, cal, readings)
+
 
 FAMILY = IWRFamily()

@@ -10,23 +10,21 @@ around that rectangle, P2 and P4 (opposite corners) are the distance pair:
     P4 = c + 0.4 S (+1, +1, +1)   P5 = c + 0.4 S (-1, +1, +1)
 
 Every position has the orientation of the centre pose (ISO 9283 keeps the orientation of the test
-poses; here the nominal tool orientation at the centre).
+poses; here the tool orientation at the centre the family chooses).
 
 The robot enters through one callable, ``reach(T_M_T (N, 4, 4)) -> Reached`` (readings and
 reachability per pose): :func:`iso_plan` is the same for every robot family.  The side: with
 ``side`` given, the five positions must be reachable (a one-line :class:`DataError` names the
-first that is not; unreachable cube corners are only logged); without it, the largest side that
+first that is not; unreachable cube corners are only recorded: the job warns); without it, the largest side that
 keeps the five positions and the eight corners reachable, to :data:`RESOLUTION` (found by doubling
 from :data:`START_SIDE` and then bisection: the largest side found has a reachable cube and the
 next step up does not; reachability is assumed to shrink with the side).  ISO 9283 asks for the
 cube of largest volume in the part of the workspace most used.
 
-The IWR (:func:`iwr_centre`, :func:`iwr_reach`): the centre pose is the tool at the middle of every
-carriage range and the middle of the platform excursions that :mod:`iwr_calib.model.workspace`
-samples (home, raised by the middle of ``WorkspaceLimits.z``, no tilt), so every joint has the same
-margin both ways; the readings come from :func:`iwr_calib.iwr.compensation.compensate` (carriage
-chosen: legs near mid-stroke, hexapod well conditioned, within the joint ranges, warm-started from
-P1; legs by the exact inverse kinematics; checked by the forward kinematics to 1e-9 m).
+Each family gives its centre pose and its ``reach`` (``RobotFamily.iso_positions``): the IWR in
+:mod:`iwr_calib.iwr.iso` (carriage and legs by its compensation), serial robots in
+:mod:`iwr_calib.serial.iso` (a well-conditioned configuration of the workspace, joints by the
+inverse kinematics); ``docs/metrology.md`` says how each chooses its cube.
 """
 
 from __future__ import annotations
@@ -38,8 +36,8 @@ import numpy as np
 
 from iwr_calib.errors import DataError
 
-__all__ = ["Reached", "IsoPlan", "iso_plan", "iso_positions", "cube_corners", "iwr_centre", "iwr_reach",
-           "RESOLUTION", "START_SIDE", "MAX_SIDE", "FRACTION"]
+__all__ = ["Reached", "IsoPlan", "iso_plan", "iso_positions", "cube_corners", "RESOLUTION", "START_SIDE", "MAX_SIDE",
+           "FRACTION"]
 
 #: Fraction of the space diagonal between a corner and its test position (ISO 9283: 10 %).
 FRACTION = 0.1
@@ -57,11 +55,19 @@ _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in 
 @dataclass
 class Reached:
     """What a robot's ``reach`` callable returns for N desired tool poses: readings ``(N, k)``,
-    ``reachable (N,)`` and ``reasons`` (text, or None where reachable)."""
+    ``reachable (N,)`` and ``reasons`` (text, or None where reachable); or, when a reason costs more
+    than the solve, ``explain(i)`` that gives row i's on demand (only messages ask)."""
 
     readings: np.ndarray
     reachable: np.ndarray
     reasons: list = field(default_factory=list)
+    explain: Callable[[int], str] | None = None
+
+    def reason(self, i: int) -> str:
+        """Why row ``i`` cannot be reached (a few words)."""
+        if i < len(self.reasons) and self.reasons[i]:
+            return str(self.reasons[i])
+        return self.explain(i) if self.explain is not None else "unreachable"
 
 
 Reach = Callable[[np.ndarray], Reached]
@@ -89,7 +95,11 @@ def _poses(R: np.ndarray, points: np.ndarray) -> np.ndarray:
 @dataclass
 class IsoPlan:
     """The five test poses ``poses (5, 4, 4)`` (P1..P5, in M), their ``readings (5, k)``, the cube's
-    ``side`` (m) and corners, and whether the side was searched (``searched``) or given."""
+    ``side`` (m) and corners, and whether the side was searched (``searched``) or given.
+
+    ``orientation``: whether the orientation is commanded (the same at every position); False for a
+    robot that cannot hold one (fewer than six joints): the poses then carry the orientation the
+    model attains at each position.  ``how``: how the family chose the centre (a few words)."""
 
     poses: np.ndarray
     readings: np.ndarray
@@ -97,6 +107,8 @@ class IsoPlan:
     corners: np.ndarray
     corners_reachable: np.ndarray
     searched: bool
+    orientation: bool = True
+    how: str = ""
 
     @property
     def centre(self) -> np.ndarray:
@@ -139,10 +151,9 @@ def iso_plan(reach: Reach, centre_pose, side: float | None = None, *, resolution
 
     ``reach``: the robot's inverse kinematics (``T_M_T (N, 4, 4) -> Reached``); ``side`` (m): the cube's
     side, default the largest that fits (module docstring).  :class:`DataError` when a position cannot be
-    reached (with ``side``) or no cube of side ``resolution`` fits around the centre.
+    reached (with ``side``) or no cube of side ``resolution`` fits around the centre.  Corners out of
+    reach (with ``side``) are only recorded in ``corners_reachable`` (the job warns).
     """
-    from iwr_calib.messages import warn
-
     T0 = np.asarray(centre_pose, dtype=float).reshape(4, 4)
     R, c = T0[:3, :3], T0[:3, 3]
     searched = side is None
@@ -150,7 +161,7 @@ def iso_plan(reach: Reach, centre_pose, side: float | None = None, *, resolution
         side = _largest_side(reach, R, c, resolution, start, max_side)
         if side <= 0:
             first = reach(_poses(R, c[None]))
-            why = first.reasons[0] if not first.reachable[0] and first.reasons else "a corner or test position is not"
+            why = first.reason(0) if not first.reachable[0] else "a corner or test position is not"
             raise DataError(f"no cube of side {resolution:g} m around the centre {np.round(c, 6).tolist()} m is "
                             f"reachable ({why})")
     elif not (np.isfinite(side) and side > 0):
@@ -161,39 +172,8 @@ def iso_plan(reach: Reach, centre_pose, side: float | None = None, *, resolution
     if bad.size:
         i = int(bad[0])
         raise DataError(f"--side {side:g} m: P{i + 1} at {np.round(poses[i, :3, 3], 6).tolist()} m cannot be reached: "
-                        f"{got.reasons[i] if got.reasons else 'unreachable'}; give a smaller --side (without it the "
-                        "largest cube that fits is chosen)")
+                        f"{got.reason(i)}; give a smaller --side (without it the largest cube that fits is chosen)")
     corners = cube_corners(c, side)
     ok_corners = np.asarray(reach(_poses(R, corners)).reachable, dtype=bool)
-    if not ok_corners.all():
-        warn(f"iso9283 --plan: {int((~ok_corners).sum())} of the cube's 8 corners (side {side:g} m) cannot be reached "
-             "with the test orientation; ISO 9283 places the whole cube in the workspace")
     return IsoPlan(poses=poses, readings=np.asarray(got.readings, dtype=float), side=float(side), corners=corners,
                    corners_reachable=ok_corners, searched=searched)
-
-
-# ----------------------------------------------------------------------------- the IWR
-def iwr_centre(geometry, ranges: dict, limits=None) -> np.ndarray:
-    """The IWR's centre pose ``T_M_T (4, 4)``: carriage at the middle of its ranges, platform at home raised by
-    the middle of ``limits.z`` (:class:`~iwr_calib.model.workspace.WorkspaceLimits`), untilted."""
-    from iwr_calib.iwr.carriage import joint_bounds
-    from iwr_calib.model import kinematics as K
-    from iwr_calib.model import se3
-    from iwr_calib.model.workspace import WorkspaceLimits
-
-    lim = limits or WorkspaceLimits()
-    lo, hi = joint_bounds(ranges)
-    X = np.asarray(geometry.home, dtype=float) @ se3.exp6(np.r_[0.0, 0.0, float(np.mean(lim.z)), 0.0, 0.0, 0.0])
-    return K.carriage_poses(geometry, ((lo + hi) / 2)[None])[0] @ X
-
-
-def iwr_reach(geometry, ranges: dict) -> Reach:
-    """The IWR's ``reach``: :func:`iwr_calib.iwr.compensation.compensate` with the carriage chosen;
-    readings ``q1..q4, l1..l6``."""
-    from iwr_calib.iwr.compensation import compensate
-
-    def reach(T_M_T: np.ndarray) -> Reached:
-        cmd = compensate(geometry, ranges, T_M_T)
-        return Reached(readings=cmd.readings, reachable=cmd.reachable, reasons=list(cmd.reasons))
-
-    return reach

@@ -334,5 +334,18 @@ class SerialFamily:
 
         draw_robots(scene, rob, readings)
 
+    # ---- iso9283
+    def iso_positions(self, rob, cal, side=None):
+        """The largest cube around the best-conditioned of a seeded sample of configurations, its tip
+        orientation kept; joints by the inverse kinematics from that configuration (:mod:`iwr_calib.serial.iso`)."""
+        from iwr_calib.serial.iso import iso_positions
+
+        return iso_positions(rob, cal, side)
+
+    def prediction_joint_covariance(self, rob, cal, readings):
+        from iwr_calib.serial.prediction import prediction_joint_covariance
+
+        return prediction_joint_covariance(rob, cal, readings)
+
 
 FAMILY = SerialFamily()
