@@ -21,21 +21,20 @@ Distance between positions A and B (default P2 and P4), over the cycles that att
 (``S_D`` the sample standard deviation of the ``D_j``); per axis ``AD_x = mean_j (x_A,j - x_B,j) -
 (x_A,c - x_B,c)`` and ``RD_x = 3 S_Dx``.
 
-Before any measurement, :func:`predict_figures` gives the same figures expected from the
-covariance of each predicted position (the calibration's uncertainty) and a stated repeatability.
+Before any measurement, :func:`iwr_calib.metrology.iso_prediction.predict_figures` gives the same
+figures expected from the calibration's uncertainty and a stated repeatability.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
 
 from iwr_calib.model import se3
 
-__all__ = ["pose_characteristics", "distance_characteristics", "iso9283", "predict_figures", "expected_norm",
-           "chi3_rp_factor", "repeatability_sigma", "DEFAULT_PAIR", "ISO_CYCLES", "ORIENTATION_CONVENTION"]
+__all__ = ["pose_characteristics", "distance_characteristics", "iso9283", "DEFAULT_PAIR", "ISO_CYCLES",
+           "ORIENTATION_CONVENTION"]
 
 #: The pair of positions whose distance ISO 9283 characterises by default.
 DEFAULT_PAIR = (2, 4)
@@ -43,10 +42,6 @@ DEFAULT_PAIR = (2, 4)
 ISO_CYCLES = 30
 ORIENTATION_CONVENTION = ("a, b, c = components of the rotation vector log(R_c^T R_j) (rad): about the x, y, z axes "
                           "of the commanded tool frame; AP_a = mean(a_j), RP_a = 3 S_a (sample std, n - 1)")
-
-_CHI3_MEAN = 2.0 * math.sqrt(2.0 / math.pi)           # mean of a chi distribution with 3 degrees of freedom
-_CHI3_STD = math.sqrt(3.0 - 8.0 / math.pi)            # its standard deviation
-
 
 def _std(x: np.ndarray) -> np.ndarray:
     """Sample standard deviation (divisor n - 1) along axis 0."""
@@ -134,86 +129,3 @@ def iso9283(commanded: Mapping[int, tuple], attained: Mapping[int, tuple], pair:
         distance = distance_characteristics(commanded[a][0], commanded[b][0], np.asarray(pa)[ia], np.asarray(pb)[ib])
         distance = {"pair": [int(a), int(b)], **distance}
     return {"positions": positions, "distance": distance}
-
-
-# ----------------------------------------------------------------------------- prediction
-def expected_norm(C: np.ndarray) -> float:
-    """``E|x|`` (m) for ``x ~ N(0, C)`` in 3-D, exact up to a 1-D quadrature:
-
-    ``E|x| = 1 / (2 sqrt(pi)) * int_0^inf (1 - prod_i (1 + 2 t lambda_i)^(-1/2)) t^(-3/2) dt``
-    (from ``r = 1 / (2 sqrt(pi)) int (1 - exp(-t r^2)) t^(-3/2) dt`` and the Gaussian's moment generating
-    function; ``lambda_i`` the eigenvalues of C), by the trapezoidal rule in ``log t`` (step 0.02 over
-    ``|log t| <= 60``; the integrand is analytic and decays exponentially at both ends, so the error is
-    far below 1e-10 relative).
-    """
-    lam = np.clip(np.linalg.eigvalsh(np.asarray(C, dtype=float).reshape(3, 3)), 0.0, None)
-    top = float(lam.max())
-    if top <= 0:
-        return 0.0
-    h = 0.02
-    s = np.arange(-60.0, 60.0 + h / 2, h)
-    t = np.exp(s)
-    one_minus = -np.expm1(-0.5 * np.sum(np.log1p(2.0 * t[:, None] * (lam / top)[None, :]), axis=1))
-    return math.sqrt(top) * float(np.sum(one_minus * np.exp(-0.5 * s)) * h) / (2.0 * math.sqrt(math.pi))
-
-
-def chi3_rp_factor(n_cycles: int) -> float:
-    """``RP_l / sigma`` of a repeatability sigma (m, per axis, isotropic) over ``n_cycles`` cycles:
-    ``l_j`` is ``sigma sqrt(1 - 1/n)`` times a chi variable with 3 degrees of freedom, so
-    ``mean(l) + 3 std(l) = sigma sqrt(1 - 1/n) (2 sqrt(2/pi) + 3 sqrt(3 - 8/pi))`` (about 3.56 sigma for n = 30)."""
-    if n_cycles < 2:
-        raise ValueError("n_cycles must be at least 2")
-    return math.sqrt(1.0 - 1.0 / n_cycles) * (_CHI3_MEAN + 3.0 * _CHI3_STD)
-
-
-def repeatability_sigma(rp_l: float, n_cycles: int = ISO_CYCLES) -> float:
-    """The per-axis repeatability sigma (m) of a stated RP_l (m, e.g. a datasheet's "repeatability")."""
-    return float(rp_l) / chi3_rp_factor(n_cycles)
-
-
-def predict_figures(commanded: Mapping[int, np.ndarray], covariances: Mapping[int, np.ndarray], repeatability: float,
-                    n_cycles: int = ISO_CYCLES, pair: tuple[int, int] | None = DEFAULT_PAIR,
-                    cross_covariance: np.ndarray | None = None) -> dict:
-    """ISO 9283 figures expected before any measurement.
-
-    Model: cycle j attains ``c_k + e_k + r_kj``; ``e_k ~ N(0, Sigma_k)`` is the calibrated robot's error at
-    position k (the same in every cycle: ``covariances[k]``, m^2, the covariance of the predicted position),
-    ``r_kj ~ N(0, sigma^2 I)`` the repeatability (``repeatability`` = sigma, m per axis; from a stated
-    RP_l use :func:`repeatability_sigma`).  Then, per position:
-
-    * ``AP_p`` = ``E|e_k + mean_j r_kj|`` = :func:`expected_norm` of ``Sigma_k + sigma^2 / n I`` (quadrature,
-      no sampling); ``AP_p_rms`` = ``sqrt(trace(Sigma_k) + 3 sigma^2 / n)``;
-    * ``RP_l`` = :func:`chi3_rp_factor` ``* sigma``: the population value of ``mean(l) + 3 std(l)``.  Over
-      n cycles the sample figure is a little smaller on average (0.6 % for n = 30, 5 % for n = 5;
-      tests/test_iso9283.py), so this is the conservative figure.
-
-    Distance of ``pair`` (to first order in the errors, along ``u`` the unit vector from B to A):
-    ``RD_p = 3 sqrt(2) sigma``; ``AD_p = E|N(0, s^2)| = s sqrt(2/pi)``, ``s^2 = u^T (Sigma_A + Sigma_B - X - X^T) u
-    + 2 sigma^2 / n`` with ``X = cross_covariance`` (the covariance of e_A and e_B, 0 when not given: the
-    errors of two positions of a calibrated robot are usually positively correlated, so 0 is the
-    conservative choice).  Returns ``{"positions": {"1": {"AP_p", "AP_p_rms", "RP_l", "n_cycles"}, ...},
-    "distance": {"pair", "AD_p", "RD_p", "n_cycles"} or None, "model": {...}}``.
-    """
-    sigma = float(repeatability)
-    if not (math.isfinite(sigma) and sigma >= 0):
-        raise ValueError(f"repeatability must be >= 0 m, got {repeatability!r}")
-    rp = chi3_rp_factor(n_cycles) * sigma
-    positions = {}
-    for k in sorted(covariances):
-        S = np.asarray(covariances[k], dtype=float).reshape(3, 3)
-        C = S + (sigma ** 2 / n_cycles) * np.eye(3)
-        positions[str(k)] = {"n_cycles": int(n_cycles), "AP_p": expected_norm(C),
-                             "AP_p_rms": float(math.sqrt(max(float(np.trace(C)), 0.0))), "RP_l": rp}
-    distance = None
-    if pair is not None and pair[0] in covariances and pair[1] in covariances:
-        a, b = pair
-        d = np.asarray(commanded[a], dtype=float).reshape(3) - np.asarray(commanded[b], dtype=float).reshape(3)
-        u = d / np.linalg.norm(d)
-        X = np.zeros((3, 3)) if cross_covariance is None else np.asarray(cross_covariance, dtype=float).reshape(3, 3)
-        V = np.asarray(covariances[a], dtype=float) + np.asarray(covariances[b], dtype=float) - X - X.T
-        s2 = float(u @ V @ u) + 2.0 * sigma ** 2 / n_cycles
-        distance = {"pair": [int(a), int(b)], "n_cycles": int(n_cycles),
-                    "AD_p": math.sqrt(max(s2, 0.0)) * math.sqrt(2.0 / math.pi), "RD_p": 3.0 * math.sqrt(2.0) * sigma}
-    return {"positions": positions, "distance": distance,
-            "model": {"repeatability_m": sigma, "n_cycles": int(n_cycles),
-                      "cross_covariance": "given" if cross_covariance is not None else "zero"}}

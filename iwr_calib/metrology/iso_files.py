@@ -8,7 +8,10 @@ Formats (a contract), CSV with a header line, parsed like a poses file
   orientation (unit quaternion, scalar last).  Every position needs at least 2 cycles (ISO 9283
   asks for 30) and a (cycle, position) pair appears once.
 * CMD.csv: ``position, x, y, z[, qx, qy, qz, qw]`` (the plan's file: its other columns, such as the
-  readings q1..q4, l1..l6, are ignored); each position once.
+  readings q1..q4, l1..l6 or a serial robot's joints, are ignored); each position once.
+* PLAN.json (``iso9283 --plan --repeatability``, default ``<CMD stem>.json`` beside CMD.csv): the
+  figures predicted before the test (:data:`PREDICTION_FORMAT`, ``"predicted": true``, the keys of
+  ISO.json); :func:`read_prediction` checks that it predicts the positions of CMD.csv.
 
 Other columns are ignored.  With ``units="mm-deg"`` positions are millimetres.
 """
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,10 +28,15 @@ import numpy as np
 from iwr_calib.errors import InputError
 from iwr_calib.measure import csvio as C
 
-__all__ = ["IsoPositions", "read_measured", "read_commanded", "MEASURED_COLUMNS", "COMMANDED_COLUMNS"]
+__all__ = ["IsoPositions", "read_measured", "read_commanded", "read_prediction", "prediction_path", "is_prediction_file", "MEASURED_COLUMNS",
+           "COMMANDED_COLUMNS", "PREDICTION_FORMAT", "PREDICTION_TOL"]
 
 MEASURED_COLUMNS = "cycle,position,x,y,z[,qx,qy,qz,qw]"
 COMMANDED_COLUMNS = "position,x,y,z[,qx,qy,qz,qw]"
+#: The ``format`` of a prediction file.
+PREDICTION_FORMAT = "iwr-calib/iso9283-prediction"
+#: Largest distance (m) between a predicted position and CMD.csv's for the prediction to belong to it.
+PREDICTION_TOL = 1e-9
 _XYZ = ("x", "y", "z")
 _QUAT = ("qx", "qy", "qz", "qw")
 
@@ -153,3 +162,53 @@ def read_measured(path, commanded: IsoPositions | None = None, *, units: str = "
             raise InputError(f"{src}: position {k} has 1 cycle (row {out.rows[sel[0]]}); its repeatability needs at "
                              "least 2 cycles (ISO 9283 asks for 30)")
     return out
+
+
+def prediction_path(commanded_path) -> Path:
+    """Where the plan's predicted figures go: ``<CMD stem>.json`` beside CMD.csv."""
+    p = Path(os.fsdecode(os.fspath(commanded_path)))
+    return p.with_name(p.stem + ".json")
+
+
+def is_prediction_file(path) -> bool:
+    """Whether ``path`` is a readable JSON file of :data:`PREDICTION_FORMAT` (no checks beyond that)."""
+    import json
+
+    try:
+        d = json.loads(Path(os.fsdecode(os.fspath(path))).read_text(encoding="utf-8-sig"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return False
+    return isinstance(d, dict) and d.get("format") == PREDICTION_FORMAT
+
+
+def read_prediction(path, commanded: IsoPositions) -> dict:
+    """A prediction file (module docstring) that belongs to ``commanded``: every position of CMD.csv predicted,
+    at the same place (within :data:`PREDICTION_TOL`).  :class:`InputError` (one line) otherwise."""
+    import json
+
+    src = os.fsdecode(os.fspath(path))
+    try:
+        d = json.loads(Path(src).read_text(encoding="utf-8-sig"))
+    except FileNotFoundError:
+        raise InputError(f"{src}: prediction file not found") from None
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise InputError(f"{src}: not a readable prediction file ({err})") from None
+    if not isinstance(d, dict) or d.get("format") != PREDICTION_FORMAT or d.get("predicted") is not True:
+        raise InputError(f"{src}: not an ISO 9283 prediction (format {PREDICTION_FORMAT!r}, written by iso9283 --plan "
+                         "--calibration CAL.json --repeatability SIGMA)")
+    positions = d.get("positions")
+    if not isinstance(positions, dict):
+        raise InputError(f"{src}: positions: not an object of predicted positions")
+    for i, k in enumerate(commanded.position.tolist()):
+        f = positions.get(str(k))
+        c = f.get("commanded") if isinstance(f, dict) else None
+        try:
+            c_arr = np.asarray(c, dtype=float).reshape(3)
+        except (TypeError, ValueError):
+            raise InputError(f"{src}: positions.{k}: not predicted (position {k} of {commanded.source})") from None
+        gap = float(np.linalg.norm(c_arr - commanded.p[i]))
+        if not gap <= PREDICTION_TOL:
+            raise InputError(f"{src}: positions.{k}: predicted at {np.round(c_arr, 6).tolist()} m, but "
+                             f"{commanded.source} commands it at {np.round(commanded.p[i], 6).tolist()} m "
+                             f"({gap:.3g} m apart): the prediction is of another plan")
+    return d

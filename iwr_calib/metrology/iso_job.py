@@ -2,9 +2,13 @@
 
 * :func:`iso9283_file`: MEASURED.csv + CMD.csv (:mod:`iwr_calib.metrology.iso_files`) -> ISO.json
   (:func:`iwr_calib.metrology.iso9283.iso9283`), and with ``report`` a self-contained HTML page
-  (:mod:`iwr_calib.present.iso_report`; default ``<ISO stem>_report.html`` next to ISO.json);
-* :func:`iso9283_plan_file`: the five test positions and their readings -> CMD.csv
-  (:mod:`iwr_calib.metrology.iso_plan`), columns ``position, x, y, z, qx, qy, qz, qw, q1..q4, l1..l6``.
+  (:mod:`iwr_calib.present.iso_report`; default ``<ISO stem>_report.html`` next to ISO.json).  Family
+  independent: the files hold positions in M only.  The figures predicted before the test (the
+  plan's PLAN.json) are compared when given (``predicted``) or found beside CMD.csv
+  (``<CMD stem>.json``, used when it predicts CMD.csv's positions; otherwise a warning and a note);
+  ISO.json then carries them under ``predicted``;
+* :func:`iso9283_plan_file` (:mod:`iwr_calib.metrology.iso_plan_job`): the five test positions of
+  any robot family and their readings -> CMD.csv, and the predicted figures.
 
 Every output is checked (never over an input; over an existing file only with ``force``) before
 anything is computed, and written atomically.
@@ -21,13 +25,9 @@ import numpy as np
 from iwr_calib.errors import DataError, UserError
 from iwr_calib.metrology import iso9283 as ISO
 from iwr_calib.metrology.iso_files import IsoPositions
-from iwr_calib.metrology.iso_plan import IsoPlan
+from iwr_calib.metrology.iso_plan_job import PLAN_COLUMNS, IsoPlanRun, iso9283_plan_file
 
 __all__ = ["iso9283_file", "iso9283_plan_file", "parse_pair", "IsoRun", "IsoPlanRun", "PLAN_COLUMNS"]
-
-#: Columns of the plan (a contract).
-PLAN_COLUMNS = ("position", "x", "y", "z", "qx", "qy", "qz", "qw") + tuple(f"q{k}" for k in range(1, 5)) + \
-    tuple(f"l{k}" for k in range(1, 7))
 
 
 def parse_pair(text: str | None) -> tuple[int, int] | None:
@@ -61,14 +61,29 @@ class IsoRun:
     commanded: IsoPositions | None = None
 
     def lines(self) -> list[str]:
-        """The command line's summary (mm, as ISO 9283 tables are usually quoted)."""
-        out = [f"{'position':>8} {'cycles':>6} {'AP_p (mm)':>10} {'RP_l (mm)':>10}"]
+        """The command line's summary (mm, as ISO 9283 tables are usually quoted); predicted figures beside the
+        measured ones when a prediction was compared."""
+        pred = self.result.get("predicted")
+        pp = pred["positions"] if pred else {}
+        head = f"{'position':>8} {'cycles':>6} {'AP_p (mm)':>10} {'RP_l (mm)':>10}"
+        out = [head + (f" {'predicted AP_p mean / 95 % (mm)':>32} {'RP_l (mm)':>10}" if pred else "")]
         for k, f in self.result["positions"].items():
-            out.append(f"{k:>8} {f['n_cycles']:>6} {f['AP_p'] * 1e3:>10.4f} {f['RP_l'] * 1e3:>10.4f}")
+            line = f"{k:>8} {f['n_cycles']:>6} {f['AP_p'] * 1e3:>10.4f} {f['RP_l'] * 1e3:>10.4f}"
+            if k in pp:
+                g = pp[k]
+                line += f" {g['AP_p'] * 1e3:>21.4f} / {g['AP_p_95'] * 1e3:<8.4f} {g['RP_l'] * 1e3:>10.4f}"
+            out.append(line)
         d = self.result["distance"]
         if d is not None:
-            out.append(f"distance P{d['pair'][0]}-P{d['pair'][1]} ({d['n_cycles']} cycles): AD_p {d['AD_p'] * 1e3:.4f} mm, "
-                       f"RD_p {d['RD_p'] * 1e3:.4f} mm")
+            line = (f"distance P{d['pair'][0]}-P{d['pair'][1]} ({d['n_cycles']} cycles): AD_p {d['AD_p'] * 1e3:.4f} mm, "
+                    f"RD_p {d['RD_p'] * 1e3:.4f} mm")
+            pd = pred.get("distance") if pred else None
+            if pd is not None and pd.get("pair") == d["pair"]:
+                line += (f"; predicted |AD_p| mean {pd['AD_p'] * 1e3:.4f} mm (95 % {pd['AD_p_95'] * 1e3:.4f} mm), "
+                         f"RD_p {pd['RD_p'] * 1e3:.4f} mm")
+            out.append(line)
+        if pred:
+            out.append(f"predicted figures from {pred['path']}")
         out.append(f"ISO 9283 figures (SI: m, rad) -> {self.path}" + (f"; report -> {self.report}" if self.report else ""))
         return out
 
@@ -95,19 +110,61 @@ def _pair_for(measured, pair: tuple[int, int] | None, notes: list) -> tuple[int,
     return chosen
 
 
+def _prediction(given: str | None, commanded_path: str, out: str) -> tuple[Path | None, bool]:
+    """``(the prediction file to compare, whether it was given)``: ``given``, else ``<CMD stem>.json`` when it
+    is a prediction file (its ``format``) other than ``out``, else None."""
+    from iwr_calib.metrology.iso_files import is_prediction_file, prediction_path
+
+    if given is not None:
+        if not str(given).strip():
+            raise UserError("--predicted: empty path")
+        return Path(given), True
+    auto = prediction_path(commanded_path)
+    if auto.resolve() != Path(out).resolve() and is_prediction_file(auto):
+        return auto, False
+    return None, False
+
+
+def _predicted_block(path: Path | None, explicit: bool, cmd, notes: list) -> dict | None:
+    """ISO.json's ``predicted``: the prediction's figures (checked against CMD.csv), or None (a found file that
+    predicts another plan, or is no prediction, is left out with a warning and a note)."""
+    from iwr_calib.errors import InputError
+    from iwr_calib.files import file_sha256
+    from iwr_calib.messages import warn
+    from iwr_calib.metrology.iso_files import read_prediction
+
+    if path is None:
+        return None
+    try:
+        d = read_prediction(path, cmd)
+    except InputError as err:
+        if explicit:
+            raise
+        notes.append(f"{path} beside the commanded file was not compared: {err}")
+        warn(f"{err}; not compared (give --predicted PLAN.json for another file)")
+        return None
+    return {"path": str(path), "sha256": file_sha256(path), "positions": d["positions"],
+            "distance": d.get("distance"), "orientation": bool(d.get("orientation")),
+            "assumptions": d.get("assumptions"), "notes": d.get("notes", [])}
+
+
 def iso9283_file(measured_path: str, commanded_path: str, out: str, *, distance: str | tuple | None = None,
-                 units: str = "si", report: str | bool | None = None, force: bool = False) -> IsoRun:
+                 units: str = "si", report: str | bool | None = None, force: bool = False,
+                 predicted: str | None = None) -> IsoRun:
     """ISO.json (and with ``report`` the HTML page) from MEASURED.csv and CMD.csv.
 
     ``distance``: ``"A,B"`` or ``(A, B)`` (default P2-P4 when both are measured); ``units``: ``si`` or
-    ``mm-deg`` (positions in mm); ``report``: True for ``<ISO stem>_report.html``, or a path.
+    ``mm-deg`` (positions in mm); ``report``: True for ``<ISO stem>_report.html``, or a path;
+    ``predicted``: the plan's predicted figures (PLAN.json), default ``<CMD stem>.json`` when it exists
+    (module docstring).
     """
     from iwr_calib.files import atomic_write_text, check_output_path, file_sha256
     from iwr_calib.messages import logger, warn
     from iwr_calib.metrology.iso_files import read_commanded, read_measured
 
     pair = parse_pair(distance) if isinstance(distance, str) or distance is None else tuple(distance)
-    inputs = [measured_path, commanded_path]
+    pred_path, explicit = _prediction(predicted, commanded_path, out)
+    inputs = [measured_path, commanded_path] + ([str(pred_path)] if pred_path is not None else [])
     check_output_path(out, inputs=inputs, force=force)
     report_path = None
     if report:
@@ -134,12 +191,14 @@ def iso9283_file(measured_path: str, commanded_path: str, out: str, *, distance:
         sel = np.flatnonzero(meas.position == k)
         attained[k] = (meas.cycle[sel], meas.p[sel], meas.R[sel] if orient and meas.R is not None else None)
     figures = ISO.iso9283(commanded, attained, chosen)
+    prediction = _predicted_block(pred_path, explicit, cmd, notes)
     result = {"standard": "ISO 9283 pose and distance characteristics", "units": {"length": "m", "angle": "rad"},
               "measured": {"path": str(measured_path), "sha256": file_sha256(measured_path)},
               "commanded": {"path": str(commanded_path), "sha256": file_sha256(commanded_path)},
               "orientation": bool(orient),
               "orientation_convention": ISO.ORIENTATION_CONVENTION if orient else None,
-              "positions": figures["positions"], "distance": figures["distance"], "notes": notes}
+              "positions": figures["positions"], "distance": figures["distance"], "predicted": prediction,
+              "notes": notes}
     path = atomic_write_text(out, json.dumps(result, indent=2) + "\n", force=force, inputs=inputs)
     run = IsoRun(result=result, path=Path(path), report=None, measured=meas, commanded=cmd)
     if report_path is not None:
@@ -147,58 +206,3 @@ def iso9283_file(measured_path: str, commanded_path: str, out: str, *, distance:
 
         run.report = write_iso_report(run, report_path, force=force, inputs=inputs)
     return run
-
-
-# ----------------------------------------------------------------------------- the plan
-@dataclass
-class IsoPlanRun:
-    """What :func:`iso9283_plan_file` did: the plan and the CMD.csv written."""
-
-    plan: IsoPlan
-    path: Path
-    robot: str
-
-    def lines(self) -> list[str]:
-        plan = self.plan
-        how = "the largest that fits" if plan.searched else "as given"
-        c = plan.centre
-        return [f"ISO 9283 test positions for {self.robot}: cube of side {plan.side:g} m ({how}) centred at "
-                f"({c[0]:.4f}, {c[1]:.4f}, {c[2]:.4f}) m; P1 centre, P2..P5 on its diagonal plane at 10 % of the "
-                f"diagonal from the corners; readings SI -> {self.path}"]
-
-
-def write_plan(path, plan, reading_columns: tuple[str, ...], *, force: bool, inputs) -> Path:
-    """CMD.csv: ``position, x, y, z, qx, qy, qz, qw`` and the readings (exact float text)."""
-    from iwr_calib.files import atomic_write_text
-    from iwr_calib.measure.csv_table import column_cells, write_rows
-    from iwr_calib.model import se3
-
-    T = plan.poses
-    values = np.column_stack([T[:, :3, 3], se3.matrix_to_quat(T[:, :3, :3]), plan.readings])
-    cells = [column_cells(np.arange(1, len(T) + 1))] + [column_cells(values[:, j]) for j in range(values.shape[1])]
-    columns = ["position", "x", "y", "z", "qx", "qy", "qz", "qw"] + list(reading_columns)
-    return atomic_write_text(path, write_rows(columns, cells, plain=True), force=force, inputs=inputs)
-
-
-def iso9283_plan_file(out: str, *, calibration: str | None = None, robot: str | None = None,
-                      side: float | None = None, force: bool = False) -> IsoPlanRun:
-    """CMD.csv with the five ISO 9283 test positions (in M) of the calibrated (or nominal) IWR and their
-    readings; ``side`` (m) default the largest cube that fits (:mod:`iwr_calib.metrology.iso_plan`)."""
-    from iwr_calib.calibrate.pipeline import input_files, load_calibration_file, robot_for
-    from iwr_calib.files import check_output_path
-    from iwr_calib.metrology.iso_plan import iso_plan, iwr_centre, iwr_reach
-    from iwr_calib.serial.family import robot_family
-
-    if robot_family(robot, calibration) == "serial":
-        raise UserError("iso9283 --plan: serial robots are not supported yet (the IWR only); iso9283 MEASURED.csv "
-                        "--commanded CMD.csv works for any robot")
-    if side is not None and not (np.isfinite(side) and side > 0):
-        raise UserError(f"--side {side!r}: the cube's side must be a positive length in m")
-    cal = load_calibration_file(calibration)
-    rob = robot_for(robot, cal)
-    inputs = input_files(rob, calibration)
-    check_output_path(out, inputs=inputs, force=force)
-    geom = cal.geometry if cal is not None else rob.geometry
-    plan = iso_plan(iwr_reach(geom, rob.ranges), iwr_centre(geom, rob.ranges), side)
-    path = write_plan(out, plan, PLAN_COLUMNS[8:], force=force, inputs=inputs)
-    return IsoPlanRun(plan=plan, path=Path(path), robot=rob.name)

@@ -3,7 +3,8 @@
 Sections (``id`` of each ``<section>``, :data:`ISO_SECTIONS`): ``summary`` (files, cycles, units,
 the orientation convention), ``positions`` (the five test positions, commanded, in 3-D with the
 mean error of each magnified, and their table), ``figures`` (AP_p, AP_x/y/z, RP_l per position,
-AP_a/b/c and RP_a/b/c when orientations were measured), ``scatter`` (each position's attained
+AP_a/b/c and RP_a/b/c when orientations were measured), ``predicted`` (the figures predicted before
+the test beside the measured ones, :mod:`iwr_calib.present.iso_compare`), ``scatter`` (each position's attained
 points about their mean in the x-y and x-z planes, with the RP_l circle and the direction of the
 commanded position), ``distance`` and ``notes``.  Figures in micrometres (and microradians);
 ISO.json holds the same numbers in SI.  Matplotlib figures are embedded as base64 PNG: the page
@@ -19,10 +20,11 @@ import numpy as np
 
 from iwr_calib import __version__
 from iwr_calib.present import report_html as H
+from iwr_calib.present.iso_compare import predicted_section
 
 __all__ = ["iso_report_html", "write_iso_report", "ISO_SECTIONS"]
 
-ISO_SECTIONS = ("summary", "positions", "figures", "scatter", "distance", "notes")
+ISO_SECTIONS = ("summary", "positions", "figures", "predicted", "scatter", "distance", "notes")
 
 
 def _um(x) -> str:
@@ -32,6 +34,7 @@ def _um(x) -> str:
 def _summary(res: dict, run) -> str:
     meas = run.measured
     rows = [("measured", res["measured"]["path"]), ("commanded", res["commanded"]["path"]),
+            ("predicted", res["predicted"]["path"] if res.get("predicted") else "none"),
             ("positions", ", ".join(res["positions"])),
             ("cycles", int(len(np.unique(meas.cycle))) if meas is not None else "-"),
             ("orientation figures", "yes" if res["orientation"] else "no (positions only)"),
@@ -160,6 +163,7 @@ def iso_report_html(run) -> str:
              H.section("summary", "Summary", _summary(res, run)),
              H.section("positions", "Test positions", _positions(res)),
              H.section("figures", "Pose accuracy and repeatability", _figures(res)),
+             H.section("predicted", "Predicted and measured", predicted_section(res)),
              H.section("scatter", "Scatter per position", _scatter(res, run)),
              H.section("distance", "Distance accuracy and repeatability", _distance(res)),
              H.section("notes", "Notes", "<ul>" + "".join(f"<li>{H.esc(n)}</li>" for n in res["notes"]) + "</ul>"
