@@ -7,6 +7,7 @@ kinematics of the written file (what ``predict`` does).
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -18,7 +19,9 @@ from iwr_calib.cli.app import main
 from iwr_calib.errors import DataError
 from iwr_calib.iwr import simulation as S
 from iwr_calib.measure.dataset import LASER_TRACKER
+from iwr_calib.iwr.family import FAMILY
 from iwr_calib.metrology.iso_job import PLAN_COLUMNS
+from iwr_calib.metrology.iso_prediction import predict_figures
 from iwr_calib.metrology.iso_plan import Reached, iso_plan, iso_positions
 from iwr_calib.model import kinematics as K
 from iwr_calib.model import se3
@@ -145,17 +148,40 @@ def test_cli_plan_of_a_calibrated_robot(tmp_path, capsys, robot):
     cal_path = tmp_path / "cal.json"
     save_calibration(cal, cal_path)
     out = tmp_path / "cmd.csv"
-    rc, stdout, err = run(capsys, "iso9283", "--plan", "--out", out, "--calibration", cal_path, "--side", "0.3")
+    rc, stdout, err = run(capsys, "iso9283", "--plan", "--out", out, "--calibration", cal_path, "--side", "0.3",
+                          "--repeatability", "1e-5")
     assert rc == 0, err
-    assert "cube of side 0.3 m (as given)" in stdout
+    assert "cube of side 0.3 m (as given)" in stdout and "predicted before any measurement" in stdout
     header, A = read_plan(out)
     check_geometry(A[:, 1:4], 0.3)
     fk = K.tool_poses(cal.geometry, A[:, 8:12], A[:, 12:18])
     assert np.abs(fk.T_M_T[:, :3, 3] - A[:, 1:4]).max() < 1e-9
+    # the predicted figures beside CMD.csv: the joint covariance of the plan's five predictions and sigma
+    pred = json.loads((tmp_path / "cmd.json").read_text())
+    assert pred["predicted"] is True and pred["family"] == "iwr" and pred["orientation"] is False
+    loaded = FAMILY.load_calibration(cal_path)
+    joint = FAMILY.prediction_joint_covariance(robot, loaded, A[:, 8:18])
+    again = predict_figures({k + 1: A[k, 1:4] for k in range(5)}, joint, 1e-5)
+    for k in "12345":
+        assert pred["positions"][k]["AP_p"] == pytest.approx(again["positions"][k]["AP_p"], rel=1e-12)
+    assert pred["distance"]["AD_p"] == pytest.approx(again["distance"]["AD_p"], rel=1e-12)
+    # a measured test of the true robot: the analysis finds and compares the prediction
+    true = K.tool_poses(ex.true_geometry, A[:, 8:12], A[:, 12:18]).T_M_T[:, :3, 3]
+    rng = np.random.default_rng(1)
+    lines = ["cycle,position,x,y,z"] + [f"{c},{k + 1}," + ",".join(repr(float(v)) for v in true[k] + rng.normal(0, 1e-5, 3))
+                                        for c in range(1, 11) for k in range(5)]
+    (tmp_path / "measured.csv").write_text("\n".join(lines) + "\n")
+    rc, stdout, err = run(capsys, "iso9283", tmp_path / "measured.csv", "--commanded", out, "--out", tmp_path / "iso.json")
+    assert rc == 0, err
+    res = json.loads((tmp_path / "iso.json").read_text())
+    assert res["predicted"]["positions"]["4"]["AP_p_95"] == pred["positions"]["4"]["AP_p_95"]
     # the nominal robot does not reach the same poses with these readings (the calibration matters)
     nominal = K.tool_poses(robot.geometry, A[:, 8:12], A[:, 12:18])
     assert np.abs(nominal.T_M_T[:, :3, 3] - A[:, 1:4]).max() > 1e-5
     rc, _, err = run(capsys, "iso9283", "--plan", "--out", cal_path, "--calibration", cal_path, "--force")
+    assert rc == 2 and "refusing to overwrite the input file" in err
+    rc, _, err = run(capsys, "iso9283", "--plan", "--out", tmp_path / "cal.csv", "--calibration", cal_path, "--force",
+                     "--repeatability", "1e-5")                 # its prediction would be cal.json: the input
     assert rc == 2 and "refusing to overwrite the input file" in err
     rc, _, err = run(capsys, "iso9283", "--plan", "--out", tmp_path / "x.csv", "--side", "-1")
     assert rc == 2 and "--side -1" in err
