@@ -44,7 +44,9 @@ def _chart(res: dict, pred: dict):
     ax.scatter(x, meas, color="#d020d0", zorder=3, label="measured")
     ax.set_xticks(x, [f"P{k}" for k in keys])
     ax.set_ylabel("AP_p (um)")
-    ax.legend(fontsize=7, loc="upper left")
+    top = float(max(q95.max(initial=0.0), meas.max(initial=0.0)))
+    ax.set_ylim(0.0, 1.35 * top if top > 0 else 1.0)              # room for the legend above the bars
+    ax.legend(fontsize=7, loc="upper center", ncol=3)
     fig.tight_layout()
     return fig
 
