@@ -29,6 +29,8 @@ MOVED = {
     "solidworks": "thesis.solidworks", "demo": "thesis.demo",
     # release-0.2 names (the IWR's simulation left measure/: it needs the error models of calibrate/)
     "measure.simulate": "iwr.simulation",
+    # release-0.3: the ISO 9283 jobs joined the other jobs
+    "metrology.iso_job": "jobs.iso9283", "metrology.iso_plan_job": "jobs.iso_plan",
 }
 
 

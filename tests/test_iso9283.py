@@ -1,4 +1,4 @@
-"""ISO 9283 figures (iwr_calib.metrology.iso9283, iso_files, iso_job, the CLI and the report page).
+"""ISO 9283 figures (iwr_calib.metrology.iso9283, iso_files, jobs.iso9283, the CLI and the report page).
 
 The figures are compared with a hand computation written here from the definitions (plain Python
 loops over a small table, the n - 1 standard deviation spelled out), orientations built with

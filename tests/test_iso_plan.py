@@ -20,7 +20,7 @@ from iwr_calib.errors import DataError
 from iwr_calib.iwr import simulation as S
 from iwr_calib.measure.dataset import LASER_TRACKER
 from iwr_calib.iwr.family import FAMILY
-from iwr_calib.metrology.iso_job import PLAN_COLUMNS
+from iwr_calib.jobs.iso9283 import PLAN_COLUMNS
 from iwr_calib.metrology.iso_prediction import predict_figures
 from iwr_calib.metrology.iso_plan import Reached, iso_plan, iso_positions
 from iwr_calib.model import kinematics as K

@@ -19,7 +19,7 @@ from iso_cases import iwr_calibrated, true_tip_positions, ur5_calibrated
 from iwr_calib.calibrate.uncertainty import joint_position_covariance, pose_covariances
 from iwr_calib.metrology import iso9283 as ISO
 from iwr_calib.metrology import iso_prediction as P
-from iwr_calib.metrology.iso_plan_job import plan_prediction
+from iwr_calib.jobs.iso_plan import plan_prediction
 
 
 # ----------------------------------------------------------------------------- closed forms

@@ -20,7 +20,7 @@ from compensation_cases import plain_fk, run
 from iso_cases import ur5_calibrated
 from iwr_calib.errors import DataError
 from iwr_calib.metrology.iso_plan import iso_plan, iso_positions
-from iwr_calib.metrology.iso_plan_job import POSE_COLUMNS, _check_reached
+from iwr_calib.jobs.iso_plan import POSE_COLUMNS, _check_reached
 from iwr_calib.model import se3
 from iwr_calib.serial import iso as SI
 from iwr_calib.serial.family import FAMILY

@@ -898,13 +898,14 @@ def test_predict_on_random_readings(robot, readings):
         text = out.read_text()
         got = rows_of(out)
     assert "nan" not in text.lower() and "inf" not in text.lower()
-    assert got[0] == HEADER and len(got) == len(rows)
+    assert got[0] == HEADER + ["x1", "y1", "z1", "qx1", "qy1", "qz1", "qw1"] and len(got) == len(rows)
     empty = []
     for i, r in enumerate(got[1:], start=1):
-        if r[10:] == [""] * 7:
+        assert r[17:24] == r[10:17]                   # the tool pose is also target 1
+        if r[10:17] == [""] * 7:
             empty.append(i)
         else:
-            vals = np.array([float(v) for v in r[10:]])
+            vals = np.array([float(v) for v in r[10:17]])
             assert np.all(np.isfinite(vals)) and math.isclose(np.linalg.norm(vals[3:]), 1.0, abs_tol=1e-9)
     assert (rc == 3) == bool(empty)
     for i in empty:

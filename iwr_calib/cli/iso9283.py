@@ -37,7 +37,7 @@ def add(sub) -> None:
 def run(args) -> int:
     from iwr_calib.cli.common import out_path
     from iwr_calib.errors import UserError
-    from iwr_calib.metrology.iso_job import iso9283_file, iso9283_plan_file
+    from iwr_calib.jobs.iso9283 import iso9283_file, iso9283_plan_file
 
     if args.plan:
         given = [o for o, v in (("MEASURED.csv", args.input), ("--commanded", args.commanded),

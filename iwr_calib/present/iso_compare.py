@@ -1,6 +1,6 @@
 """The ISO 9283 report's ``predicted`` section: the figures predicted before the test beside the measured ones.
 
-ISO.json's ``predicted`` block (the plan's PLAN.json, :mod:`iwr_calib.metrology.iso_plan_job`) holds per
+ISO.json's ``predicted`` block (the plan's PLAN.json, :mod:`iwr_calib.jobs.iso_plan`) holds per
 position the expected ``AP_p`` (mean of its distribution) and its 95 % quantile ``AP_p_95``, the
 population ``RP_l``, and for the distance the expected magnitude of ``AD_p``, its 95 % quantile and
 ``RD_p``.  The section tabulates them against the measured figures (um, urad) and draws one chart:

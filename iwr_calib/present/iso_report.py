@@ -154,7 +154,7 @@ def _distance(res: dict) -> str:
 
 
 def iso_report_html(run) -> str:
-    """The report page (HTML text) of an :class:`~iwr_calib.metrology.iso_job.IsoRun`."""
+    """The report page (HTML text) of an :class:`~iwr_calib.jobs.iso9283.IsoRun`."""
     res = run.result
     parts = [f"<h1>{H.esc('ISO 9283 pose and distance characteristics')}</h1>",
              H.p(f"{Path(res['measured']['path']).name} against {Path(res['commanded']['path']).name}; report by "

@@ -7,7 +7,7 @@
   plan's PLAN.json) are compared when given (``predicted``) or found beside CMD.csv
   (``<CMD stem>.json``, used when it predicts CMD.csv's positions; otherwise a warning and a note);
   ISO.json then carries them under ``predicted``;
-* :func:`iso9283_plan_file` (:mod:`iwr_calib.metrology.iso_plan_job`): the five test positions of
+* :func:`iso9283_plan_file` (:mod:`iwr_calib.jobs.iso_plan`): the five test positions of
   any robot family and their readings -> CMD.csv, and the predicted figures.
 
 Every output is checked (never over an input; over an existing file only with ``force``) before
@@ -25,7 +25,7 @@ import numpy as np
 from iwr_calib.errors import DataError, UserError
 from iwr_calib.metrology import iso9283 as ISO
 from iwr_calib.metrology.iso_files import IsoPositions
-from iwr_calib.metrology.iso_plan_job import PLAN_COLUMNS, IsoPlanRun, iso9283_plan_file
+from iwr_calib.jobs.iso_plan import PLAN_COLUMNS, IsoPlanRun, iso9283_plan_file
 
 __all__ = ["iso9283_file", "iso9283_plan_file", "parse_pair", "IsoRun", "IsoPlanRun", "PLAN_COLUMNS"]
 
