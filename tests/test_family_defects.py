@@ -179,3 +179,15 @@ def test_n_report_errors_name_the_data_file(tmp_path, capsys):
     assert main(["report", str(tmp_path / "c.json"), "--data", str(bad), "--out", str(tmp_path / "rep")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith(f"iwr-calib: error: {bad}: "), err
+
+
+def test_stiffness_choice_on_unloaded_data_is_said(tmp_path, capsys):
+    """--stiffness other than the default on a file without loads would do nothing silently."""
+    _serial_csv(tmp_path / "d.csv", 30)
+    assert main(["calibrate", str(tmp_path / "d.csv"), "--robot", "ur5", "--out", str(tmp_path / "c.json"),
+                 "--prior", "none", "--stiffness", "none"]) == 0
+    err = capsys.readouterr().err
+    assert "--stiffness none has no effect: the file carries no loads" in err
+    assert main(["calibrate", str(tmp_path / "d.csv"), "--robot", "ur5", "--out", str(tmp_path / "c2.json"),
+                 "--prior", "none"]) == 0
+    assert "has no effect" not in capsys.readouterr().err

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from iwr_calib.family.protocol import CalibrateOptions
+from iwr_calib.calibrate.loads import has_loads
 from iwr_calib.errors import about
 from iwr_calib.jobs.common import family_of, idle_readings, input_files, noise_mismatch
 from iwr_calib.measure.dataset import LASER_TRACKER, AnyNoise
@@ -78,6 +79,9 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     for extra in fam.calibration_outputs(path, opts):
         check_output_path(extra, inputs=inputs, force=force)
     data = fam.read_data(rob, data_path, units=units, targets=targets)
+    if stiffness != "all" and not has_loads(getattr(data, "wrench", None)):
+        warn(f"{data_path}: --stiffness {stiffness} has no effect: the file carries no loads (columns fx..mz "
+             "absent or all zero), so no stiffness is fitted")
     with about(data_path):
         cal = fam.calibrate(rob, data, opts)
         why = fam.divergence(cal)
