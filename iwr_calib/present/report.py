@@ -207,11 +207,11 @@ def _write_report(calibration_path, *, data, out_dir, force: bool, units: str, t
     from iwr_calib.model.robot import load_robot_from_dict
     from iwr_calib.calibrate.validate import before_after, pose_errors
     from iwr_calib.calibrate.registration import register_base
-    from iwr_calib.serial.family import robot_family
+    from iwr_calib.family.registry import calibration_family
 
     if not str(calibration_path).strip():      # Path('') is '.', which would name the directory
         raise ConfigError("calibration: empty path")
-    if robot_family(None, calibration_path) == "serial":      # a plain serial robot: present.serial_report
+    if calibration_family(calibration_path) == "serial":      # a plain serial robot: present.serial_report
         from iwr_calib.present.serial_report import write_serial_report
 
         return write_serial_report(calibration_path, data=data, out_dir=out_dir, force=force, units=units,
