@@ -120,3 +120,15 @@ def measurement_covariance(noise, points: np.ndarray) -> np.ndarray:
         flat = np.where(np.isfinite(p), p, 1.0).reshape(-1, 3)
         return cov(flat).reshape(p.shape + (3,))
     return np.broadcast_to(noise.position ** 2 * np.eye(3), p.shape + (3,)).copy()
+
+
+def stored_covariance(cal, what: str = "--uncertainty") -> dict:
+    """CAL.json's ``covariance`` block of a loaded calibration ``cal`` (``.data``, ``.path``); a one-line
+    :class:`~iwr_calib.errors.ConfigError` saying that ``what`` needs it when the file has none."""
+    from iwr_calib.errors import ConfigError
+
+    record = cal.data.get("covariance")
+    if not record:
+        raise ConfigError(f"{cal.path}: {what} needs the calibration's parameter covariance, which this file does not "
+                          "hold (made by an older release, or the fit's covariance was singular); calibrate again")
+    return record

@@ -113,13 +113,9 @@ def prediction_covariances(rob, cal, readings: np.ndarray, wrench: np.ndarray | 
     from iwr_calib.calibrate import errormodels as EM
     from iwr_calib.calibrate.iwr_poses import IWRCompliance, IWRPoseModel
     from iwr_calib.calibrate.loads import LoadedPoseModel, has_loads
-    from iwr_calib.calibrate.uncertainty import pose_covariances, read_covariance
-    from iwr_calib.errors import ConfigError
+    from iwr_calib.calibrate.uncertainty import stored_covariance, pose_covariances, read_covariance
 
-    record = cal.data.get("covariance")
-    if not record:
-        raise ConfigError(f"{cal.path}: --uncertainty needs the calibration's covariance, which this file does not "
-                          "hold (made by an older release, or the fit's covariance was singular); calibrate again")
+    record = stored_covariance(cal)
     em = EM.make_error_model("full", cal.geometry, cal.robot_config)
     readings = np.asarray(readings, dtype=float)
     loaded = has_loads(wrench)
@@ -172,14 +168,9 @@ def prediction_joint_covariance(rob, cal, readings: np.ndarray) -> np.ndarray:
     are :func:`prediction_covariances`' ``tool_position``)."""
     from iwr_calib.calibrate import errormodels as EM
     from iwr_calib.calibrate.iwr_poses import IWRPoseModel
-    from iwr_calib.calibrate.uncertainty import joint_position_covariance, read_covariance
-    from iwr_calib.errors import ConfigError
+    from iwr_calib.calibrate.uncertainty import stored_covariance, joint_position_covariance, read_covariance
 
-    record = cal.data.get("covariance")
-    if not record:
-        raise ConfigError(f"{cal.path}: a predicted uncertainty needs the calibration's parameter covariance, which "
-                          "this file does not hold (made by an older release, or the fit's covariance was singular); "
-                          "calibrate again")
+    record = stored_covariance(cal, "a predicted uncertainty")
     em = EM.make_error_model("full", cal.geometry, cal.robot_config)
     r = np.asarray(readings, dtype=float)
     model = IWRPoseModel(em, r[:, :4], r[:, 4:], tool_only=True)

@@ -68,15 +68,11 @@ def prediction_covariances(rob, cal, readings: np.ndarray, wrench: np.ndarray | 
     """Covariances of the predicted tip and target poses from the calibration's parameter covariance
     (:mod:`iwr_calib.calibrate.uncertainty`; keys as the IWR's :func:`iwr_calib.iwr.prediction.prediction_covariances`)."""
     from iwr_calib.calibrate.loads import LoadedPoseModel, has_loads
-    from iwr_calib.calibrate.uncertainty import pose_covariances, read_covariance
-    from iwr_calib.errors import ConfigError
+    from iwr_calib.calibrate.uncertainty import stored_covariance, pose_covariances, read_covariance
     from iwr_calib.serial.loads import SerialCompliance
     from iwr_calib.serial.objective import SerialPoseModel
 
-    record = cal.data.get("covariance")
-    if not record:
-        raise ConfigError(f"{cal.path}: --uncertainty needs the calibration's covariance, which this file does not "
-                          "hold (made by an older release, or the fit's covariance was singular); calibrate again")
+    record = stored_covariance(cal)
     model: Any = SerialPoseModel(rob, readings, cal.base_registered)
     theta = np.asarray(cal.theta, dtype=float)
     if has_loads(wrench):
@@ -131,15 +127,10 @@ def prediction_joint_covariance(rob, cal, readings: np.ndarray) -> np.ndarray:
     (unloaded), from the calibration's parameter covariance: block ``[i, :, j, :]`` is the cross-covariance
     of rows i and j (:func:`iwr_calib.calibrate.uncertainty.joint_position_covariance`; its diagonal blocks
     are :func:`prediction_covariances`' ``tool_position``)."""
-    from iwr_calib.calibrate.uncertainty import joint_position_covariance, read_covariance
-    from iwr_calib.errors import ConfigError
+    from iwr_calib.calibrate.uncertainty import stored_covariance, joint_position_covariance, read_covariance
     from iwr_calib.serial.objective import SerialPoseModel
 
-    record = cal.data.get("covariance")
-    if not record:
-        raise ConfigError(f"{cal.path}: a predicted uncertainty needs the calibration's parameter covariance, which "
-                          "this file does not hold (made by an older release, or the fit's covariance was singular); "
-                          "calibrate again")
+    record = stored_covariance(cal, "a predicted uncertainty")
     model = SerialPoseModel(rob, readings, cal.base_registered)
     theta = np.asarray(cal.theta, dtype=float)
     T, G = model.target_jacobian(theta)
