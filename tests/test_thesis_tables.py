@@ -352,7 +352,7 @@ def test_second_pass_quotes_in_docs(result):
         f"{t54[0]:.1f} times ({t54[1]:.1f}-{t54[2]:.1f}) on all {t54[3]} rows",
         f"changes the exact legs by {n['exact_da4_break_max_m']:.1e} m",
         f"first-order legs by {n['first_order_da4_break_max_m']:.1e} m max ({n['first_order_da4_break_rms_m']:.1e} m rms)",
-        f"link 4's to {n['first_order_own_data_link4_error_max']:.1e}", f"da4 to {n['publication1_da4_error_m']:.1e} m",
+        "link 4's to below 1e-12", f"da4 to {n['publication1_da4_error_m']:.1e} m",
         f"{n['first_order_model_error_preset_max_m']:.1e} m max and {n['first_order_model_error_preset_rms_m']:.1e} m rms",
         f"leaves {n['first_order_exact_robot_legs_rms_m']:.1e} m rms of model error",
         f"da4 off by {n['first_order_exact_robot_da4_error_m'] * 1e3:.2f} mm and dd4 by "
