@@ -46,8 +46,8 @@ from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
 __all__ = ["write_report", "REPORT_NAME", "VIEW_NAME", "SECTIONS", "MAX_VIEW_POSES", "prepare_outputs",
            "identification_data", "view_section", "heading"]
 
-SECTIONS = ("summary", "validation", "pose-errors", "compensation", "parameters", "stiffness", "identifiability",
-            "outliers", "convergence",
+SECTIONS = ("summary", "validation", "pose-errors", "compensation", "parameters", "stiffness", "uncertainty",
+            "identifiability", "outliers", "convergence",
             "posterior", "view", "provenance")
 MAX_VIEW_POSES = 60  # poses of the 3-D view (evenly spread when the data have more)
 
@@ -306,6 +306,9 @@ def _write_report(calibration_path, *, data, out_dir, force: bool, units: str, t
     from iwr_calib.present.report_stiffness import stiffness_section
 
     section("stiffness", "Stiffness (the robot under load)", stiffness_section(d, cal_robot))
+    from iwr_calib.present.report_uncertainty import uncertainty_section
+
+    section("uncertainty", "Predicted uncertainty over the workspace", uncertainty_section(loaded, cal_robot))
     section("identifiability", "Identifiability", S.identifiability(d))
     section("outliers", "Outliers", S.outliers(d))
     section("convergence", "Convergence (differential evolution)", S.convergence(d))
