@@ -115,7 +115,7 @@ def test_report_sections_numbers_and_no_urls(small, robot, tmp_path):
                   "O1", "O5", "condition number", "true error", "identifiable", "sha256", "created",
                   "No pose was rejected", "40 generations"):
         assert words in text, words
-    assert text.count("data:image/png;base64,") == 8       # per-pose x3, histograms, compensation, params, sv, convergence
+    assert text.count("data:image/png;base64,") == 9       # per-pose x3, histograms, compensation, params, 95 % radius map, sv, convergence
     assert '<iframe src="view.html"' in text and (out / "view.html").is_file()
     assert not URL.search(text), URL.search(text)
     assert "<script" not in text.lower() and "<link" not in text.lower()
