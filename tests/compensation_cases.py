@@ -18,18 +18,9 @@ import numpy as np
 
 from iwr_calib.cli.app import main
 from iwr_calib.model import se3
+from cli_run import run  # noqa: F401  (re-exported for the tests that import it from here)
 
 POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
-
-
-def run(capsys, *argv):
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def quiet(*argv) -> str:

@@ -21,28 +21,12 @@ from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 
 from iwr_calib.calibrate.objectives import Noise
-from iwr_calib.cli.app import main
 from iwr_calib.serial.csvdata import write_serial_csv
 from iwr_calib.serial.load import load_serial
 from iwr_calib.serial.simulate import simulate_serial
+from cli_run import ok, run
 
 pytest.importorskip("example_robot_data")
-
-
-def run(capsys, *argv):
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def ok(capsys, *argv) -> str:
-    rc, out, err = run(capsys, *argv)
-    assert rc == 0, err
-    return out
 
 
 def read_csv(path) -> list[dict]:

@@ -27,7 +27,7 @@ from iwr_calib.serial.simulate import simulate_serial
 
 pytest.importorskip("example_robot_data")
 
-from test_serial_cli import ok  # noqa: E402  (the CLI helper of the serial tests)
+from cli_run import ok  # noqa: E402  (the CLI helper of the tests)
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "figaroh"
 

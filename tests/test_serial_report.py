@@ -27,7 +27,8 @@ from iwr_calib.cli.app import main
 
 pytest.importorskip("example_robot_data")
 
-from test_serial_cli import Chain, ok, run  # noqa: E402  (the independent forward kinematics and CLI helpers)
+from cli_run import ok, run  # noqa: E402  (the CLI helpers)
+from test_serial_cli import Chain  # noqa: E402  (the independent forward kinematics)
 from test_serial_cli import read_csv as rows_of  # noqa: E402
 
 SIGMA, SIGMA_ROT = 20e-6, 40e-6

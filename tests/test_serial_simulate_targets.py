@@ -25,7 +25,8 @@ from iwr_calib.cli.app import main
 
 pytest.importorskip("example_robot_data")
 
-from test_serial_cli import Chain, _exp, ok  # noqa: E402  (the independent forward kinematics, CLI helpers)
+from cli_run import ok  # noqa: E402  (the CLI helper)
+from test_serial_cli import Chain, _exp  # noqa: E402  (the independent forward kinematics)
 from test_serial_cli import read_csv as rows_of  # noqa: E402
 
 SIGMA = 20e-6

@@ -34,6 +34,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from iwr_calib.cli.app import main
+from cli_run import ok, run
 
 READ = ["q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6"]
 SIGMA, SIGMA_ROT = 20e-6, 40e-6
@@ -49,22 +50,6 @@ YAML = """targets:
     kind: point
     xyz: [0.0, -0.05, 0.05]
 """
-
-
-def run(capsys, *argv):
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def ok(capsys, *argv) -> str:
-    rc, out, err = run(capsys, *argv)
-    assert rc == 0, err
-    return out
 
 
 def rows_of(path) -> list[dict]:
