@@ -46,7 +46,7 @@ def _limit_loaded_blas() -> None:
 
 _limit_loaded_blas()
 
-__version__ = "0.2.0"
+from iwr_calib.version import __version__  # noqa: E402,F401
 
 from iwr_calib import _compat  # noqa: E402
 

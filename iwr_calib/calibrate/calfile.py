@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib import __version__
+from iwr_calib.version import __version__
 from iwr_calib.model import se3
 from iwr_calib.model.config import ROBOT_FAMILY, validate_config
 from iwr_calib.errors import ConfigError

@@ -57,7 +57,7 @@ COMMANDS = [show, simulate, calibrate, predict, compensate, validate, identifiab
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of all commands."""
-    from iwr_calib import __version__
+    from iwr_calib.version import __version__
 
     p = Parser(prog="iwr-calib", description="Kinematic model and calibration of the IWR hybrid robot",
                epilog="exit status: 0 ok, 2 bad input (one line on stderr), 3 predict with unclosable rows or "

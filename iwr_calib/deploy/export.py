@@ -10,6 +10,9 @@ them are in the measurement frame M (the URDF root link ``world`` is M).
 Measured targets plug in as fixed frames on the tool: ``targets`` is a sequence of
 ``(name, placement)`` with ``placement`` the 4x4 pose of the target in the tool frame T; each
 becomes a link ``name`` (and an MJCF body) attached to ``tool`` by the fixed joint ``name_joint``.
+
+:func:`export_calibration` is the export of every robot family (the ``export`` command): it
+resolves the family of a calibration and lets the family write its files.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from iwr_calib.errors import ConfigError
+from iwr_calib.errors import ConfigError, UserError
+from iwr_calib.family.registry import family_of, load_calibration, resolve
 from iwr_calib.model.geometry import Geometry
 from iwr_calib.files import atomic_write_text, check_output_path
 
@@ -215,8 +219,27 @@ def export_calibrated(cal, out_dir: str | Path, *, name: str | None = None, forc
                            inputs=[cal.path], targets=targets)
 
 
-def export_calibration(calibration, out_dir, **kw) -> list[Path]:
-    """:func:`iwr_calib.jobs.export.export_calibration` (the job for every family), kept under its old name."""
-    from iwr_calib.jobs.export import export_calibration as job
+def export_calibration(calibration: str | Path | None, out_dir: str | Path, *, name: str | None = None,
+                       force: bool = False, nominal: bool = False, robot: str | None = None, targets=None,
+                       tip: str | None = None, family=None) -> list[Path]:
+    """Export a CAL.json (or, with ``nominal``, the nominal robot of ``robot``) to ``out_dir``; the paths.
 
-    return job(calibration, out_dir, **kw)
+    The ``export`` command's job for every robot family (:mod:`iwr_calib.jobs.export`): the family is
+    ``family`` when the caller resolved it, else the one the calibration (or ``robot``) names; the
+    family's own ``export`` writes the files.
+    """
+    if nominal and calibration is not None:
+        raise UserError("give either a calibration file or --nominal, not both")
+    if not nominal and calibration is None:
+        raise UserError("give a calibration file (CAL.json) to export, or --nominal for the nominal robot")
+    fam = family_of(family, robot if nominal else None, calibration)
+    if nominal:
+        return fam.export(fam.load_robot(robot, tip=tip), None, out_dir, name=name, force=force, targets=targets)
+    if robot is not None:
+        other = resolve(robot)
+        if other.name != fam.name:
+            raise ConfigError(f"{calibration}: the calibration is of a {fam.name} robot, --robot {robot} names a "
+                              f"{other.name} robot; leave out --robot (a calibration carries its own robot)")
+        raise UserError("--robot applies to --nominal; a calibration carries its own robot")
+    cal = load_calibration(fam, calibration)
+    return fam.export(fam.robot_for(None, tip, cal), cal, out_dir, name=name, force=force, targets=targets)

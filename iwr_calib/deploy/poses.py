@@ -27,7 +27,6 @@ columns mean for a robot is its family's (``desired_pose_columns``); the reader 
 
 from __future__ import annotations
 
-import io
 import os
 import re
 import numpy as np
@@ -35,14 +34,14 @@ import numpy as np
 from iwr_calib.errors import InputError
 from iwr_calib.measure.csv_columns import MAX_LENGTH_M, WRENCH
 from iwr_calib.family.protocol import DesiredColumns, DesiredPoses, DesiredTarget
-from iwr_calib.files import read_input_text
+from iwr_calib.measure import csv_rows
 from iwr_calib.measure import csvio as C
 from iwr_calib.model import se3
 
 _POS, _ROT = ("x", "y", "z"), ("qx", "qy", "qz", "qw")
 _GROUP = re.compile(r"(x|y|z|qx|qy|qz|qw)([1-9][0-9]*)?")
 #: Largest pose file read (bytes).
-MAX_BYTES = 64 * 2**20
+MAX_BYTES = csv_rows.MAX_BYTES
 
 __all__ = ["DesiredColumns", "DesiredPoses", "DesiredTarget", "MAX_BYTES", "read_desired_poses", "read_table",
            "tool_pose_of_target"]
@@ -57,26 +56,9 @@ def tool_pose_of_target(X_M_target: np.ndarray, placement: np.ndarray) -> np.nda
 
 
 def read_table(src: str, expected: str) -> tuple[int, list[str], list[str], dict[str, int], list]:
-    """The header and rows of a poses file (every family): ``(header line number, header cells,
-    column names (stripped), {name: column index}, [(line, cells), ...])``; :class:`InputError` for an empty file, a header
-    without rows or a column named twice (``expected`` names the header in the message)."""
-    text = read_input_text(src, limit=MAX_BYTES)
-    records = iter(C._records(src, io.StringIO(text, newline=""), C._sniff_delimiter(src, text))) \
-        if text.strip() else iter(())
-    first = next(records, None)
-    if first is None:   # empty, or only separators
-        raise InputError(f"{src}: the file is empty; expected a header line ({expected}) and rows")
-    header_line, header = first
-    body = list(records)
-    if not body:
-        raise InputError(f"{src}: the file has a header line but no data rows")
-    names = [c.strip() for c in header]
-    seen: dict[str, int] = {}
-    for j, name in enumerate(names):
-        if name in seen and name:
-            raise InputError(f"{src}: header: column {name!r} appears twice (columns {seen[name] + 1} and {j + 1})")
-        seen[name] = j
-    return header_line, header, names, seen, body
+    """The header and rows of a poses file (:func:`iwr_calib.measure.csv_rows.read_table`, at most
+    :data:`MAX_BYTES`)."""
+    return csv_rows.read_table(src, expected, limit=MAX_BYTES)
 
 
 def _pose_group(src: str, names: list[str], spec: DesiredColumns) -> tuple[int, dict[str, str], DesiredTarget | None]:

@@ -93,3 +93,17 @@ def resolve(robot: str | Path | None = None, calibration: str | Path | None = No
 def known_families() -> list[str]:
     """Names of the registered families."""
     return list(FAMILIES)
+
+
+def family_of(family: RobotFamily | None, robot=None, calibration=None) -> RobotFamily:
+    """``family`` when the caller resolved it (the command line does, once), else :func:`resolve`'s answer."""
+    return family if family is not None else resolve(robot, calibration)
+
+
+def load_calibration(family: RobotFamily, path: str | Path | None):
+    """The family's calibration of ``--calibration``, or None without one (an empty path is a mistake)."""
+    if path is None:
+        return None
+    if not str(path).strip():
+        raise ConfigError("--calibration: empty path")
+    return family.load_calibration(path)

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from iwr_calib.errors import ConfigError
+from iwr_calib.family.registry import family_of, load_calibration  # noqa: F401  (every job's)
 
 if TYPE_CHECKING:
     from iwr_calib.family.protocol import RobotFamily
@@ -18,29 +19,11 @@ if TYPE_CHECKING:
 NOISE_FACTOR = 3.0
 
 
-def family_of(family: RobotFamily | None, robot=None, calibration=None) -> RobotFamily:
-    """``family`` when the caller resolved it (the command line does, once), else the registry's answer."""
-    if family is not None:
-        return family
-    from iwr_calib.family.registry import resolve
-
-    return resolve(robot, calibration)
-
-
 def input_files(family: RobotFamily, robot, *paths) -> list:
     """Input files an output must never replace: the given paths and the robot's own files."""
     out = [p for p in paths if p]
     out += [p for p in family.robot_inputs(robot) if Path(p).is_file()]
     return out
-
-
-def load_calibration(family: RobotFamily, path: str | Path | None):
-    """The family's calibration of ``--calibration``, or None without one (an empty path is a mistake)."""
-    if path is None:
-        return None
-    if not str(path).strip():
-        raise ConfigError("--calibration: empty path")
-    return family.load_calibration(path)
 
 
 def noise_mismatch(fit: dict, noise=None, legs: bool = True) -> str | None:

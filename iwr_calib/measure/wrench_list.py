@@ -18,7 +18,6 @@ delimiter and the number cells are the measurement reader's
 
 from __future__ import annotations
 
-import io
 import os
 
 import numpy as np
@@ -26,7 +25,7 @@ import numpy as np
 from iwr_calib.errors import InputError
 from iwr_calib.measure.csv_cells import _number
 from iwr_calib.measure.csv_columns import WRENCH, _suggest
-from iwr_calib.measure.csv_stream import records, sniff_delimiter
+from iwr_calib.measure.csv_rows import column_index, table_rows
 
 #: Largest loads file read (bytes).
 MAX_BYTES = 4 * 2**20
@@ -39,18 +38,12 @@ __all__ = ["MAX_LOADS", "read_wrench_list"]
 def read_wrench_list(path) -> np.ndarray:
     """The loads of ``path`` (format in the module docstring): ``(L, 6)`` rows ``[fx, fy, fz, mx, my, mz]``
     (N, N m), in the file's order; :class:`~iwr_calib.errors.InputError` (one line) for a bad file."""
-    from iwr_calib.files import read_input_text
-
     src = os.fsdecode(os.fspath(path))
-    text = read_input_text(src, limit=MAX_BYTES, what="a CSV file of loads")
     header_text = "fx,fy,fz,mx,my,mz"
-    recs = iter(records(src, io.StringIO(text, newline=""), sniff_delimiter(src, text, WRENCH))) \
-        if text.strip() else iter(())
-    first = next(recs, None)
-    if first is None:
-        raise InputError(f"{src}: the file is empty; expected a header line ({header_text}) and one load per row")
-    header_line, header = first
-    names = [c.strip() for c in header]
+    table = table_rows(src, header_text, limit=MAX_BYTES, what="a CSV file of loads", known=WRENCH,
+                       empty="and one load per row")
+    header_line, recs = table.header_line, table.rows
+    names = [c.strip() for c in table.header]
     while names and not names[-1]:          # a trailing delimiter
         names.pop()
     unknown = [n for n in names if n not in WRENCH]
@@ -58,11 +51,7 @@ def read_wrench_list(path) -> np.ndarray:
         shown = ", ".join(repr(n) if n else f"column {names.index(n) + 1} (no name)" for n in unknown[:3])
         raise InputError(f"{src}: header: {shown} is not a load column; a loads file has exactly the columns "
                          f"{header_text} (N, N m on the tool frame){_suggest([n for n in unknown if n], WRENCH)}")
-    seen: dict[str, int] = {}
-    for j, name in enumerate(names):
-        if name in seen:
-            raise InputError(f"{src}: header: column {name!r} appears twice (columns {seen[name] + 1} and {j + 1})")
-        seen[name] = j
+    seen = column_index(src, names)
     missing = [c for c in WRENCH if c not in seen]
     if missing:
         raise InputError(f"{src}: header: column(s) {','.join(missing)} missing; a loads file has the columns "

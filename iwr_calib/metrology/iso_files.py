@@ -1,7 +1,7 @@
 """The files of an ISO 9283 test: attained positions per cycle, and the commanded positions.
 
 Formats (a contract), CSV with a header line, parsed like a poses file
-(:func:`iwr_calib.deploy.poses.read_table`: separators, BOM, row numbering, one-line messages):
+(:func:`iwr_calib.measure.csv_rows.read_table`: separators, BOM, row numbering, one-line messages):
 
 * MEASURED.csv: ``cycle, position, x, y, z[, qx, qy, qz, qw]``, one row per attained pose: the cycle
   and the test position (whole numbers), the attained tool position in M (m) and optionally its
@@ -27,6 +27,7 @@ import numpy as np
 
 from iwr_calib.errors import InputError
 from iwr_calib.measure import csvio as C
+from iwr_calib.measure.csv_rows import read_table
 
 __all__ = ["IsoPositions", "read_measured", "read_commanded", "read_prediction", "prediction_path", "is_prediction_file", "MEASURED_COLUMNS",
            "COMMANDED_COLUMNS", "PREDICTION_FORMAT", "PREDICTION_TOL"]
@@ -70,8 +71,6 @@ def _whole(src: str, row: int, name: str, text: str) -> int:
 
 
 def _read(path, required: tuple[str, ...], expected: str, units: str) -> IsoPositions:
-    from iwr_calib.deploy.poses import read_table
-
     if units not in C.UNITS:
         raise ValueError(f"units must be one of {C.UNITS}, got {units!r}")
     src = os.fsdecode(os.fspath(path))

@@ -84,7 +84,7 @@ def _cached_urdf(inputs: list[Path], extra: list[str], make) -> str:
     on ``inputs`` and ``extra`` besides the xacro file, this module and xacro's own code."""
     import importlib.util
 
-    from iwr_calib import __version__
+    from iwr_calib.version import __version__
     from iwr_calib.model.urdf_cache import cached_text
 
     # xacro's own code stands for its version (importlib.metadata.version costs ~30 ms of start-up)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib import __version__
+from iwr_calib.version import __version__
 from iwr_calib.present import report_html as H
 from iwr_calib.present.iso_compare import predicted_section
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib import __version__
+from iwr_calib.version import __version__
 from iwr_calib.present import report_html as H
 
 __all__ = ["plan_report_html", "write_plan_report", "PLAN_SECTIONS"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from iwr_calib import __version__
+from iwr_calib.version import __version__
 from iwr_calib.errors import DataError, OutputError, UserError
 from iwr_calib.files import atomic_write_text, check_output_path, file_sha256
 from iwr_calib.measure.csvio import UNITS

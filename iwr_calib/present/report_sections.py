@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib import __version__
+from iwr_calib.version import __version__
 from iwr_calib.errors import UserError
 from iwr_calib.files import file_sha256
 from iwr_calib.present import report_html as H
