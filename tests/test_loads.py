@@ -268,6 +268,12 @@ def test_compensate_under_load_puts_the_true_loaded_robot_at_the_desired_pose(iw
 
     plain = compensate(loaded.geometry, ROBOT.ranges, T_des[order], r[:, :4], free=np.zeros(4, dtype=bool))
     assert np.median(np.abs(plain.readings[:, 4:] - r[:, 4:])) > 1e-6
+    # COMMANDS.csv carries each row's load: predict on it gives the desired poses back
+    np.testing.assert_array_equal(np.column_stack([rows[k] for k in ("fx", "fy", "fz", "mx", "my", "mz")]), W[order])
+    assert main(["predict", str(tmp_path / "cmd.csv"), "--calibration", str(cal_path), "--out",
+                 str(tmp_path / "back.csv")]) == 0
+    back = np.genfromtxt(tmp_path / "back.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(np.column_stack([back[k] for k in ("x", "y", "z")]), T_des[order, :3, 3], atol=1e-9)
 
 
 def test_identifiability_of_loaded_data_is_the_calibrations(iwr_case):

@@ -16,7 +16,8 @@ other columns and ``poses_row`` (the 1-based row of POSES.csv).
 Under load (POSES.csv's ``fx,fy,fz,mx,my,mz``: the wrench on the tool frame while it is at the
 desired pose) the commands are the set-points whose yielded joints reach the pose
 (:func:`setpoints_under_load`, with the calibration's stiffness, else the nominal one); the check
-above is then of the loaded forward kinematics.
+above is then of the loaded forward kinematics, and COMMANDS.csv ends with the row's load
+``fx..mz`` (N, N m), so that ``iwr-calib predict COMMANDS.csv`` gives the desired poses back.
 """
 
 from __future__ import annotations
@@ -179,6 +180,11 @@ def compensate_file(poses_path: str, out: str, *, calibration: str | None = None
     extra = {k: v[ok] for k, v in poses.extra.items()}
     if ROW_COLUMN not in extra:
         extra[ROW_COLUMN] = poses.rows[ok]
+    if loaded:      # each set-point with the load it is for: predict on COMMANDS.csv gives the desired poses
+        assert poses.wrench is not None
+        from iwr_calib.measure.csv_columns import WRENCH
+
+        extra.update({c: np.asarray(poses.wrench, dtype=float)[ok, j] for j, c in enumerate(WRENCH)})
     names = tuple(fam.reading_names(rob))
     path = write_table(out, list(names), np.asarray(cmd.readings, dtype=float)[ok], extra, force=force,
                        inputs=inputs)
