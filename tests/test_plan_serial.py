@@ -123,7 +123,7 @@ def test_continuous_joints_are_planned_in_one_turn():
 
 def test_serial_plan_scene_draws_the_chain(ur10):
     from iwr_calib.present.plan_view import plan_scene
-    from iwr_calib.present.serial_view import skeleton_points
+    from iwr_calib.serial.view import skeleton_points
 
     res = plan_poses(SERIAL, ur10, 6, candidates=100, heldout=20, seed=0, curve_points=0, n_random=2)
     pts, tips = skeleton_points(ur10, ur10.perturbed_model(ur10.zero()), res.readings()[:1], np.eye(4))

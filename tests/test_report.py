@@ -19,11 +19,13 @@ from iwr_calib.errors import DataError, OutputError
 from iwr_calib.calibrate.identify import calibrate
 from iwr_calib.measure.csvio import Measurements, read_measurements, write_measurements
 from iwr_calib.calibrate.objectives import Dataset
-from iwr_calib.present.report import SECTIONS, write_report
+from iwr_calib.present.report import write_report
+from iwr_calib.iwr.family import FAMILY as IWR
 from iwr_calib.model.robot import load_robot
 from iwr_calib.iwr.simulation import simulate
 from iwr_calib.calibrate.validate import before_after, pose_errors
 
+SECTIONS = IWR.report_sections
 URL = re.compile(r"(?:https?|ftp|wss?):|(?:src|href)\s*=\s*[\"']?//", re.IGNORECASE)
 
 

@@ -106,9 +106,10 @@ def test_tiago_default_beats_bound_on_fixed_splits(tmp_path, capsys):
                 pr = json.loads(cal.read_text())["prior"]
                 assert pr["selected_by"] == "cross-validation" and any(v is not None for v in pr["scales"].values())
             if prior == "default" and s == 0:      # the report says which prior and its cross-validated error
-                from iwr_calib.present.serial_report import prior_words, write_serial_report
+                from iwr_calib.present.report import write_report
+                from iwr_calib.serial.report import prior_words
 
-                text = html.unescape(write_serial_report(cal, out_dir=tmp_path / "rep", view=False).read_text())
+                text = html.unescape(write_report(cal, out_dir=tmp_path / "rep", view=False).read_text())
                 sec = re.search(r'<section id="prior">(.*?)</section>', text, re.S).group(1)
                 assert prior_words(pr) in sec and "cross-validation" in prior_words(pr)
                 assert f"{pr['cv_rms_m'] * 1e3:.4f}" in sec

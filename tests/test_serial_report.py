@@ -162,7 +162,7 @@ def _table_rows(text: str, section: str) -> list[list[str]]:
 
 
 def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
-    from iwr_calib.present.serial_report import SERIAL_SECTIONS
+    from iwr_calib.serial.family import FAMILY
 
     d = sim["dir"]
     va = d / "sim" / "validation.csv"
@@ -170,8 +170,7 @@ def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
     text = (tmp_path / "rep" / "report.html").read_text()
     assert out.strip() == f"wrote {tmp_path / 'rep' / 'report.html'}" and (tmp_path / "rep" / "view.html").is_file()
     assert not URL.search(text) and "<script" not in text
-    for sid in SERIAL_SECTIONS:
-        assert f'<section id="{sid}">' in text
+    assert re.findall(r'<section id="([^"]+)">', text) == list(FAMILY.report_sections)
     assert "leg error" not in text.lower() and "Leg errors" not in text
     cal = json.loads((d / "cal.json").read_text())
     # parameters: every one of CAL.json's, value and std in mm (m) or mdeg (rad), identifiable or held
@@ -207,8 +206,8 @@ def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
 
 
 def test_report_prior_cross_validation_identification_data_and_view(sim, tmp_path):
-    from iwr_calib.present.serial_report import write_serial_report
-    from iwr_calib.present.serial_view import serial_pose_scene, skeleton_points
+    from iwr_calib.present.report import write_report
+    from iwr_calib.serial.view import serial_pose_scene, skeleton_points
     from iwr_calib.serial.calfile import load_serial_calibration
     from iwr_calib.serial.csvdata import read_serial_csv
 
@@ -221,7 +220,7 @@ def test_report_prior_cross_validation_identification_data_and_view(sim, tmp_pat
     path = d / "cal_cv.json"
     path.write_text(json.dumps(cal))
     # no --data: the identification data named in the provenance (same SHA-256) are found
-    text = write_serial_report(path, out_dir=tmp_path / "r", view=False).read_text()
+    text = write_report(path, out_dir=tmp_path / "r", view=False).read_text()
     assert "Fit on the 40 identification poses of identification.csv (not a validation)" in html.unescape(text)
     cv = _table_rows(text, "prior")
     assert ["none (least squares)", "0.0393", ""] in cv and ["1.0", "0.0375", "chosen"] in cv and \

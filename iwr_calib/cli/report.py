@@ -18,9 +18,9 @@ def run(args) -> int:
     from iwr_calib.cli.common import out_path, require
 
     require("present.report", "the report command")
-    from iwr_calib.present.report import write_report
+    from iwr_calib.jobs.report import report_file
 
-    out = write_report(args.calibration, data=args.data, out_dir=out_path(args.out), force=args.force,
-                       units=args.units)
+    out = report_file(args.calibration, data=args.data, out_dir=out_path(args.out), force=args.force,
+                      units=args.units)
     print(f"wrote {out}")
     return 0

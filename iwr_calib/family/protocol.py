@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     from iwr_calib.plan.loads import PlanCompliance
     from iwr_calib.plan.problem import Candidates, PlanModel
     from iwr_calib.plan.region import RegionRules
+    from iwr_calib.present.report_model import DrawnRobots, ReportErrors, ReportPage
 
 from iwr_calib.family.records import (  # noqa: F401  (the interface's records, re-exported)
     Prediction,
@@ -318,6 +319,32 @@ class RobotFamily(Protocol):
         (one relative compliance ``s`` per reading), the ones ``--stiffness`` (``stiffness``) lets be
         identified, and each in words; a choice the family has not is refused (one line).  Its plan
         model then also has ``pose_model(candidates)`` and ``target_kinds`` (:mod:`iwr_calib.plan.loads`)."""
+        ...
+
+    # ---- report (iwr_calib.present.report: one page for every family; records in iwr_calib.present.report_model)
+    #: The ids of the report's sections, in order (the shared ones and the family's own).
+    report_sections: tuple[str, ...]
+
+    def report_data(self, rob: Any, cal: Any, path: str | Path, units: str = "si") -> Any:
+        """The measurement CSV ``path`` (``units`` si | mm-deg) read for the report of ``cal`` (its targets
+        must be the calibration's; one line naming the file otherwise)."""
+        ...
+
+    def report_errors(self, rob: Any, cal: Any, data: Any) -> ReportErrors:
+        """The report's errors of ``cal`` on ``data`` (from :meth:`report_data`): ``validate``'s before/after
+        statistics, the per-pose errors of the tool (or first target), the targets, the view's state."""
+        ...
+
+    def report_section(self, sid: str, page: ReportPage) -> tuple[str, str] | None:
+        """``(title, HTML)`` of report section ``sid`` when the family writes it itself (its summary,
+        compensation, ...), None for the shared one."""
+        ...
+
+    def draw_report_robots(self, scene: Any, rob: Any, cal: Any, view: Any, idx: np.ndarray,
+                           numbers: list[int]) -> DrawnRobots:
+        """Draw the nominal (ghost) and calibrated (solid) robots at the rows ``idx`` (numbered ``numbers``)
+        of the report's data (``view``: :attr:`ReportErrors.view`; None: at rest, no data) into a
+        :class:`~iwr_calib.present.scene.RobotScene` (frames in M)."""
         ...
 
 

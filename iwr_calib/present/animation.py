@@ -198,13 +198,37 @@ def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequenc
         raise DataError(f"{len(numbers)} pose numbers for {n} poses: give one distinct number per pose")
     if not (np.isfinite(dwell) and dwell > 0):
         raise DataError(f"dwell must be a positive number of seconds, got {dwell}")
-    labels = pose_labels(numbers)
     tgts = ([tool_target(measured)] if measured is not None else []) + list(targets)
     for t in tgts:
         if np.shape(t.measured) != (n, 3):
             raise DataError(f"target {t.name!r}: {np.shape(t.measured)} measured points for {n} poses "
                             "(give one (x, y, z) per pose, NaN when unseen)")
     scene = RobotScene(title or f"iwr-calib: {cal.name}")
+    drawn, groups, T_cal, T_nom = draw_pose_robots(scene, cal, R, numbers, nominal=ghost,
+                                                   skip_unclosable=skip_unclosable)
+    for j, t in enumerate(tgts):
+        if t.name == "tool":
+            tgts[j] = replace(t, before=T_nom[:, :3, 3] if t.before is None and ghost is not None else t.before,
+                              after=T_cal[:, :3, 3] if t.after is None else t.after)
+    finish_pose_scene(scene, numbers, drawn, groups, tgts, measured=measured, rot_before=rot_before,
+                      rot_after=rot_after, error_scale=error_scale, animate=animate, dwell=dwell,
+                      nothing="no pose could be drawn (loops not closable)")
+    return scene
+
+
+def draw_pose_robots(scene: RobotScene, calibrated, readings, numbers: Sequence[int], *, nominal=None,
+                     skip_unclosable: bool = True) -> tuple[list[int], list[list[str]], np.ndarray, np.ndarray]:
+    """Draw the robot ``calibrated`` (solid, ``/meshcat/calibrated/pose_07``) and the ghost ``nominal``
+    (``/meshcat/nominal/pose_07``, optional) at each row of ``readings`` (N,10), named by ``numbers``,
+    with the frames of ``calibrated``'s geometry and the legends.  Returns ``(drawn, groups, T_cal,
+    T_nom)``: the indices of the poses drawn (poses whose loops cannot be closed are left out when
+    ``skip_unclosable``, else raise), the scene paths of each drawn pose, and the tool poses in M of
+    the calibrated and nominal robots (N,4,4; NaN where not drawn)."""
+    cal = as_robot(calibrated)
+    ghost = None if nominal is None else as_robot(nominal)
+    R = readings_rows(readings)
+    n = len(R)
+    labels = pose_labels(numbers)
     scene.add_frames(cal.geometry)
     drawn, missing = [], []
     T_cal = np.full((n, 4, 4), np.nan)
@@ -219,20 +243,13 @@ def pose_scene(calibrated, readings_list, *, nominal=None, pose_numbers: Sequenc
         except UserError:
             if not skip_unclosable:
                 raise
-            missing.append(numbers[i])
+            missing.append(int(numbers[i]))
     if ghost is not None:
         scene.add_legend(f"nominal: {ghost.name} as designed (translucent grey ghost)", C.GHOST)
     scene.add_legend(f"calibrated: {cal.name} (solid), {len(drawn)} of {n} pose(s)"
                      + (f"; loops not closable for pose(s) {missing}" if missing else ""), C.ROBOT)
     groups = [[f"calibrated/{labels[i]}"] + ([f"nominal/{labels[i]}"] if ghost is not None else []) for i in drawn]
-    for j, t in enumerate(tgts):
-        if t.name == "tool":
-            tgts[j] = replace(t, before=T_nom[:, :3, 3] if t.before is None and ghost is not None else t.before,
-                              after=T_cal[:, :3, 3] if t.after is None else t.after)
-    finish_pose_scene(scene, numbers, drawn, groups, tgts, measured=measured, rot_before=rot_before,
-                      rot_after=rot_after, error_scale=error_scale, animate=animate, dwell=dwell,
-                      nothing="no pose could be drawn (loops not closable)")
-    return scene
+    return drawn, groups, T_cal, T_nom
 
 
 def finish_pose_scene(scene: RobotScene, numbers: Sequence[int], drawn: Sequence[int], groups: list[list[str]],
@@ -294,4 +311,4 @@ def _subset(t: Target, idx) -> Target:
     return Target(t.name, np.asarray(t.measured, float)[idx], sub(t.before), sub(t.after))
 
 
-__all__ = ["Target", "tool_target", "pose_scene", "pose_texts", "finish_pose_scene", "DWELL_S"]
+__all__ = ["Target", "tool_target", "pose_scene", "draw_pose_robots", "pose_texts", "finish_pose_scene", "DWELL_S"]

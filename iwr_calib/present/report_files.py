@@ -1,7 +1,7 @@
 """The pieces of a calibration report that both robot families share: the file names, the checks
 of the outputs before anything is computed, the identification data found through the
-provenance, the heading and the 3-D view section (:mod:`iwr_calib.present.report` for the IWR,
-:mod:`iwr_calib.present.serial_report` for serial robots).
+provenance, the heading and the 3-D view section (of :mod:`iwr_calib.present.report`, the one
+report of every family).
 """
 
 from __future__ import annotations

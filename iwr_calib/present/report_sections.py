@@ -1,9 +1,11 @@
 """The sections of the calibration report, each an HTML fragment (see :mod:`iwr_calib.present.report`).
 
-``summary`` (robot, model, fit statistics), ``ba_table`` (before/after, thesis Table 9 layout),
-``pose_error_plots`` and ``pose_table`` (per pose, each linked to the pose numbers of the data
-file), ``target_table`` (per measured target), ``parameters``, ``identifiability``,
-``outliers``, ``convergence``, ``posterior`` and ``provenance``.  SI inside, mm and degrees here.
+The shared sections of every family's report: the rows of a summary that every family has
+(``fit_rows``, ``base_rows``, ``chi2_note``; the rest of it is the family's), ``ba_table``
+(before/after, thesis Table 9 layout), ``pose_error_plots`` and ``pose_table`` (per pose, each
+linked to the pose numbers of the data file), ``target_table`` (per measured target),
+``parameters``, ``identifiability``, ``outliers`` (per seen target), ``convergence``,
+``posterior`` and ``provenance``.  SI inside, mm and degrees here.
 """
 
 from __future__ import annotations
@@ -28,28 +30,6 @@ def chain_path(cal_path: Path):
 
 
 # ----------------------------------------------------------------------------- sections
-def summary(d: dict, cal_path: Path) -> str:
-    fit = d.get("fit") or {}
-    ident = d.get("identifiability") or {}
-    cfg = d.get("robot_config") or {}
-    noise = d.get("noise") or {}
-    rows = [("robot", f"{d.get('robot_name')} (config '{cfg.get('name')}', family {d.get('robot')})"),
-            ("calibration file", cal_path.name),
-            ("error model", d.get("model")), ("method", d.get("method")),
-            ("objective", {"inverse": "inverse (leg lengths from measured poses)",
-                           "forward": "forward (tool poses from the ten readings)"}.get(d.get("objective", ""),
-                                                                                      d.get("objective"))),
-            ("poses used", f"{fit.get('n_used')} of {fit.get('n_poses')}"
-             + (f" ({len(d.get('outliers') or [])} outlier(s) excluded)" if d.get("outliers") else "")),
-            ("parameters", f"{ident.get('rank')} identifiable of {ident.get('n_parameters')}"),
-            ("stated noise", f"leg {H.num(noise.get('leg_m'), '.4g', 1e3)} mm, position "
-                             f"{H.num(noise.get('position_m'), '.4g', 1e3)} mm, rotation "
-                             f"{H.num(noise.get('rotation_rad'), '.4g', 1e6)} urad")]
-    rows += fit_rows(fit)
-    rows += base_rows(d, "base S in M", "registered in closed form, then identified")
-    return H.table(("item", "value"), rows, left=(0, 1)) + chi2_note(fit)
-
-
 def fit_rows(fit: dict) -> list[tuple[str, str]]:
     """Fit statistics of CAL.json's ``fit`` (both families): residual counts, chi2, residuals in mm/deg, time."""
     rows = [("residuals", f"{fit.get('n_residuals')} (dof {fit.get('dof')})"),
@@ -271,22 +251,25 @@ def identifiability(d: dict) -> str:
 
 
 def outliers(d: dict) -> str:
+    """Rows excluded from the fit, their scores and residuals (per seen target: mm, and deg for frames)."""
     outs = d.get("outliers") or []
     if not outs:
         return H.p("No pose was rejected as an outlier.")
+    kinds = {t.get("kind") for t in d.get("targets") or []}
+    per = 6 if kinds == {"frame"} else 3 if kinds == {"point"} else 0
     rows = []
     for o in outs:
         r = np.array(o.get("residuals") or [], float)
-        units = str(o.get("units", ""))
-        if "legs" in units or len(r) == 6 and "rx" not in units:
-            res = ", ".join(f"{v * 1e3:.4f}" for v in r) + " mm (l1..l6)"
+        if per and len(r) % per == 0:
+            groups = r.reshape(-1, per)
+            res = "; ".join(", ".join(f"{v * 1e3:.4f}" for v in g[:3]) + " mm"
+                            + ("" if per == 3 else " / " + ", ".join(f"{np.degrees(v):.5f}" for v in g[3:]) + " deg")
+                            for g in groups)
         else:
-            res = ", ".join(f"{v * 1e3:.4f}" for v in r[:3]) + " mm"
-            if len(r) > 3:
-                res += "; " + ", ".join(f"{math.degrees(v):.5f}" for v in r[3:]) + " deg"
+            res = ", ".join(f"{v:.4g}" for v in r) + f" ({o.get('units', 'SI')})"
         rows.append((o.get("row"), H.num(o.get("score"), ".1f"), res))
     return (H.p("Data rows (1-based, the header not counted) excluded from the fit; score = largest residual in "
-               "robust standard deviations; residuals in physical units.")
+                "robust standard deviations; residuals predicted - measured per seen target.")
             + H.table(("data row", "score", "residuals"), rows, left=(2,)))
 
 

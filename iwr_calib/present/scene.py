@@ -77,6 +77,10 @@ class RobotScene:
         self.vis["/Background"].set_property("bottom_color", [0.72, 0.75, 0.80])
 
     # -------------------------------------------------------------------------- building blocks
+    def include_in_view(self, points) -> None:
+        """Let the default camera frame these points too (``(n, 3)`` m in M: objects drawn directly through ``vis``)."""
+        self._bounds.add(np.asarray(points, float))
+
     def add_legend(self, text: str, color: int | Sequence[float] | None = None) -> None:
         """One line of the legend (with a colour swatch when ``color`` is given)."""
         self.legend.append((C.css(color) if color is not None else "", text))

@@ -354,5 +354,29 @@ class SerialFamily:
 
         return prediction_joint_covariance(rob, cal, readings)
 
+    # ---- report (iwr_calib.present.report: the one page of every family; the serial parts in serial/report.py)
+    report_sections = ("summary", "validation", "pose-errors", "compensation", "parameters", "prior",
+                       "identifiability", "outliers", "view", "provenance")
+
+    def report_data(self, rob, cal, path, units: str = "si"):
+        from iwr_calib.serial.report import report_data
+
+        return report_data(rob, cal, path, units)
+
+    def report_errors(self, rob, cal, data):
+        from iwr_calib.serial.report import report_errors
+
+        return report_errors(rob, cal, data)
+
+    def report_section(self, sid: str, page):
+        from iwr_calib.serial.report import report_section
+
+        return report_section(sid, page)
+
+    def draw_report_robots(self, scene, rob, cal, view, idx, numbers):
+        from iwr_calib.serial.view import draw_report_robots
+
+        return draw_report_robots(scene, rob, cal, view, idx, numbers)
+
 
 FAMILY = SerialFamily()

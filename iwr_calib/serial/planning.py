@@ -237,13 +237,13 @@ def draw_robots(scene, robot: SerialRobot, readings: np.ndarray) -> None:
     base and joint origins, cylinders to the tip) at each of ``readings (k, n_joints)``, in M."""
     from iwr_calib.present import palette
     from iwr_calib.present.drawing import safe_name
-    from iwr_calib.present.serial_view import _draw_skeleton, skeleton_points
+    from iwr_calib.serial.view import draw_skeleton, skeleton_points
 
     scene.add_triad("frames/M", np.eye(4), length=0.25)
     scene.add_legend("frame M (measurement; the nominal robot's base): axes x/y/z red/green/blue, 0.25 m; the tip "
                      "frames: smaller triads", palette.AXIS_COLORS[0])
     pts, tips = skeleton_points(robot, robot.perturbed_model(robot.zero()), readings, np.eye(4))
     for i in range(len(readings)):
-        _draw_skeleton(scene, f"robot/{safe_name(f'planned {i + 1}')}", pts[i], tips[i], palette.ROBOT, 1.0)
+        draw_skeleton(scene, f"robot/{safe_name(f'planned {i + 1}')}", pts[i], tips[i], palette.ROBOT, 1.0)
     scene.add_legend(f"robot {robot.name} at planned pose 1 (skeleton: base, joint origins, tip "
                      f"{robot.tool_frame})", palette.ROBOT)

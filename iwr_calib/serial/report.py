@@ -1,19 +1,12 @@
-"""``iwr-calib report`` of a serial calibration (CAL.json with ``robot: "serial"``).
+"""The serial family's parts of the calibration report (:mod:`iwr_calib.present.report`, written once for every family).
 
-:func:`write_serial_report` writes ``OUT/report.html`` with the machinery of the IWR report
-(:mod:`~iwr_calib.present.report`, :mod:`~iwr_calib.present.report_sections`,
-:mod:`~iwr_calib.present.report_html`) and the sections that apply to a serial robot (``id`` of
-each ``<section>``, :data:`SERIAL_SECTIONS`): ``summary`` (robot, tip, joints, targets, model,
-method, prior, fit statistics), ``validation`` (before/after position and orientation errors
-pooled over the targets, on ``data``, else on the identification data when the file named in
-the provenance is still there with the same SHA-256, labelled as a fit), ``pose-errors``
-(per-pose charts of target 1, a table per target and per pose), ``parameters`` (identified
-errors and standard deviations in mm / mdeg, structured identities ``joint.kind.axis``),
-``prior`` (none, or its scale and the cross-validated held-out errors of CAL.json's ``prior``),
-``compensation`` (nominal vs calibrated joint commands for the measured poses of target 1 and the
-predicted error of sending the nominal ones, :mod:`~iwr_calib.deploy.compensation_report`),
-``identifiability``, ``outliers``, ``view`` (the 3-D view of :mod:`~iwr_calib.present.serial_view`)
-and ``provenance``.  The IWR's leg, DE and MCMC sections have no serial meaning and are left out.
+What only a serial robot's page has: its summary (URDF, tip, joints, targets, prior), errors pooled
+over the measured targets with the first target charted per pose, its prior (none, or its scale
+and the cross-validated held-out errors of CAL.json's ``prior``, :data:`REPORT_SECTIONS` ``prior``),
+the compensation of the joint commands for the measured poses of target 1 and its skeleton in the
+3-D view (:mod:`iwr_calib.serial.view`).  The IWR's leg, DE and MCMC sections have no serial
+meaning and are left out.  :class:`~iwr_calib.serial.family.SerialFamily` delegates its report
+methods here; :func:`write_serial_report` is the release-0.x entry point (the shared writer).
 
 "Before" is the nominal robot with its base registered to the data in closed form, "after" the
 calibrated one, exactly as ``iwr-calib validate`` (:func:`iwr_calib.serial.validation.target_before_after`).
@@ -27,23 +20,27 @@ from pathlib import Path
 import numpy as np
 
 from iwr_calib.errors import ConfigError
-from iwr_calib.files import atomic_write_text, file_sha256
 from iwr_calib.present import report_html as H
 from iwr_calib.present import report_sections as S
+from iwr_calib.present.animation import Target
+from iwr_calib.present.report_model import ReportErrors, ReportPage
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
+from iwr_calib.serial.family import SerialFamily
 
-__all__ = ["write_serial_report", "SERIAL_SECTIONS"]
+__all__ = ["REPORT_SECTIONS", "SERIAL_SECTIONS", "report_data", "report_errors", "report_section", "summary",
+           "prior_words", "prior_section", "compensation", "write_serial_report"]
 
-SERIAL_SECTIONS = ("summary", "validation", "pose-errors", "compensation", "parameters", "prior", "identifiability", "outliers",
-                   "view", "provenance")
+#: The sections of a serial robot's report, in order.
+REPORT_SECTIONS = SerialFamily.report_sections
+SERIAL_SECTIONS = REPORT_SECTIONS   # the release-0.x name
 
 
 # ----------------------------------------------------------------------------- inputs
-def _read(cal, path, units: str):
-    """The serial CSV ``path`` for the calibration's robot; its targets must be the calibration's."""
+def report_data(rob, cal, path, units: str):
+    """The serial CSV ``path`` for the report of ``cal`` (its robot ``rob``); its targets must be the calibration's."""
     from iwr_calib.serial.csvdata import read_serial_csv
 
-    data = read_serial_csv(path, cal.robot, units)
+    data = read_serial_csv(path, rob, units)
     if data.target_numbers != cal.target_numbers:
         raise ConfigError(f"{path}: targets {_targets(data.target_numbers, data.kinds)}, the calibration has "
                           f"{_targets(cal.target_numbers, cal.target_kinds)}")
@@ -73,6 +70,45 @@ def _tool_errors(err: dict, data) -> dict:
         rv[ok] = rotation_vectors(T[ok], ref[ok])
         out["rotation_vectors"] = rv
     return out
+
+
+# ----------------------------------------------------------------------------- errors
+def report_errors(rob, cal, data) -> ReportErrors:
+    """The report's errors of calibration ``cal`` on the serial data ``data`` (before: the nominal robot
+    ``rob`` with its base registered in closed form; after: the calibrated one), pooled over the targets
+    for the before/after table, of the first target per pose."""
+    from iwr_calib.serial.validation import target_before_after
+
+    names = [t["name"] for t in cal.data["targets"]]
+    ba, errors = target_before_after(rob, data.q, data.p, data.R, calibration=cal, names=names)
+    return report_errors_of(cal, data, ba, errors)
+
+
+def report_errors_of(cal, data, ba: dict | None, errors: dict) -> ReportErrors:
+    """:class:`ReportErrors` of the ``(ba, errors)`` of :func:`iwr_calib.serial.validation.target_before_after`."""
+    from iwr_calib.serial.view import SerialView
+
+    rob = cal.robot
+    names = [t["name"] for t in cal.data["targets"]]
+    rot = ""
+    if "frame" in data.kinds:
+        rot = (" Orientation error = angle between predicted and measured frames of frame targets"
+               + (" (after: not fitted, the calibration measured points only)." if cal.position_only else "."))
+    before, after = _tool_errors(errors["before"], data), _tool_errors(errors["after"], data)
+    if cal.position_only:
+        after["rotation"] = np.full(data.n, np.nan)
+        after.pop("rotation_vectors", None)
+    targets = [Target(nm, data.p[:, k], errors["before"]["predicted"][:, k, :3, 3],
+                      errors["after"]["predicted"][:, k, :3, 3]) for k, nm in enumerate(names)]
+    return ReportErrors(
+        ba=ba or {}, before=before, after=after, numbers=[int(r) for r in data.rows],
+        oriented=data.kinds[0] == "frame", legs=False, targets=targets,
+        explanation=("Before: the nominal robot with its base registered to these data in closed form; after: the "
+                     "calibrated robot. Position error = |predicted - measured| of every seen target (pooled)." + rot),
+        subject=names[0], view_targets=targets, rot_before=errors["before"]["rotation"][:, 0],
+        rot_after=None if cal.position_only else errors["after"]["rotation"][:, 0],
+        measured_words="the measured targets",
+        view=SerialView(rob.perturbed_model(rob.zero(), errors["base"]), errors["base"], data.q))
 
 
 # ----------------------------------------------------------------------------- sections
@@ -152,36 +188,13 @@ def prior_section(d: dict) -> str:
     return "\n".join(parts)
 
 
-def outliers(d: dict) -> str:
-    """Rows excluded from the fit, their scores and residuals (per seen target: mm, and deg for frames)."""
-    outs = d.get("outliers") or []
-    if not outs:
-        return H.p("No pose was rejected as an outlier.")
-    kinds = {t.get("kind") for t in d.get("targets") or []}
-    per = 6 if kinds == {"frame"} else 3 if kinds == {"point"} else 0
-    rows = []
-    for o in outs:
-        r = np.array(o.get("residuals") or [], float)
-        if per and len(r) % per == 0:
-            groups = r.reshape(-1, per)
-            res = "; ".join(", ".join(f"{v * 1e3:.4f}" for v in g[:3]) + " mm"
-                            + ("" if per == 3 else " / " + ", ".join(f"{np.degrees(v):.5f}" for v in g[3:]) + " deg")
-                            for g in groups)
-        else:
-            res = ", ".join(f"{v:.4g}" for v in r) + f" ({o.get('units', 'SI')})"
-        rows.append((o.get("row"), H.num(o.get("score"), ".1f"), res))
-    return (H.p("Data rows (1-based, the header not counted) excluded from the fit; score = largest residual in "
-                "robust standard deviations; residuals predicted - measured per seen target.")
-            + H.table(("data row", "score", "residuals"), rows, left=(2,)))
-
-
 def compensation(cal, dataset) -> str:
     """Nominal vs calibrated joint commands for the measured poses of target 1 (desired = measured)."""
     if dataset is None:
         return H.p("No data: no compensation table.")
     from iwr_calib.deploy.compensation_report import compensation_summary
     from iwr_calib.family.protocol import DesiredPoses
-    from iwr_calib.family.registry import family_named
+    from iwr_calib.serial.family import FAMILY as fam
 
     rob = cal.robot
     seen = np.all(np.isfinite(dataset.p[:, 0]), axis=1)
@@ -189,7 +202,6 @@ def compensation(cal, dataset) -> str:
         seen &= np.all(np.isfinite(dataset.R[:, 0]), axis=(1, 2))
     if not seen.any():
         return H.p("Target 1 is not seen in any pose: no compensation table.")
-    fam = family_named("serial")
     nominal = fam.registered_nominal(rob, cal, dataset.q, dataset.p)
     idx = np.flatnonzero(seen)
     T = None
@@ -230,85 +242,30 @@ def compensation(cal, dataset) -> str:
             + H.table(("quantity", "rms", "max"), rows) + H.img(fig, "compensation per pose"))
 
 
+def report_section(sid: str, page: ReportPage) -> tuple[str, str] | None:
+    """``(title, HTML)`` of a serial robot's own sections; None for the shared ones."""
+    if sid == "summary":
+        return "Summary", summary(page.d, page.cal_path)
+    if sid == "compensation":
+        return "Compensation (commands for the measured poses)", compensation(page.cal, page.data)
+    if sid == "prior":
+        return "Prior (MAP) and its cross-validation", prior_section(page.d)
+    return None
+
+
 # ----------------------------------------------------------------------------- entry point
 def write_serial_report(calibration_path, *, data=None, out_dir, force: bool = False, units: str = "si",
                         truth=None, view: bool = True, error_scale: float = DEFAULT_ERROR_SCALE) -> Path:
-    """Write ``out_dir/report.html`` (and ``out_dir/view.html``) for a serial CAL.json; returns the report's path.
+    """Write ``out_dir/report.html`` (and ``out_dir/view.html``) for a serial CAL.json; returns the report's path
+    (:func:`iwr_calib.present.report.write_report` with the serial family).
 
     ``data``: a serial measurement CSV (``units`` si | mm-deg) with the calibration's joints and
     targets to validate on.  ``truth``: a ``truth.json`` of ``iwr-calib simulate`` (or its dict)
     to compare the parameters with.  ``view=False`` skips the 3-D view; ``error_scale``: its error
     vectors are drawn this many times their length.  Raises :class:`~iwr_calib.errors.UserError` subclasses.
     """
-    from iwr_calib.present.animation import Target
-    from iwr_calib.present.report_files import VIEW_NAME, heading, identification_data, prepare_outputs, view_section
-    from iwr_calib.serial.calfile import load_serial_calibration
-    from iwr_calib.serial.validation import target_before_after
+    from iwr_calib.present.report import write_report
+    from iwr_calib.serial.family import FAMILY
 
-    cal_path, truth_d, inputs, report_path, view_path = prepare_outputs(
-        calibration_path, data=data, out_dir=out_dir, force=force, units=units, truth=truth, view=view)
-    cal = load_serial_calibration(cal_path)
-    d = cal.data
-    dataset, what, label, ident_path = None, "", "", None
-    if data is not None:
-        dataset = _read(cal, data, units)
-        what, label = f"validation on {dataset.n} poses of {Path(data).name}", "validation data"
-    else:
-        dataset, ident_path = identification_data(cal_path, d.get("provenance") or {},
-                                                  lambda path, u: _read(cal, path, u))
-        if dataset is not None:
-            what = f"fit on the {dataset.n} identification poses of {ident_path.name} (not a validation)"
-            label = "identification data"
-    parts = heading(d, cal_path, SERIAL_SECTIONS)
-    parts.append(H.section("summary", "Summary", summary(d, cal_path)))
-    names = [t["name"] for t in d["targets"]]
-    errors = None
-    if dataset is not None:
-        ba, errors = target_before_after(cal.robot, dataset.q, dataset.p, dataset.R, calibration=cal, names=names)
-        rot = ""
-        if "frame" in dataset.kinds:
-            rot = (" Orientation error = angle between predicted and measured frames of frame targets"
-                   + (" (after: not fitted, the calibration measured points only)." if cal.position_only else "."))
-        body = H.p(f"{what.capitalize()}. Before: the nominal robot with its base registered to these data in "
-                   "closed form; after: the calibrated robot. Position error = |predicted - measured| of every "
-                   "seen target (pooled)." + rot) + S.ba_table(ba, "serial")
-        parts.append(H.section("validation", f"Before / after calibration ({label})", body))
-        before, after = _tool_errors(errors["before"], dataset), _tool_errors(errors["after"], dataset)
-        if cal.position_only:
-            after["rotation"] = np.full(dataset.n, np.nan)
-            after.pop("rotation_vectors", None)
-        frame = dataset.kinds[0] == "frame"
-        labels = [int(r) for r in dataset.rows]
-        targets = [Target(nm, dataset.p[:, k], errors["before"]["predicted"][:, k, :3, 3],
-                          errors["after"]["predicted"][:, k, :3, 3]) for k, nm in enumerate(names)]
-        href = f"{VIEW_NAME}#pose={{}}" if view else "#pose-{}"
-        parts.append(H.section(
-            "pose-errors", "Errors per pose",
-            H.p(f"Errors of {names[0]}: one bar group per pose, labelled with its number in the data file; before "
-                "above, after below, each on its own scale. "
-                + ("Click a bar group (or a pose number in the table) to open the 3-D view at that pose."
-                   if view else "Each bar group links to its row of the table below."))
-            + S.pose_error_plots(before, after, labels, frame, label, href=href, legs=False)
-            + "<h3>Errors per measured target</h3>" + S.target_table(targets)
-            + f"<h3>Errors of each pose ({H.esc(names[0])})</h3>"
-            + S.pose_table(labels, before, after, frame, href if view else None)))
-    else:
-        parts.append(H.section("validation", "Before / after calibration", H.p(
-            "No data given (iwr-calib report CAL.json --data DATA.csv), and the identification data named in the "
-            "calibration's provenance were not found with the same SHA-256: no before/after table.")))
-        parts.append(H.section("pose-errors", "Errors per pose", H.p("No data: no per-pose errors.")))
-    parts.append(H.section("compensation", "Compensation (commands for the measured poses)", compensation(cal, dataset)))
-    parts.append(H.section("parameters", "Identified parameters", S.parameters(d, truth_d, None)))
-    parts.append(H.section("prior", "Prior (MAP) and its cross-validation", prior_section(d)))
-    parts.append(H.section("identifiability", "Identifiability", S.identifiability(d)))
-    parts.append(H.section("outliers", "Outliers", outliers(d)))
-    scene_html, text = None, ""
-    if view_path is not None:
-        from iwr_calib.present.serial_view import serial_view_html
-
-        scene_html, text = serial_view_html(cal, dataset, errors, error_scale=error_scale)
-    parts.append(H.section("view", "3-D view", view_section(scene_html, text, view_path, force=force, inputs=inputs)))
-    data_sha = file_sha256(data) if data is not None else None
-    parts.append(H.section("provenance", "Provenance", S.provenance(d, cal_path, data, data_sha, ident_path)))
-    return atomic_write_text(report_path, H.document(f"iwr-calib report: {cal_path.name}", parts), force=force,
-                             inputs=inputs)
+    return write_report(calibration_path, data=data, out_dir=out_dir, force=force, units=units, truth=truth,
+                        view=view, error_scale=error_scale, family=FAMILY)
