@@ -136,6 +136,30 @@ def test_serial_plan_scene_draws_the_chain(ur10):
     assert "robot ur10 at planned pose 1 (skeleton" in scene.static_html()
 
 
+def test_skeleton_points_are_the_joint_origins_of_plain_pinocchio(ur10):
+    """The drawn skeleton (the robot's own frame kinematics) against Pinocchio's joint placements
+    ``oMi`` computed here, at a perturbed model and random readings, under a base placement."""
+    import pinocchio as pin
+
+    from iwr_calib.serial.simulate import random_errors
+    from iwr_calib.serial.view import skeleton_points
+
+    rng = np.random.default_rng(4)
+    model = ur10.perturbed_model(random_errors(ur10, rng, 1e-3, 2e-3), DEFAULT_TRACKER_BASE)
+    lo, hi = ur10.limits()
+    q = rng.uniform(np.maximum(lo, -3.0), np.minimum(hi, 3.0), size=(5, ur10.n_joints))
+    root = np.asarray(DEFAULT_TRACKER_BASE, dtype=float)
+    pts, tips = skeleton_points(ur10, model, q, root)
+    data = model.createData()
+    for i, qc in enumerate(ur10.configuration(q)):
+        pin.forwardKinematics(model, data, qc)
+        want = [root[:3, 3]] + [data.oMi[j].translation for j in ur10.joint_ids]
+        tip = pin.updateFramePlacement(model, data, ur10.tool_id).homogeneous
+        np.testing.assert_allclose(pts[i, :-1], np.array(want), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(tips[i], tip, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(pts[i, -1], tip[:3, 3], rtol=0, atol=1e-14)
+
+
 def test_plan_command_refuses_the_iwr_options_for_a_serial_robot(tmp_path, capsys):
     args = ["plan", "--robot", "ur5", "--poses", "10", "--out", str(tmp_path / "plan.csv"), "--candidates", "200"]
     for bad, words in ((["--model", "dh54"], "serial robots have the error models"),

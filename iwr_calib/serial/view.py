@@ -29,21 +29,19 @@ LINK_RADIUS = 0.012   # m
 
 def skeleton_points(robot, model, q, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(points (N, n_joints + 2, 3), tip poses (N, 4, 4))`` in M: the root ``root`` (T_M_W, 4x4),
-    every moving joint's origin and the tip frame, for readings ``q (N, n_joints)`` of ``model``."""
+    every moving joint's origin and the tip frame, for readings ``q (N, n_joints)`` of ``model``.
+
+    The robot's own forward kinematics (:meth:`SerialRobot.frame_poses`) of the joints' frames
+    (a joint's frame is its origin) and the tip frame."""
     import pinocchio as pin
 
-    qc = robot.configuration(q)
-    data = model.createData()
-    pts = np.empty((len(qc), robot.n_joints + 2, 3))
-    tips = np.empty((len(qc), 4, 4))
-    for i in range(len(qc)):
-        pin.forwardKinematics(model, data, qc[i])
-        pts[i, 0] = np.asarray(root, float)[:3, 3]
-        for k, j in enumerate(robot.joint_ids):
-            pts[i, k + 1] = data.oMi[j].translation
-        tips[i] = pin.updateFramePlacement(model, data, robot.tool_id).homogeneous
-        pts[i, -1] = tips[i][:3, 3]
-    return pts, tips
+    ids = [model.getFrameId(model.names[j], pin.FrameType.JOINT) for j in robot.joint_ids] + [robot.tool_id]
+    T = robot.frame_poses(robot.configuration(q), model, ids)
+    N = len(T)
+    pts = np.empty((N, robot.n_joints + 2, 3))
+    pts[:, 0] = np.asarray(root, float)[:3, 3]
+    pts[:, 1:] = T[:, :, :3, 3]
+    return pts, T[:, -1].copy()
 
 
 def draw_skeleton(scene: RobotScene, path: str, points: np.ndarray, tip: np.ndarray, color: int,
