@@ -20,14 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from iwr_calib.errors import DataError
-from iwr_calib.iwr.family import IWRFamily
 from iwr_calib.present import report_html as H
 from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
 from iwr_calib.present.report_model import DrawnRobots, ReportErrors, ReportPage
 
-#: The sections of the IWR's report, in order.
-REPORT_SECTIONS = IWRFamily.report_sections
 CARRIAGE = ("q1", "q2", "q3", "q4")
 
 
@@ -189,18 +186,17 @@ def outliers(d: dict) -> str:
             + H.table(("data row", "score", "residuals"), rows, left=(2,)))
 
 
-def compensation(rob, cal, dataset) -> str:
+def compensation(fam, rob, cal, dataset) -> str:
     """Nominal vs calibrated leg commands for the measured poses, and the error of nominal commands."""
     if dataset is None or not dataset.has_pose or cal.geometry.n_targets:
         return H.p("Needs measured full tool poses (x,y,z,qx,qy,qz,qw) of the tool itself: not available here.")
     from iwr_calib.deploy.compensation_report import compensation_summary
     from iwr_calib.family.protocol import DesiredPoses
-    from iwr_calib.iwr.family import FAMILY
 
     readings = np.concatenate([dataset.q, dataset.legs], axis=1)
     desired = DesiredPoses(T=dataset.T_M_T, p=dataset.T_M_T[:, :3, 3], start=dataset.q, start_names=CARRIAGE,
                            kept=CARRIAGE)
-    table, fig = compensation_summary(FAMILY, rob, cal, FAMILY.registered_nominal(rob, cal, readings, desired.p),
+    table, fig = compensation_summary(fam, rob, cal, fam.registered_nominal(rob, cal, readings, desired.p),
                                       desired)
 
     def mm(x):
@@ -227,7 +223,7 @@ def report_section(sid: str, page: ReportPage) -> tuple[str, str] | None:
     if sid == "summary":
         return "Summary", summary(d, page.cal_path)
     if sid == "compensation":
-        return "Compensation (commands for the measured poses)", compensation(page.rob, page.cal, page.data)
+        return "Compensation (commands for the measured poses)", compensation(page.family, page.rob, page.cal, page.data)
     if sid == "parameters":       # the carriage joints' kinds tell a twist's units
         return "Identified parameters", S.parameters(d, page.truth, kinds)
     if sid == "stiffness":

@@ -2,7 +2,7 @@
 
 What only a serial robot's page has: its summary (URDF, tip, joints, targets, prior), errors pooled
 over the measured targets with the first target charted per pose, its prior (none, or its scale
-and the cross-validated held-out errors of CAL.json's ``prior``, :data:`REPORT_SECTIONS` ``prior``),
+and the cross-validated held-out errors of CAL.json's ``prior``, section ``prior``),
 the compensation of the joint commands for the measured poses of target 1 and its skeleton in the
 3-D view (:mod:`iwr_calib.serial.view`).  The IWR's leg, DE and MCMC sections have no serial
 meaning and are left out.  :class:`~iwr_calib.serial.family.SerialFamily` delegates its report
@@ -25,14 +25,11 @@ from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
 from iwr_calib.present.report_model import ReportErrors, ReportPage
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
-from iwr_calib.serial.family import SerialFamily
 
-__all__ = ["REPORT_SECTIONS", "SERIAL_SECTIONS", "report_data", "report_errors", "report_section", "summary",
+__all__ = ["report_data", "report_errors", "report_section", "summary",
            "prior_words", "prior_section", "compensation", "write_serial_report"]
 
 #: The sections of a serial robot's report, in order.
-REPORT_SECTIONS = SerialFamily.report_sections
-SERIAL_SECTIONS = REPORT_SECTIONS   # the release-0.x name
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -188,13 +185,12 @@ def prior_section(d: dict) -> str:
     return "\n".join(parts)
 
 
-def compensation(cal, dataset) -> str:
+def compensation(fam, cal, dataset) -> str:
     """Nominal vs calibrated joint commands for the measured poses of target 1 (desired = measured)."""
     if dataset is None:
         return H.p("No data: no compensation table.")
     from iwr_calib.deploy.compensation_report import compensation_summary
     from iwr_calib.family.protocol import DesiredPoses
-    from iwr_calib.serial.family import FAMILY as fam
 
     rob = cal.robot
     seen = np.all(np.isfinite(dataset.p[:, 0]), axis=1)
@@ -247,7 +243,7 @@ def report_section(sid: str, page: ReportPage) -> tuple[str, str] | None:
     if sid == "summary":
         return "Summary", summary(page.d, page.cal_path)
     if sid == "compensation":
-        return "Compensation (commands for the measured poses)", compensation(page.cal, page.data)
+        return "Compensation (commands for the measured poses)", compensation(page.family, page.cal, page.data)
     if sid == "prior":
         return "Prior (MAP) and its cross-validation", prior_section(page.d)
     return None
@@ -264,8 +260,16 @@ def write_serial_report(calibration_path, *, data=None, out_dir, force: bool = F
     to compare the parameters with.  ``view=False`` skips the 3-D view; ``error_scale``: its error
     vectors are drawn this many times their length.  Raises :class:`~iwr_calib.errors.UserError` subclasses.
     """
+    from iwr_calib.family.registry import family_named
     from iwr_calib.present.report import write_report
-    from iwr_calib.serial.family import FAMILY
 
     return write_report(calibration_path, data=data, out_dir=out_dir, force=force, units=units, truth=truth,
-                        view=view, error_scale=error_scale, family=FAMILY)
+                        view=view, error_scale=error_scale, family=family_named("serial"))
+
+
+def __getattr__(name: str):
+    if name in ("SERIAL_SECTIONS", "REPORT_SECTIONS"):    # release-0.x names: the serial family's sections
+        from iwr_calib.family.registry import family_named
+
+        return family_named("serial").report_sections
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -114,12 +114,12 @@ def serial_pose_scene(cal, data, errors: dict | None, *, error_scale: float = DE
     at its zero readings); ``errors``: the ``{"before", "after", "base"}`` of
     :func:`iwr_calib.serial.validation.target_before_after` on them.
     """
+    from iwr_calib.family.registry import family_named
     from iwr_calib.present.report_view import pose_view
-    from iwr_calib.serial.family import FAMILY
     from iwr_calib.serial.report import report_errors_of
 
     rep = None if data is None or errors is None else report_errors_of(cal, data, None, errors)
-    return pose_view(FAMILY, cal.robot, cal, rep, title=f"iwr-calib: {cal.robot.name} calibrated "
+    return pose_view(family_named("serial"), cal.robot, cal, rep, title=f"iwr-calib: {cal.robot.name} calibrated "
                                                           f"({cal.data.get('model')})",
                      error_scale=error_scale, max_poses=max_poses)
 
