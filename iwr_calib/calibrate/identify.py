@@ -19,16 +19,20 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate.calibration_result import (  # noqa: F401 (re-exported)
+    Calibration, target_fit_statistics, tangent_covariance,
+)
 from iwr_calib.calibrate.de import DEOptions, PopulationCost, _de, thesis_bounds  # noqa: F401 (re-exported)
-from iwr_calib.model import kinematics as K
+from iwr_calib.calibrate.fit_start import (  # noqa: F401 (re-exported)
+    closable_subset, idle_joint_notes, registered_error_model, target_prior_and_fixed,
+)
+from iwr_calib.calibrate.identify_forward import analyse_forward, calibrate_forward
 from iwr_calib.errors import DataError, UserError
-from iwr_calib.model.geometry import Geometry
-from iwr_calib.calibrate.identifiability import Identifiability, analyse
+from iwr_calib.calibrate.identifiability import analyse
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise, Objective
 
 from iwr_calib.calibrate.engine import fit_problem
@@ -43,39 +47,6 @@ METHODS = ("lm", "de", "de+lm", "mcmc")
 
 #: Generations of the DE stage of ``de+lm`` unless stated: DE explores, LM polishes.
 DE_LM_GENERATIONS = 100
-
-
-@dataclass
-class Calibration:
-    """The result of :func:`calibrate` (everything CAL.json holds)."""
-
-    robot_name: str
-    robot_config: dict
-    model: str
-    objective: str
-    method: str
-    noise: Noise
-    parameters: tuple
-    theta: np.ndarray
-    std: np.ndarray
-    identifiability: Identifiability
-    nominal: Geometry
-    geometry: Geometry
-    fit: dict
-    outliers: list = field(default_factory=list)
-    history: list = field(default_factory=list)
-    posterior: dict | None = None
-    provenance: dict = field(default_factory=dict)
-    posterior_samples: object = None   # the mcmc.Posterior after bayes.run_mcmc (not saved in CAL.json)
-    targets: tuple = ()                # the declared targets (iwr_calib.measure.targets.Target), if any
-    stiffness: np.ndarray | None = None  # s (10,): relative compliances of q1..q4, l1..l6 (loaded data only)
-    stations: dict | None = None       # several tracker stations: reference, frames T_M_s, std (identify_forward)
-    covariance: dict | None = None     # the fit's covariance in the full tangent at the calibrated geometry
-
-    @property
-    def base(self) -> np.ndarray:
-        """Pose of the robot base frame S in the measurement frame M (4x4)."""
-        return self.geometry.base
 
 
 def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noise, rtol: float):
@@ -99,70 +70,6 @@ def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noi
     return rank, per_pose, rank // per_pose + 1
 
 
-def closable_subset(geometry: Geometry, data: Dataset, kind: str) -> tuple[Dataset, list[int]]:
-    """For the forward objective, the poses whose loops close with ``geometry`` and the 1-based
-    rows of the others (left out, not fatal); the inverse objective needs no closure."""
-    if kind != "forward":
-        return data, []
-    closed = K.tool_poses(geometry, data.q, data.legs, raise_on_failure=False).converged
-    if closed.all():
-        return data, []
-    if not closed.any():
-        raise DataError(f"the loops of none of the {data.n} poses could be closed with the nominal "
-                        "geometry (readings outside the workspace?)")
-    return data.subset(np.nonzero(closed)[0]), [int(x) for x in data.rows[~closed]]
-
-
-def registered_error_model(robot, data: Dataset, model: str, register: str | bool = "auto",
-                           noise: Noise = LASER_TRACKER):
-    """Error model ``model`` around the nominal geometry, its base registered to the data in
-    closed form when the model has base parameters or is ``poe60`` (``register="auto"``).
-
-    With measured targets the measurement frame and the unknown target placements are estimated
-    together in closed form (:mod:`iwr_calib.calibrate.target_registration`) and the model gains
-    the targets' parameters.  Returns ``(error_model, nominal_geometry, registered)``.
-    """
-    nominal = robot.geometry
-    if data.targets is not None:
-        from iwr_calib.calibrate.target_registration import register_targets
-        from iwr_calib.measure.targets import with_targets
-
-        tg = data.targets.targets
-        nominal = with_targets(nominal, tg)
-        do_register = register != False  # noqa: E712  (auto or True)
-        if do_register:
-            base, P = register_targets(nominal, data, noise)
-            P = np.array([t.placement if t.known else P[k] for k, t in enumerate(tg)])
-            nominal = nominal.copy(base=base, targets=P)
-        return EM.make_error_model(model, nominal, robot.config), nominal, do_register
-    em = EM.make_error_model(model, nominal, robot.config)
-    has_base = any(p.element == "base" for p in em.parameters)
-    do_register = (has_base or model == "poe60") if register == "auto" else bool(register)
-    if do_register:
-        from iwr_calib.calibrate.target_registration import registered_nominal
-
-        nominal = registered_nominal(robot.geometry, data, noise)
-        em = em.with_nominal(nominal)
-    return em, nominal, do_register
-
-
-def target_prior_and_fixed(em: EM.ErrorModel, data: Dataset) -> tuple[np.ndarray | None, list[int]]:
-    """Prior std per parameter from the targets' ``std`` (inf = none) and the indices of known targets."""
-    if data.targets is None:
-        return None, []
-    std = np.full(em.n, np.inf)
-    fixed = []
-    for t in data.targets.targets:
-        for j, p in enumerate(em.parameters):
-            if p.element != t.name:
-                continue
-            if t.known:
-                fixed.append(j)
-            elif t.std is not None:
-                std[j] = t.std[1] if p.unit == "rad" else t.std[0]
-    return (std if np.isfinite(std).any() else None), fixed
-
-
 def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = "auto",
                  noise: Noise = LASER_TRACKER, register: str | bool = "auto", rtol: float = 1e-8):
     """Identifiability of ``model`` on ``data`` at the (registered) nominal geometry.
@@ -178,8 +85,6 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
         if objective == "inverse":
             raise UserError("data under load (columns fx..mz): analysed with the forward objective (--objective "
                             "auto or forward)")
-        from iwr_calib.calibrate.identify_forward import analyse_forward
-
         return analyse_forward(robot, data, model=model, noise=noise, register=register, rtol=rtol)
     kind = objective if objective != "auto" else ("inverse" if data.has_pose and not data.has_targets else "forward")
     data, unclosed = closable_subset(robot.geometry, data, kind)
@@ -216,8 +121,6 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
             "data of several stations" if stations else "the tracker noise model"
         if method != "lm" or objective == "inverse" or loss != "linear":
             raise UserError(f"{what}: calibrated with --method lm, the forward objective and the linear loss")
-        from iwr_calib.calibrate.identify_forward import calibrate_forward
-
         return calibrate_forward(robot, data, model=model, noise=noise, register=register,
                                  reject_outliers=reject_outliers, outlier_threshold=outlier_threshold, rtol=rtol,
                                  stiffness=stiffness, reference_station=reference_station)
@@ -312,63 +215,6 @@ def _prediction_covariance(out, kind: str, theta: np.ndarray, noise, prior_std) 
     from iwr_calib.calibrate.inverse_covariance import inverse_covariance
 
     return inverse_covariance(out.used, theta, out.idx, noise, out.stats["reduced_chi2"], prior_std)
-
-
-def tangent_covariance(em: EM.ErrorModel, theta: np.ndarray, out, extra: tuple = (),
-                       covariance: np.ndarray | None = None) -> dict | None:
-    """The fit's covariance carried to the ``full`` tangent at the calibrated geometry (right twists of
-    its placements, offsets and points: :func:`~iwr_calib.calibrate.errormodels.full_parameters`, then
-    the targets'), followed by ``extra`` parameters (compliances, stations) as they are: a
-    :func:`~iwr_calib.calibrate.uncertainty.covariance_record` that predictions need only the
-    calibrated geometry to use.  ``out``: the engine's :class:`~iwr_calib.calibrate.engine.FitOutcome`
-    (``covariance`` replaces its covariance)."""
-    from iwr_calib.calibrate.uncertainty import covariance_record
-
-    C = out.covariance if covariance is None else covariance
-    if C is None:
-        return None
-    n = em.n
-    T = em.tangent_jacobian(np.asarray(theta, dtype=float)[:n])                       # (n_tan, n)
-    names = [p.name for p in EM.FULL] + [p.name for p in EM.target_parameters(em.geometry(theta[:n]))]
-    names += [p.name for p in extra]
-    M = np.zeros((len(names), len(out.idx)))
-    for j, i in enumerate(out.idx):
-        if i < n:
-            M[:T.shape[0], j] = T[:, i]
-        else:
-            M[T.shape[0] + (i - n), j] = 1.0
-    return covariance_record(names, M @ C @ M.T, out.stats["reduced_chi2"], "full tangent at the calibrated geometry")
-
-
-def target_fit_statistics(obj: Objective, phys: np.ndarray) -> dict:
-    """Residual statistics per measured target (m, rad) over the rows where it was seen."""
-    td = obj.data.targets
-    assert td is not None  # called only for measured targets
-    out, allp, j = {}, [], 0
-    for k, tg in enumerate(td.targets):
-        seen = td.seen[:, k]
-        e = np.linalg.norm(phys[seen, j:j + 3], axis=1)
-        allp.append(e)
-        d = {"n_seen": int(seen.sum()), "pos_rms_m": float(np.sqrt(np.mean(e**2))) if e.size else None,
-             "pos_max_m": float(np.max(e)) if e.size else None}
-        if tg.kind == "frame" and e.size:
-            d["rot_rms_rad"] = float(np.sqrt(np.mean(np.sum(phys[seen, j + 3:j + 6] ** 2, 1))))
-        out[tg.name] = d
-        j += tg.dim
-    e = np.concatenate(allp)
-    return {"targets": out, "pos_rms_m": float(np.sqrt(np.mean(e**2))) if e.size else None}
-
-
-def idle_joint_notes(em: EM.ErrorModel, data: Dataset) -> dict:
-    """Why some parameters cannot act on these data: joints that never move, POE normalisation."""
-    notes = {}
-    idle = {f"q{k + 1}" for k in range(4) if np.ptp(data.q[:, k]) == 0}
-    for p in em.parameters:
-        if p.element in idle:
-            notes[p.name] = f"joint {p.element} never moves in these data"
-        elif p.kind == "twist":
-            notes[p.name] = "only the unit axis of a twist matters: the model normalises this component away"
-    return notes
 
 
 def error_model_of(cal: Calibration) -> EM.ErrorModel:

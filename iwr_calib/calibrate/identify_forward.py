@@ -21,7 +21,10 @@ from typing import Any
 import numpy as np
 
 from iwr_calib.calibrate import errormodels as EM
+from iwr_calib.calibrate.calibration_result import Calibration, tangent_covariance, target_fit_statistics
 from iwr_calib.calibrate.engine import fit_problem
+from iwr_calib.calibrate.fit_start import (closable_subset, idle_joint_notes, registered_error_model,
+                                          target_prior_and_fixed)
 from iwr_calib.calibrate.identifiability import analyse
 from iwr_calib.calibrate.iwr_poses import IWRCompliance, IWRPoseModel
 from iwr_calib.calibrate.loads import LoadedPoseModel, has_loads
@@ -83,7 +86,6 @@ def stiffness_words(ident, n_geometry: int, held: list[int] | tuple[int, ...] = 
 def station_start(robot, data: Dataset, model: str, register, noise: Noise, reference: str | None):
     """``(error model, nominal, registered, layout)``: the robot registered on the reference station's rows,
     every other station's frame by Kabsch of its measured points onto the registered nominal's predictions."""
-    from iwr_calib.calibrate.identify import registered_error_model
     from iwr_calib.calibrate.station_model import station_layout
     from iwr_calib.calibrate.stations import register_station, station_names
     from iwr_calib.model import kinematics as K
@@ -120,9 +122,6 @@ def forward_analysis(robot, data: Dataset, *, model: str, noise: Noise, register
     ``iwr-calib identifiability`` reports and what the fit then frees): ``(closable data, unclosed rows,
     error model, nominal, registered, station layout, problem, Identifiability, held stiffness indices,
     target prior std)``."""
-    from iwr_calib.calibrate.identify import (closable_subset, idle_joint_notes, registered_error_model,
-                                              target_prior_and_fixed)
-
     data, unclosed = closable_subset(robot.geometry, data, "forward")
     layout = None
     if data.station is not None and len(set(map(str, data.station))) > 1:
@@ -149,11 +148,9 @@ def calibrate_forward(robot, data: Dataset, *, model: str = "full", noise: Noise
                       rtol: float = 1e-8, stiffness: str = "all", prior_std: np.ndarray | None = None,
                       reference_station: str | None = None):
     """Calibrate ``robot`` (an IWR) with the forward objective of the module docstring: a
-    :class:`~iwr_calib.calibrate.identify.Calibration` whose parameters end with the compliances
+    :class:`~iwr_calib.calibrate.calibration_result.Calibration` whose parameters end with the compliances
     ``s`` (loaded data) and the stations' twists (several stations); ``stiffness`` holds ``s``,
     ``stations`` the stations' frames."""
-    from iwr_calib.calibrate.identify import Calibration, tangent_covariance, target_fit_statistics
-
     t_start = time.perf_counter()
     n_given = data.n
     data, unclosed, em, nominal, do_register, layout, problem, ident, held, target_std = forward_analysis(
