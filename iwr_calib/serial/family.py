@@ -1,7 +1,9 @@
-"""Which robot family ``--robot`` (or a calibration file) names: ``hybrid`` (IWR) or ``serial``.
+"""The serial family for the shared jobs: :data:`FAMILY`, a :class:`SerialFamily` (the RobotFamily of
+:mod:`iwr_calib.family.protocol`) that delegates to the modules of :mod:`iwr_calib.serial`.
 
-Light on purpose (no Pinocchio import): the hybrid jobs call :func:`robot_family` first and hand
-serial robots to :mod:`iwr_calib.serial.jobs`.
+The top of the serial package: it imports the others, none of them imports it.  Light on purpose
+(no Pinocchio import at module level): the registry asks :meth:`SerialFamily.claims` before anything
+is loaded.
 """
 
 from __future__ import annotations
@@ -9,40 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from iwr_calib.errors import ConfigError
-
-#: ``--robot`` values that are the hybrid (IWR) family.
-HYBRID_NAMES = ("iwr", "thesis_dh")
-ERD_PREFIX = "example-robot-data:"
-
-
-def robot_family(robot: str | Path | None, calibration: str | Path | None = None) -> str:
-    """``"hybrid"`` (IWR configs, YAML robot configs, None) or ``"serial"`` (URDF, example-robot-data).
-
-    Without ``robot``, a calibration file whose ``robot`` key is ``"serial"`` makes it serial.
-    """
-    if robot is None:
-        return "serial" if calibration and _calibration_family(calibration) == "serial" else "hybrid"
-    text = str(robot)
-    low = text.lower()
-    if low in HYBRID_NAMES or low.endswith((".yaml", ".yml")):
-        return "hybrid"
-    if low.endswith((".urdf", ".xml")) or text.startswith(ERD_PREFIX):
-        return "serial"
-    if "/" not in text and _erd_has(text):
-        return "serial"
-    return "hybrid"          # the hybrid loader names what it does not know
-
-
-def _calibration_family(path) -> str | None:
-    """The ``robot`` key of a calibration file (None when unreadable: the loaders name the problem)."""
-    from iwr_calib.errors import UserError
-    from iwr_calib.jsonfile import read_json_file
-
-    try:
-        d = read_json_file(path)        # a BOM, UTF-16; a RecursionError of deep nesting is a UserError
-    except (OSError, UserError):
-        return None
-    return d.get("robot") if isinstance(d, dict) else None
+from iwr_calib.serial.sources import ERD_PREFIX
 
 
 def _erd_has(name: str) -> bool:
@@ -51,17 +20,6 @@ def _erd_has(name: str) -> bool:
     except ImportError:  # pragma: no cover - optional dependency
         return False
     return name in ROBOTS
-
-
-def refuse_serial_options(model: str | None = None, **options) -> None:
-    """Options only serial robots have (``--tip``, ``--prior``, ``--model offsets``) given for the
-    hybrid family: ConfigError."""
-    given = [f"--{k.replace('_', '-')}" for k, v in options.items() if v is not None]
-    if model == "offsets":
-        given.append("--model offsets")
-    if given:
-        raise ConfigError(f"{', '.join(given)}: only for serial robots (--robot <example-robot-data name> or "
-                          "<file.urdf>)")
 
 
 class SerialFamily:

@@ -4,7 +4,9 @@
 moving joints: revolute, prismatic (any axis) and continuous (unbounded revolute, ``nq = 2``
 in Pinocchio: ``(cos, sin)``).  Joint *readings* are one value per moving joint (rad or m, the
 angle for continuous joints); :meth:`SerialRobot.configuration` turns them into Pinocchio
-configurations.  Build robots with :mod:`iwr_calib.serial.load`.
+configurations.  Build robots with its constructors (:meth:`SerialRobot.from_model`,
+:meth:`~SerialRobot.from_urdf`, :meth:`~SerialRobot.from_example_robot_data`) or
+:func:`iwr_calib.serial.load.load_serial` (``--robot``, ``--tip``).
 
 Error model (the structure of the hybrid ``full`` model, :mod:`iwr_calib.calibrate.errormodels`):
 
@@ -31,6 +33,7 @@ motion, so offsets are exact for revolute, continuous and prismatic joints.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -38,9 +41,12 @@ import pinocchio as pin
 from iwr_calib.calibrate.errormodels import PLACEMENT_AXES
 from iwr_calib.calibrate.objectives import adjoint
 from iwr_calib.calibrate.parameters import Parameter
-from iwr_calib.errors import ConfigError, DataError, UserError
+from iwr_calib.errors import ConfigError, DataError, InputError, UserError
 from iwr_calib.measure.csv_columns import MEASUREMENT_COLUMNS_TEXT, is_measurement_column
 from iwr_calib.model import se3
+from iwr_calib.serial import urdf_check
+from iwr_calib.serial.pin_model import motion_subspace, reduce_to_tip, urdf_model
+from iwr_calib.serial.sources import ERD_PREFIX
 
 BASE = "base"
 TOOL = "tool"
@@ -108,7 +114,7 @@ class SerialRobot:
         self.idx_q = np.array([m.joints[j].idx_q for j in chain])
         self.idx_v = np.array([m.joints[j].idx_v for j in chain])
         self.joint_nq = np.array([m.joints[j].nq for j in chain])
-        self.motion = {j: self._motion_subspace(k, j) for k, j in enumerate(chain)}
+        self.motion = {j: motion_subspace(m, j, self.name) for j in chain}
         self.kinds = ["prismatic" if np.linalg.norm(self.motion[j][3:]) < 0.5 else
                       "continuous" if self.joint_nq[k] == 2 else "revolute" for k, j in enumerate(chain)]
         self.joint_placements = [m.jointPlacements[j].copy() for j in chain]
@@ -131,57 +137,62 @@ class SerialRobot:
         self.s_targets = [slice(6 + 7 * n + 6 * k, 12 + 7 * n + 6 * k) for k in range(len(P))]
         self.s_tool = self.s_targets[0]
 
-    def _motion_subspace(self, k: int, j: int) -> np.ndarray:
-        """Unit twist ``S`` of 1-DOF joint ``j`` (its transform is ``exp(q S)``); else ConfigError."""
-        m = self.model
-        jm = m.joints[j]
-        nm = m.names[j]
-        if jm.nv != 1 or jm.nq not in (1, 2):
-            raise ConfigError(f"joint {nm!r} of {self.name!r} is a {jm.shortname()} (nq={jm.nq}, nv={jm.nv}); only "
-                              "1-DOF revolute, continuous and prismatic joints are supported")
-        data = m.createData()
-        S = None
-        for a in (0.7, -0.3):
-            q = pin.neutral(m)
-            q[jm.idx_q:jm.idx_q + jm.nq] = [a] if jm.nq == 1 else [np.cos(a), np.sin(a)]
-            pin.forwardKinematics(m, data, q)
-            X = (data.oMi[m.parents[j]] * m.jointPlacements[j]).inverse() * data.oMi[j]
-            xi = pin.log6(X).vector / a
-            if S is None:
-                S = xi
-            elif not np.allclose(xi, S, atol=1e-9):
-                S = None
-                break
-        ok = S is not None and (
-            (np.linalg.norm(S[3:]) < 1e-9 and abs(np.linalg.norm(S[:3]) - 1) < 1e-9 and jm.nq == 1)
-            or (np.linalg.norm(S[:3]) < 1e-9 and abs(np.linalg.norm(S[3:]) - 1) < 1e-9))
-        if not ok:
-            raise ConfigError(f"joint {nm!r} of {self.name!r} ({jm.shortname()}) is neither a revolute nor a "
-                              "prismatic joint about a fixed axis through its frame")
-        assert S is not None
-        return np.where(np.abs(S) < 1e-12, 0.0, S)
-
-    # ----------------------------------------------------------------- constructors (serial.load)
+    # ----------------------------------------------------------------- constructors
     @classmethod
-    def from_model(cls, model: pin.Model, tool_frame: str | None = None, **kw) -> SerialRobot:
-        """See :func:`iwr_calib.serial.load.robot_from_model`."""
-        from iwr_calib.serial.load import robot_from_model
+    def from_model(cls, model: pin.Model, tool_frame: str | None = None, *, joints=None, q_locked=None,
+                   tool_offset: np.ndarray | None = None, target_placements=None, name: str = "serial",
+                   source: str = "") -> SerialRobot:
+        """Wrap a Pinocchio model.
 
-        return robot_from_model(model, tool_frame, **kw)
+        ``tool_frame``: the tip frame (default: the model's last frame).  ``joints``: names of the
+        moving joints (default: every joint supporting the tip frame); all other joints are locked at
+        ``q_locked`` (a source-model configuration, default neutral).  ``tool_offset`` (4x4): an extra
+        fixed transform from ``tool_frame`` to the measured point/frame; it becomes a new frame
+        ``<tool_frame>_target`` (the tip).  ``target_placements (K, 4, 4)``: nominal placements of the
+        measured targets in the tip frame (default one, the identity).
+        """
+        tip = reduce_to_tip(model, tool_frame, joints=joints, q_locked=q_locked, tool_offset=tool_offset, name=name)
+        return cls(model=tip.model, tool_frame=tip.tool_frame, name=name, source_model=model,
+                   source_q_index=tip.source_q_index, target_placements=target_placements, q_locked=tip.q_locked,
+                   source=source)
 
     @classmethod
     def from_urdf(cls, path, tool_frame: str | None = None, **kw) -> SerialRobot:
-        """See :func:`iwr_calib.serial.load.robot_from_urdf`."""
-        from iwr_calib.serial.load import robot_from_urdf
-
-        return robot_from_urdf(path, tool_frame, **kw)
+        """Load a URDF (kinematics only, no meshes); keywords as :meth:`from_model`."""
+        p = Path(path)
+        if not p.is_file():
+            raise InputError(f"URDF file {str(p)!r} does not exist" if not p.exists() else
+                             f"{p}: is not a URDF file (a directory or a special file)")
+        kw.setdefault("name", p.stem)
+        kw.setdefault("source", str(p.resolve()))
+        mimic = urdf_check.check_urdf(p)
+        try:
+            robot = cls.from_model(urdf_model(p), tool_frame, **kw)
+            coupled = [nm for nm in robot.joint_names if nm in mimic]
+            if coupled:
+                raise ConfigError(f"joint {coupled[0]!r} is a mimic joint (its value follows another joint's); the "
+                                  "calibration needs independent joints: make it fixed, or a plain joint with its own "
+                                  "readings")
+        except UserError as err:
+            msg = str(err)
+            raise type(err)(msg if msg.startswith(f"{p}:") else f"{p}: {msg}") from None
+        return robot
 
     @classmethod
     def from_example_robot_data(cls, name: str, tool_frame: str | None = None, **kw) -> SerialRobot:
-        """See :func:`iwr_calib.serial.load.robot_from_example_robot_data`."""
-        from iwr_calib.serial.load import robot_from_example_robot_data
+        """``example_robot_data.load(name)``, e.g. ``"ur5"`` (tip frame default ``tool0`` if present)."""
+        import example_robot_data
 
-        return robot_from_example_robot_data(name, tool_frame, **kw)
+        try:
+            wrapper = example_robot_data.load(name)
+        except Exception as exc:
+            raise ConfigError(f"example-robot-data has no robot {name!r} ({type(exc).__name__})") from None
+        model = wrapper.model
+        if tool_frame is None and model.existFrame("tool0"):
+            tool_frame = "tool0"
+        kw.setdefault("name", name)
+        kw.setdefault("source", ERD_PREFIX + name)
+        return cls.from_model(model, tool_frame, **kw)
 
     # ----------------------------------------------------------------- basic properties
     @property
