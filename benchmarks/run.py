@@ -81,9 +81,9 @@ def robot(name: str):
 
 
 def patch_de_if_broken() -> str | None:
-    """Make DE usable when ``identify._Fitter.full`` cannot take a population (returns a note).
+    """Make DE usable when ``identify.Fitter.full`` cannot take a population (returns a note).
 
-    ``_Fitter.full(x, base)`` writes ``x (P, k)`` into a copy of ``base (n,)``, which fails for a
+    ``Fitter.full(x, base)`` writes ``x (P, k)`` into a copy of ``base (n,)``, which fails for a
     population; DE then raises "The map-like callable must be of the form f(func, iterable)".
     The benchmark replaces it, in its own process only, with a broadcasting copy (same values for
     a single vector) so the DE rows measure the rest of the library's DE as it is.
@@ -96,7 +96,7 @@ def patch_de_if_broken() -> str | None:
         idx = np.array([0, 1])
 
     try:
-        out = I._Fitter.full(_Probe(), np.zeros((3, 2)), np.zeros(4))
+        out = I.Fitter.full(_Probe(), np.zeros((3, 2)), np.zeros(4))
         if np.shape(out) == (3, 4):
             return None
     except Exception:  # noqa: BLE001 - any failure means "broken for populations"
@@ -109,8 +109,8 @@ def patch_de_if_broken() -> str | None:
         th[..., self.idx] = x
         return th
 
-    I._Fitter.full = full
-    return "identify._Fitter.full fails for a population (DE unusable as committed); patched in the benchmark process"
+    I.Fitter.full = full
+    return "identify.Fitter.full fails for a population (DE unusable as committed); patched in the benchmark process"
 
 
 @dataclass

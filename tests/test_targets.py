@@ -161,7 +161,7 @@ def _random_setup(seed, kinds, n=80):
 
 @pytest.mark.parametrize("seed,kinds", [(21, ("point", "frame")), (22, ("point", "point", "frame", "point"))])
 def test_random_targets_reach_the_linearised_noise_limit_and_the_truth_started_fit(seed, kinds):
-    from iwr_calib.calibrate.identify import _Fitter, calibrate, error_model_of
+    from iwr_calib.calibrate.identify import Fitter, calibrate, error_model_of
     from iwr_calib.calibrate.problem import ModelProblem
     from iwr_calib.measure.dataset import Noise
 
@@ -197,7 +197,7 @@ def test_random_targets_reach_the_linearised_noise_limit_and_the_truth_started_f
     limit = np.sqrt(np.sum(var[np.tile(mask, hd.n)]) / (hd.n * len(tg)))
     assert rms < 1.2 * limit, (rms, limit)
     # the same optimum as a fit started at the truth (nominal = the true robot and placements)
-    fitter = _Fitter(ModelProblem(Objective(data, "forward", noise), em), idx)
+    fitter = Fitter(ModelProblem(Objective(data, "forward", noise), em), idx)
     from iwr_calib.calibrate.errormodels import tangent_between
     start = np.zeros(em.n)
     g_true = TG.with_targets(truth, tg).copy(targets=P)

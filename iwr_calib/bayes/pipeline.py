@@ -24,7 +24,8 @@ import numpy as np
 from iwr_calib.bayes import mcmc
 from iwr_calib.bayes.correlation import analyze_correlation, compare_with_null_space
 from iwr_calib.bayes.options import check_chains_and_samples
-from iwr_calib.calibrate.identify import Calibration, _Fitter, error_model_of
+from iwr_calib.calibrate.fitter import Fitter
+from iwr_calib.calibrate.identify import Calibration, error_model_of
 from iwr_calib.calibrate.objectives import Dataset, Objective
 from iwr_calib.calibrate.problem import ModelProblem, Problem
 from iwr_calib.calibrate.presets import tolerances
@@ -37,7 +38,7 @@ class PosteriorResiduals:
     parameters held at ``base``.  A plain picklable object, so ``workers`` (processes, Dask) can
     evaluate it elsewhere."""
 
-    def __init__(self, problem: Problem, fitter: _Fitter, base: np.ndarray) -> None:
+    def __init__(self, problem: Problem, fitter: Fitter, base: np.ndarray) -> None:
         self.problem, self.fitter, self.base = problem, fitter, np.asarray(base, dtype=float)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
@@ -49,7 +50,7 @@ def posterior_problem(cal: Calibration, data: Dataset, parameters: str = "identi
     em = error_model_of(cal)
     problem = ModelProblem(Objective(data, cal.objective, cal.noise), em)
     idx = cal.identifiability.identifiable if parameters == "identifiable" else list(range(em.n))
-    fitter = _Fitter(problem, idx)
+    fitter = Fitter(problem, idx)
     theta0 = cal.theta[idx]
     J = problem.jacobian(cal.theta)[:, idx]
     residuals = PosteriorResiduals(problem, fitter, cal.theta)

@@ -33,12 +33,9 @@ FORMAT = "iwr-calib/calibration"
 VERSION = 1
 
 
-def _pose_dict(T: np.ndarray) -> dict:
+def pose_dict(T: np.ndarray) -> dict:
+    """A pose ``T (4, 4)`` as CAL.json writes it: ``{"xyz": [x, y, z] (m), "quat": [qx, qy, qz, qw]}``."""
     return {"xyz": [float(x) for x in T[:3, 3]], "quat": [float(x) for x in se3.matrix_to_quat(T[:3, :3])]}
-
-
-#: numpy values as plain JSON, non-finite floats as null (the one rule of every JSON output).
-_clean = json_ready
 
 
 def versions() -> dict:
@@ -71,15 +68,15 @@ def calibration_to_dict(cal, extra_provenance: dict | None = None) -> dict:
     prov.update(versions())
     prov["created"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     prov.update(extra_provenance or {})
-    return _clean({
+    return json_ready({
         "format": FORMAT, "version": VERSION, "robot": ROBOT_FAMILY, "robot_name": cal.robot_name,
         "robot_config": cal.robot_config, "model": cal.model, "objective": cal.objective, "method": cal.method,
         "noise": cal.noise.to_dict(), "parameters": params,
         "identifiable": [cal.parameters[i].name for i in ident.identifiable],
         "unidentifiable": ident.descriptions(),
         "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},
-        "fit": cal.fit, "outliers": cal.outliers, "base": _pose_dict(cal.geometry.base),
-        "nominal_base": _pose_dict(cal.nominal.base), "geometry": geometry_cfg, "posterior": cal.posterior,
+        "fit": cal.fit, "outliers": cal.outliers, "base": pose_dict(cal.geometry.base),
+        "nominal_base": pose_dict(cal.nominal.base), "geometry": geometry_cfg, "posterior": cal.posterior,
         "history": cal.history, "provenance": prov, "targets": targets_of(cal),
         "stiffness": stiffness_block(cal), "stations": stations_block(getattr(cal, "stations", None)),
         "covariance": getattr(cal, "covariance", None)})
@@ -231,7 +228,7 @@ def stations_block(stations: dict | None) -> dict | None:
     out = {}
     for name, T in stations["frames"].items():
         std = stations["std"].get(name)
-        out[name] = dict(_pose_dict(T), std=None if std is None else [float(x) if np.isfinite(x) else None for x in std])
+        out[name] = dict(pose_dict(T), std=None if std is None else [float(x) if np.isfinite(x) else None for x in std])
     return {"reference": stations["reference"], "frames": out}
 
 

@@ -19,7 +19,7 @@ from iwr_calib.calibrate import errormodels as EM
 from iwr_calib.parallel import RowMap, Workers
 
 if TYPE_CHECKING:
-    from iwr_calib.calibrate.fitter import _Fitter
+    from iwr_calib.calibrate.fitter import Fitter
 
 __all__ = ["DEOptions", "PopulationCost", "thesis_bounds", "THESIS_STOP_SS"]
 
@@ -102,7 +102,7 @@ class PopulationCost:
     can ship it to other processes or machines.
     """
 
-    def __init__(self, fitter: _Fitter, theta0: np.ndarray):
+    def __init__(self, fitter: Fitter, theta0: np.ndarray):
         self.problem, self.idx, self.theta0 = fitter.problem, fitter.idx, np.asarray(theta0)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
@@ -113,7 +113,7 @@ class PopulationCost:
         return np.sum(r * r, axis=-1)
 
 
-def _de(fitter: _Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None, *, em: EM.ErrorModel,
+def _de(fitter: Fitter, theta0: np.ndarray, opts: DEOptions, progress=None, history=None, *, em: EM.ErrorModel,
         kind: str, noise):
     """Differential evolution on the kept parameters, optionally in whitened coordinates.
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from iwr_calib.calibrate.fitter import LARGE, _factor, _Fitter
+from iwr_calib.calibrate.fitter import LARGE, _factor, Fitter
 from iwr_calib.calibrate.outliers import _find_outliers, _find_outliers_large, _outlier_scores, _scores_large
 from iwr_calib.calibrate.problem import Problem
 
@@ -47,7 +47,7 @@ class FitOutcome:
 
 
 def fit_problem(problem: Problem, idx, *, theta0: np.ndarray | None = None, prior_std: np.ndarray | None = None,
-                lm: bool = True, start: Callable[[_Fitter, np.ndarray, list], np.ndarray] | None = None,
+                lm: bool = True, start: Callable[[Fitter, np.ndarray, list], np.ndarray] | None = None,
                 reject_outliers: bool = True, outlier_threshold: float = 6.0, max_nfev: int = 100) -> FitOutcome:
     """Fit the parameters ``idx`` of ``problem`` (the others held at ``theta0``, default zero).
 
@@ -59,7 +59,7 @@ def fit_problem(problem: Problem, idx, *, theta0: np.ndarray | None = None, prio
     idx = np.asarray(idx, dtype=int)
     theta = np.zeros(len(problem.parameters)) if theta0 is None else np.array(theta0, dtype=float)
     prior = None if prior_std is None else np.asarray(prior_std, dtype=float)
-    fitter = _Fitter(problem, idx, prior)
+    fitter = Fitter(problem, idx, prior)
     history: list = []
     if start is not None:
         theta = start(fitter, theta, history)

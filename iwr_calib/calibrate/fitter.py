@@ -1,6 +1,6 @@
 """Least squares on the identifiable parameters of a calibration problem (the fitter every method shares).
 
-:class:`_Fitter` fits a subset ``idx`` of the parameters of a :class:`~iwr_calib.calibrate.problem.Problem`:
+:class:`Fitter` fits a subset ``idx`` of the parameters of a :class:`~iwr_calib.calibrate.problem.Problem`:
 with the linear loss by the chunked Levenberg-Marquardt of :mod:`iwr_calib.calibrate.lm`
 (residuals and Jacobian columns streamed over the poses), with a robust loss by scipy's
 ``least_squares`` (the outlier search's small subsets).  A Gaussian prior ``N(0, prior_std^2)``
@@ -25,7 +25,7 @@ def _factor(problem: Problem, theta: np.ndarray, cols) -> np.ndarray:
     return factor(lambda: ((J, np.zeros(len(r))) for J, r in problem.pieces(theta, cols)))[: len(cols), : len(cols)]
 
 
-class _Fitter:
+class Fitter:
     """Least squares on a subset ``idx`` of a problem's parameters (the others held at ``theta0``)."""
 
     def __init__(self, problem: Problem, idx, prior_std: np.ndarray | None = None):

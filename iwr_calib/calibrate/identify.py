@@ -36,7 +36,7 @@ from iwr_calib.calibrate.identifiability import analyse
 from iwr_calib.calibrate.objectives import LASER_TRACKER, Dataset, Noise, Objective
 
 from iwr_calib.calibrate.engine import fit_problem
-from iwr_calib.calibrate.fitter import LARGE, _factor, _Fitter  # noqa: E402,F401  (re-exported)
+from iwr_calib.calibrate.fitter import LARGE, Fitter, _factor  # noqa: E402,F401  (re-exported)
 from iwr_calib.calibrate.objectives import pose_residuals_physical
 from iwr_calib.calibrate.outliers import (  # noqa: E402,F401  (re-exported)
     _OUTLIER_SIGMA_FLOOR, _find_outliers, _find_outliers_large, _outlier_scores, _robust_scale, _scores_large,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from iwr_calib.calibrate.fitter import _Fitter
+from iwr_calib.calibrate.fitter import Fitter
 from iwr_calib.calibrate.problem import Problem
 from iwr_calib.errors import DataError
 
@@ -73,7 +73,7 @@ def _find_outliers(problem: Problem, idx, theta: np.ndarray, threshold: float,
         key = mask.tobytes()
         if key not in fits:
             sub = problem.subset(np.nonzero(mask)[0])
-            runs = [_Fitter(sub, idx, prior_std).lm(t0) for t0 in starts]
+            runs = [Fitter(sub, idx, prior_std).lm(t0) for t0 in starts]
             fits[key] = min(runs, key=lambda f: f[1].cost)[0]
         return fits[key]
 
@@ -90,7 +90,7 @@ def _find_outliers(problem: Problem, idx, theta: np.ndarray, threshold: float,
     if r_fit > 0.1 * np.median(np.abs(r_nom)):
         # the fit has not explained the data: a gross outlier may have pulled it away; a robust fit
         # from the nominal robot is the better start for the search when its residuals are smaller
-        theta_n, _ = _Fitter(problem, idx, prior_std).lm(zero, loss="soft_l1",
+        theta_n, _ = Fitter(problem, idx, prior_std).lm(zero, loss="soft_l1",
                                                          f_scale=3 * min(_robust_scale(r_nom), 1.0))
         if np.median(np.abs(problem.residuals(theta_n))) < r_fit:
             theta_t = theta_n
@@ -102,7 +102,7 @@ def _find_outliers(problem: Problem, idx, theta: np.ndarray, threshold: float,
         sub = problem.subset(np.nonzero(ok)[0])
         theta_r = theta_t
         for _ in range(4):
-            theta_r, _ = _Fitter(sub, idx, prior_std).lm(theta_r, loss="soft_l1", f_scale=3 * min(sigma, 1.0),
+            theta_r, _ = Fitter(sub, idx, prior_std).lm(theta_r, loss="soft_l1", f_scale=3 * min(sigma, 1.0),
                                                          max_nfev=30)
             z, _, s_r = _outlier_scores(problem, idx, theta_r, ok, prior_std)
             settled = s_r > 0.8 * sigma
@@ -145,5 +145,5 @@ def _find_outliers_large(problem: Problem, idx, theta: np.ndarray, threshold: fl
         if np.array_equal(new_ok, ok):
             break
         ok = new_ok
-        theta, _ = _Fitter(problem.subset(np.nonzero(ok)[0]), idx, prior_std).lm(theta)
+        theta, _ = Fitter(problem.subset(np.nonzero(ok)[0]), idx, prior_std).lm(theta)
     return ok, theta

@@ -24,9 +24,9 @@ def run(args) -> int:
     res = thesis_tables(seed=args.seed, quick=args.quick, out_dir=None if args.quick else out_path(args.out),
                         force=args.force)
     if args.json:
-        from iwr_calib.calibrate.calfile import _clean
+        from iwr_calib.files import json_ready
 
-        print(json.dumps(_clean(res), indent=1))
+        print(json.dumps(json_ready(res), indent=1))
     else:
         print(format_tables(res))
     return 0

@@ -30,8 +30,9 @@ __all__ = ["plot_corner", "plot_correlation_matrix", "plot_marginals", "plot_tra
 Params = Sequence[str | int] | None
 
 
-def _save(fig: Figure, path: str | os.PathLike[str] | None, dpi: int) -> None:
-    """Write the figure atomically (format from the suffix, PNG by default); overwrites."""
+def save_figure(fig: Figure, path: str | os.PathLike[str] | None, dpi: int) -> None:
+    """Write the figure to ``path`` atomically (format from the suffix, PNG by default; ``dpi`` dots per
+    inch), overwriting it; ``None``: nothing.  OutputError when the directory does not exist."""
     if path is None:
         return
     path = Path(path)
@@ -100,7 +101,7 @@ def plot_traces(
         ax.tick_params(labelsize=7)
     axes[-1].set_xlabel("draw (after burn-in)", fontsize=8)
     fig.suptitle(f"Traces ({post.n_chains} chains)", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return fig
 
 
@@ -148,7 +149,7 @@ def plot_marginals(
         ax.tick_params(labelsize=7)
         ax.set_yticks([])
     fig.suptitle(f"Marginal posteriors (mean, {prob:.0%} interval)", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return fig
 
 
@@ -219,7 +220,7 @@ def plot_corner(
             elif c > 0:
                 ax.set_yticklabels([])
     fig.suptitle("2-D marginal posteriors", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return fig
 
 
@@ -274,5 +275,5 @@ def plot_correlation_matrix(
                 ax.get_yticklabels()[k].set_color(col)
     fig.colorbar(im, ax=ax, shrink=0.8, label="correlation")
     ax.set_title("Posterior correlation matrix", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return fig

@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib.calibrate.calfile import FORMAT, VERSION, _clean, _pose_dict, parameters_json, read_json, versions
+from iwr_calib.calibrate.calfile import FORMAT, VERSION, parameters_json, pose_dict, read_json, versions
 from iwr_calib.calibrate.calfile import stations_block, stations_of
 from iwr_calib.errors import ConfigError, UserError
-from iwr_calib.files import atomic_write_text, file_sha256
+from iwr_calib.files import atomic_write_text, file_sha256, json_ready
 from iwr_calib.model import se3
 from iwr_calib.serial.calibration import SerialCalibration
 from iwr_calib.serial.robot import SerialRobot
@@ -60,17 +60,17 @@ def serial_calibration_dict(cal: SerialCalibration, *, kinds: list[str], numbers
     rows = np.arange(1, cal.fit["n_poses"] + 1) if data_rows is None else np.asarray(data_rows)
     outliers = [dict(o, row=int(rows[o["index"]])) for o in cal.outliers]
     known = known or {}
-    targets = [{"name": f"target{k}", "kind": kind, "column": int(k), "placement": _pose_dict(P),
+    targets = [{"name": f"target{k}", "kind": kind, "column": int(k), "placement": pose_dict(P),
                 "known": bool(known.get(k, (False, None))[0]), "std": known.get(k, (False, None))[1]}
                for k, kind, P in zip(numbers, kinds, rob.target_placements)]
     prov = dict(versions(), created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     prov.update(extra_provenance or {})
-    return _clean({
+    return json_ready({
         "format": FORMAT, "version": VERSION, "robot": FAMILY, "robot_name": rob.name,
         "urdf": {"source": rob.source, "sha256": sha}, "tip": rob.tool_frame, "joints": rob.joint_names,
         "joint_kinds": rob.kinds, "q_locked": rob.q_locked, "model": cal.model_name,
         "method": "map" if cal.prior_std is not None else "lm", "noise": cal.noise.to_dict(), "targets": targets,
-        "base_registered": _pose_dict(cal.base_registered), "base": _pose_dict(cal.base), "parameters": params,
+        "base_registered": pose_dict(cal.base_registered), "base": pose_dict(cal.base), "parameters": params,
         "identifiable": [cal.parameters[i].name for i in cal.identified],
         "unidentifiable": ident.descriptions(),
         "identifiability": {k: v for k, v in ident.to_dict().items() if k not in ("identifiable", "unidentifiable")},

@@ -59,7 +59,7 @@ def _plot11(fig11: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from iwr_calib.present.mcmc_plots import _save
+    from iwr_calib.present.mcmc_plots import save_figure
 
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
     for s in fig11["subsets"]:
@@ -70,7 +70,7 @@ def _plot11(fig11: dict, path: Path) -> None:
     ax.set_ylabel("SS (mm$^2$)")
     ax.set_title("Figure 11: dh54, DE on five sets of 15 consecutive poses (dotted: LM)", fontsize=9)
     ax.legend(fontsize=8)
-    _save(fig, path, 120)
+    save_figure(fig, path, 120)
     plt.close(fig)
 
 

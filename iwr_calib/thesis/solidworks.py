@@ -198,14 +198,14 @@ class SolidworksResult:
     errors: dict = field(default_factory=dict)   # validate.pose_errors before/after (verification poses)
 
     def to_dict(self) -> dict:
-        from iwr_calib.calibrate.calfile import _clean
+        from iwr_calib.files import json_ready
 
-        return _clean({"noise_floor": self.noise_floor, "identifiability": self.identifiability,
-                       "measurement_frame_offset_m": self.base_xyz_m,
-                       "measurement_frame_rotation_rad": self.base_rotation_rad, "outliers": self.outliers,
-                       "before": self.before, "after": self.after,
-                       "thesis": {k: v for k, v in self.thesis.items()}, "per_pose": self.per_pose,
-                       "fit": self.calibration.fit})
+        return json_ready({"noise_floor": self.noise_floor, "identifiability": self.identifiability,
+                         "measurement_frame_offset_m": self.base_xyz_m,
+                         "measurement_frame_rotation_rad": self.base_rotation_rad, "outliers": self.outliers,
+                         "before": self.before, "after": self.after,
+                         "thesis": {k: v for k, v in self.thesis.items()}, "per_pose": self.per_pose,
+                         "fit": self.calibration.fit})
 
 
 def reproduce(robot=None, data: Dataset | None = None, *, model: str = "full", prior="tolerances",
