@@ -3,9 +3,9 @@
 The implementation lives in one module per concept:
 
 * :mod:`iwr_calib.serial.robot`: :class:`SerialRobot` (chain, tip, targets, error model, exact
-  perturbed Pinocchio model, analytic target Jacobians);
-* :mod:`iwr_calib.serial.load`: building robots from URDF files, Pinocchio models and
-  example-robot-data; the robot-family resolver of ``--robot``;
+  perturbed Pinocchio model, analytic target Jacobians; built from URDF files, Pinocchio models
+  and example-robot-data);
+* :mod:`iwr_calib.serial.load`: the robot of ``--robot`` and ``--tip``;
 * :mod:`iwr_calib.serial.objective`: weighted residuals, Jacobians, identifiability;
 * :mod:`iwr_calib.serial.calibration`: :func:`calibrate_serial` (registration, LM/MAP, outliers);
 * :mod:`iwr_calib.serial.validation` and :mod:`iwr_calib.serial.simulate`.

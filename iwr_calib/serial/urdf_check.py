@@ -21,7 +21,7 @@ a link with two parents loses one of them) and crashes on a kinematic loop (a se
 * the tree (:mod:`iwr_calib.serial.urdf_tree`): a kinematic loop (naming its joints), a link with
   two parent joints, two root links.
 
-It returns the names of the ``mimic`` joints: :func:`iwr_calib.serial.load.robot_from_urdf` refuses
+It returns the names of the ``mimic`` joints: :meth:`iwr_calib.serial.robot.SerialRobot.from_urdf` refuses
 them among the moving joints (their reading is another joint's, the error model assumes independent
 joints).  Whatever urdfdom still finds is caught at the file descriptor by
 :func:`iwr_calib.native_stderr.native_stderr` and named in the message.  Units are the URDF's
