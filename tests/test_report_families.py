@@ -174,12 +174,12 @@ def test_old_names_still_import():
     from iwr_calib.family.registry import family_named
     from iwr_calib.present.report import SECTIONS
     from iwr_calib.present.serial_report import SERIAL_SECTIONS, prior_words, write_serial_report
-    from iwr_calib.present.serial_view import serial_pose_scene, skeleton_points
+    from iwr_calib.present.serial_view import skeleton_points
     from iwr_calib.serial import report, view
 
     assert SECTIONS == family_named("iwr").report_sections
     assert SERIAL_SECTIONS == family_named("serial").report_sections
     assert (write_serial_report, prior_words) == (report.write_serial_report, report.prior_words)
-    assert (serial_pose_scene, skeleton_points) == (view.serial_pose_scene, view.skeleton_points)
+    assert skeleton_points is view.skeleton_points
     assert prior_words(None) == "none (--prior none)"
     assert prior_words({"scale": 2.0}) == "scale 2 x the default std (--prior SCALE)"

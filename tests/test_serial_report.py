@@ -207,7 +207,8 @@ def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
 
 def test_report_prior_cross_validation_identification_data_and_view(sim, tmp_path):
     from iwr_calib.present.report import write_report
-    from iwr_calib.serial.view import serial_pose_scene, skeleton_points
+    from iwr_calib.serial.report import serial_pose_scene
+    from iwr_calib.serial.view import skeleton_points
     from iwr_calib.serial.calfile import load_serial_calibration
     from iwr_calib.serial.csvdata import read_serial_csv
 

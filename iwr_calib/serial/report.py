@@ -24,10 +24,13 @@ from iwr_calib.present import report_html as H
 from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
 from iwr_calib.present.report_model import ReportErrors, ReportPage
-from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
+from iwr_calib.present.report_view import MAX_VIEW_POSES
+from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
+from iwr_calib.serial.view import SerialView
 
 __all__ = ["report_data", "report_errors", "report_section", "summary",
-           "prior_words", "prior_section", "compensation", "write_serial_report"]
+           "prior_words", "prior_section", "compensation", "write_serial_report",
+           "serial_pose_scene", "serial_view_html"]
 
 #: The sections of a serial robot's report, in order.
 
@@ -83,8 +86,6 @@ def report_errors(rob, cal, data) -> ReportErrors:
 
 def report_errors_of(cal, data, ba: dict | None, errors: dict) -> ReportErrors:
     """:class:`ReportErrors` of the ``(ba, errors)`` of :func:`iwr_calib.serial.validation.target_before_after`."""
-    from iwr_calib.serial.view import SerialView
-
     rob = cal.robot
     names = [t["name"] for t in cal.data["targets"]]
     rot = ""
@@ -265,6 +266,31 @@ def write_serial_report(calibration_path, *, data=None, out_dir, force: bool = F
 
     return write_report(calibration_path, data=data, out_dir=out_dir, force=force, units=units, truth=truth,
                         view=view, error_scale=error_scale, family=family_named("serial"))
+
+
+# ----------------------------------------------------------------------------- the view alone (release-0.x)
+def serial_pose_scene(cal, data, errors: dict | None, *, error_scale: float = DEFAULT_ERROR_SCALE,
+                      max_poses: int = MAX_VIEW_POSES) -> tuple[RobotScene, str]:
+    """(the scene, a sentence describing it) of the report's view for a loaded serial calibration ``cal``.
+
+    ``data``: the :class:`~iwr_calib.serial.csvdata.SerialData` shown (None: the calibrated robot
+    at its zero readings); ``errors``: the ``{"before", "after", "base"}`` of
+    :func:`iwr_calib.serial.validation.target_before_after` on them.
+    """
+    from iwr_calib.family.registry import family_named
+    from iwr_calib.present.report_view import pose_view
+
+    rep = None if data is None or errors is None else report_errors_of(cal, data, None, errors)
+    return pose_view(family_named("serial"), cal.robot, cal, rep, title=f"iwr-calib: {cal.robot.name} calibrated "
+                                                          f"({cal.data.get('model')})",
+                     error_scale=error_scale, max_poses=max_poses)
+
+
+def serial_view_html(cal, data, errors: dict | None, *, error_scale: float = DEFAULT_ERROR_SCALE,
+                     max_poses: int = MAX_VIEW_POSES) -> tuple[str, str]:
+    """(HTML of the view, a sentence describing it): :func:`serial_pose_scene` as one offline page."""
+    scene, text = serial_pose_scene(cal, data, errors, error_scale=error_scale, max_poses=max_poses)
+    return scene.static_html(), text
 
 
 def __getattr__(name: str):

@@ -18,10 +18,10 @@ from iwr_calib.present import palette as C
 from iwr_calib.present.drawing import pose_labels, safe_name, segment_pose
 from iwr_calib.present.report_model import DrawnRobots
 from iwr_calib.present.report_view import MAX_VIEW_POSES
-from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
+from iwr_calib.present.scene import RobotScene
 
-__all__ = ["skeleton_points", "draw_skeleton", "draw_report_robots", "SerialView", "serial_pose_scene",
-           "serial_view_html", "MAX_VIEW_POSES", "JOINT_RADIUS", "LINK_RADIUS"]
+__all__ = ["skeleton_points", "draw_skeleton", "draw_report_robots", "SerialView", "MAX_VIEW_POSES",
+           "JOINT_RADIUS", "LINK_RADIUS"]
 
 JOINT_RADIUS = 0.025  # m
 LINK_RADIUS = 0.012   # m
@@ -104,28 +104,3 @@ def draw_report_robots(scene: RobotScene, rob, cal, view: SerialView | None, idx
     return DrawnRobots(list(range(len(labels))), groups,
                        "the calibrated robot's skeleton (solid orange: spheres at the joint origins, the tip's triad), "
                        "the nominal one (grey ghost)")
-
-
-def serial_pose_scene(cal, data, errors: dict | None, *, error_scale: float = DEFAULT_ERROR_SCALE,
-                      max_poses: int = MAX_VIEW_POSES) -> tuple[RobotScene, str]:
-    """(the scene, a sentence describing it) of the report's view for a loaded serial calibration ``cal``.
-
-    ``data``: the :class:`~iwr_calib.serial.csvdata.SerialData` shown (None: the calibrated robot
-    at its zero readings); ``errors``: the ``{"before", "after", "base"}`` of
-    :func:`iwr_calib.serial.validation.target_before_after` on them.
-    """
-    from iwr_calib.family.registry import family_named
-    from iwr_calib.present.report_view import pose_view
-    from iwr_calib.serial.report import report_errors_of
-
-    rep = None if data is None or errors is None else report_errors_of(cal, data, None, errors)
-    return pose_view(family_named("serial"), cal.robot, cal, rep, title=f"iwr-calib: {cal.robot.name} calibrated "
-                                                          f"({cal.data.get('model')})",
-                     error_scale=error_scale, max_poses=max_poses)
-
-
-def serial_view_html(cal, data, errors: dict | None, *, error_scale: float = DEFAULT_ERROR_SCALE,
-                     max_poses: int = MAX_VIEW_POSES) -> tuple[str, str]:
-    """(HTML of the view, a sentence describing it): :func:`serial_pose_scene` as one offline page."""
-    scene, text = serial_pose_scene(cal, data, errors, error_scale=error_scale, max_poses=max_poses)
-    return scene.static_html(), text
