@@ -139,7 +139,7 @@ class StubFamily:
         return ("Summary", f"<p>stub {page.d['robot_name']}</p>") if sid == "summary" else None
 
     def draw_report_robots(self, scene, rob, cal, view, idx, numbers):
-        from iwr_calib.present.report_model import DrawnRobots
+        from iwr_calib.family.report_records import DrawnRobots
 
         assert view is None
         scene.add_triad("stub/base", np.eye(4))

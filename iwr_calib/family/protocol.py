@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from iwr_calib.plan.loads import PlanCompliance
     from iwr_calib.plan.problem import Candidates, PlanModel
     from iwr_calib.plan.region import RegionRules
-    from iwr_calib.present.report_model import DrawnRobots, ReportErrors, ReportPage
+    from iwr_calib.family.report_records import DrawnRobots, ReportErrors, ReportPage
 
 from iwr_calib.family.records import (  # noqa: F401  (the interface's records, re-exported)
     Prediction,
@@ -321,7 +321,7 @@ class RobotFamily(Protocol):
         model then also has ``pose_model(candidates)`` and ``target_kinds`` (:mod:`iwr_calib.plan.loads`)."""
         ...
 
-    # ---- report (iwr_calib.present.report: one page for every family; records in iwr_calib.present.report_model)
+    # ---- report (iwr_calib.present.report: one page for every family; records in iwr_calib.family.report_records)
     #: The ids of the report's sections, in order (the shared ones and the family's own).
     report_sections: tuple[str, ...]
 

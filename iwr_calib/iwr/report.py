@@ -23,7 +23,7 @@ from iwr_calib.errors import DataError
 from iwr_calib.present import report_html as H
 from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
-from iwr_calib.present.report_model import DrawnRobots, ReportErrors, ReportPage
+from iwr_calib.family.report_records import DrawnRobots, ReportErrors, ReportPage
 
 CARRIAGE = ("q1", "q2", "q3", "q4")
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
@@ -37,23 +37,9 @@ from iwr_calib.present import palette as C
 from iwr_calib.present.drawing import as_robot, pose_labels, readings_rows, safe_name
 from iwr_calib.present.pose_table import PoseTable, compact_layers
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
+from iwr_calib.family.report_records import Target  # noqa: F401  (the records of the report, re-exported)
 
 DWELL_S = 1.5  # seconds each pose is shown by the animation
-
-
-@dataclass
-class Target:
-    """One measured target over the poses (m, in M).
-
-    ``measured`` (N,3) holds NaN rows where the target was not seen.  ``before`` / ``after``
-    (N,3): the positions the nominal / calibrated robot predicts for it; for the target named
-    ``tool`` they may be None (then the tool positions of the drawn robots are used).
-    """
-
-    name: str
-    measured: np.ndarray
-    before: np.ndarray | None = None
-    after: np.ndarray | None = None
 
 
 def tool_target(measured) -> Target:

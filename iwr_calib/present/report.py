@@ -7,7 +7,7 @@ of :mod:`iwr_calib.present.report_view`, offline too), shown in the report throu
 The page is the same for every family; the family (resolved once from the CAL.json, or handed
 down by the job :mod:`iwr_calib.jobs.report`) says which sections it has
 (``family.report_sections``, in order), reads the data (``report_data``), computes the errors
-(``report_errors``, a :class:`~iwr_calib.present.report_model.ReportErrors`), writes the sections
+(``report_errors``, a :class:`~iwr_calib.family.report_records.ReportErrors`), writes the sections
 that are its own (``report_section``: the summary, the compensation; the IWR's stiffness and
 uncertainty map, a serial robot's prior) and draws its robots in the 3-D view
 (``draw_report_robots``).  The shared sections (``id`` of each ``<section>``):
@@ -27,7 +27,7 @@ view steps through the poses one at a time, error vectors drawn x100 (``error_sc
 
 The rooms: :mod:`~iwr_calib.present.report_html` (HTML blocks), :mod:`~iwr_calib.present.report_sections`
 (the shared sections), :mod:`~iwr_calib.present.report_files` (outputs, identification data),
-:mod:`~iwr_calib.present.report_model` (what a family hands over), this module (assembly).
+:mod:`~iwr_calib.family.report_records` (what a family hands over), this module (assembly).
 
 "Before" is the nominal robot of the calibration with its base frame registered to the data in
 closed form, exactly as ``iwr-calib validate``.  Outputs are written atomically, never over an
@@ -47,7 +47,7 @@ from iwr_calib.present import report_html as H
 from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
 from iwr_calib.present.report_files import REPORT_NAME, VIEW_NAME, heading, identification_data, prepare_outputs, view_section
-from iwr_calib.present.report_model import ReportPage
+from iwr_calib.family.report_records import ReportPage
 from iwr_calib.present.report_view import MAX_VIEW_POSES, pose_view_html
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
 

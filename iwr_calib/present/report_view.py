@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from iwr_calib.present.animation import Target, finish_pose_scene
-from iwr_calib.present.report_model import ReportErrors
+from iwr_calib.family.report_records import ReportErrors
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
 
 __all__ = ["MAX_VIEW_POSES", "shown_poses", "pose_view", "pose_view_html"]

@@ -23,7 +23,7 @@ from iwr_calib.errors import ConfigError
 from iwr_calib.present import report_html as H
 from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
-from iwr_calib.present.report_model import ReportErrors, ReportPage
+from iwr_calib.family.report_records import ReportErrors, ReportPage
 from iwr_calib.present.report_view import MAX_VIEW_POSES
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE, RobotScene
 from iwr_calib.serial.view import SerialView

@@ -16,7 +16,7 @@ import numpy as np
 
 from iwr_calib.present import palette as C
 from iwr_calib.present.drawing import pose_labels, safe_name, segment_pose
-from iwr_calib.present.report_model import DrawnRobots
+from iwr_calib.family.report_records import DrawnRobots
 from iwr_calib.present.report_view import MAX_VIEW_POSES
 from iwr_calib.present.scene import RobotScene
 

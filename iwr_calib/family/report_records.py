@@ -1,5 +1,7 @@
 """The records a robot family hands to the one calibration report (:mod:`iwr_calib.present.report`).
 
+Part of the family interface (:mod:`iwr_calib.family.protocol`), so they live beside it.
+
 The report is written once for every family; what differs between families is asked from the
 family object (:class:`~iwr_calib.family.protocol.RobotFamily`'s report block):
 
@@ -24,7 +26,21 @@ from typing import Any
 
 import numpy as np
 
-from iwr_calib.present.animation import Target
+
+@dataclass
+class Target:
+    """One measured target over the poses (m, in M).
+
+    ``measured`` (N,3) holds NaN rows where the target was not seen.  ``before`` / ``after``
+    (N,3): the positions the nominal / calibrated robot predicts for it; for the target named
+    ``tool`` they may be None (then the tool positions of the drawn robots are used).
+    """
+
+    name: str
+    measured: np.ndarray
+    before: np.ndarray | None = None
+    after: np.ndarray | None = None
+
 
 __all__ = ["ReportErrors", "ReportPage", "DrawnRobots"]
 
