@@ -933,3 +933,18 @@ def test_serial_calibration_with_a_bom_is_read(w, tmp_path):
     ok("predict", w / "q.csv", "--calibration", cal, "--out", tmp_path / "p.csv")
     assert (tmp_path / "p.csv").read_text() == (w / "pred.csv").read_text()
     ok("validate", w / "sim" / "validation.csv", "--calibration", cal)
+
+
+def test_a_default_tip_on_the_base_names_the_tips_to_give(capsys):
+    """TIAGo's last URDF frame is a sensor on the base, moved by no joint: the one-line error says
+    the default tip is the URDF's last frame and suggests tool frames by their joint counts, which
+    are those of plain Pinocchio (the joints supporting the frame)."""
+    example_robot_data = pytest.importorskip("example_robot_data")
+    model = example_robot_data.load("tiago").model
+    arm = len(model.supports[model.frames[model.getFrameId("arm_tool_link")].parentJoint]) - 1
+    last = model.frames[len(model.frames) - 1].name
+    rc = cli.main(["simulate", "--robot", "tiago", "--out", "/nonexistent/never", "--poses", "5"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert f"tip frame {last!r} of 'tiago' is not moved by any joint (the default tip is the URDF's last frame)" in err
+    assert f"give --tip, e.g. arm_tool_link ({arm} joints)" in err and arm == 8

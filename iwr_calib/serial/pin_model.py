@@ -44,6 +44,7 @@ def reduce_to_tip(model: pin.Model, tool_frame: str | None = None, *, joints=Non
     configuration of ``model``, default neutral).  ``tool_offset`` (4x4): an extra fixed transform from
     ``tool_frame`` to the measured point/frame, which becomes a new frame ``<tool_frame>_target`` (the
     tip).  ``name``: the robot's, for the messages (ConfigError)."""
+    defaulted = tool_frame is None
     if tool_frame is None:
         tool_frame = model.frames[len(model.frames) - 1].name
     if not model.existFrame(tool_frame):
@@ -51,6 +52,11 @@ def reduce_to_tip(model: pin.Model, tool_frame: str | None = None, *, joints=Non
     src = model
     parent = model.frames[model.getFrameId(tool_frame)].parentJoint
     chain = [int(j) for j in model.supports[parent]][1:]
+    if not chain:
+        how = " (the default tip is the URDF's last frame)" if defaulted else ""
+        ends = chain_ends(model)
+        hint = f"; give --tip, e.g. {', '.join(ends)}" if ends else ""
+        raise ConfigError(f"tip frame {tool_frame!r} of {name!r} is not moved by any joint{how}{hint}")
     if joints is None:
         keep = chain
     else:
@@ -76,6 +82,35 @@ def reduce_to_tip(model: pin.Model, tool_frame: str | None = None, *, joints=Non
         tool_frame = new.name
     idx = np.array([src.joints[src.getJointId(model.names[j])].idx_q for j in range(1, model.njoints)])
     return TipChain(model=model, tool_frame=tool_frame, q_locked=q_ref, source_q_index=idx)
+
+
+#: Words that name a tool frame in URDFs (only to order the suggestions of :func:`chain_ends`).
+TOOL_WORDS = ("tool", "tcp", "flange", "ee", "end_effector")
+
+
+def chain_ends(model: pin.Model, most: int = 4) -> list[str]:
+    """Tip frames to suggest, each with its number of joints: frames moved by joints whose name has
+    a word of :data:`TOOL_WORDS` (``arm_tool_link``), then the last frame of each joint that no
+    other joint follows (the end of a chain); deepest first, at most ``most``."""
+    def depth(f) -> int:
+        return len(model.supports[int(f.parentJoint)]) - 1
+
+    parents = {int(model.parents[j]) for j in range(1, model.njoints)}
+    links = [f for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)]
+    named = [f for f in links if depth(f) > 0
+             and any(w in f.name.lower().replace("-", "_").split("_") or f.name.lower() == w for w in TOOL_WORDS)]
+    last: dict[int, object] = {}
+    for f in links:
+        j = int(f.parentJoint)
+        if j > 0 and j not in parents:
+            last[j] = f
+    picked = sorted(named, key=lambda f: -depth(f)) + sorted(last.values(), key=lambda f: -depth(f))
+    out: list[str] = []
+    for f in picked:
+        text = f"{f.name} ({depth(f)} joints)"
+        if text not in out:
+            out.append(text)
+    return out[:most]
 
 
 def motion_subspace(m: pin.Model, j: int, name: str) -> np.ndarray:
