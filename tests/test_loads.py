@@ -311,3 +311,41 @@ def test_stiffness_words_tell_held_by_the_option_from_not_determined():
     assert lost.endswith("held at nominal, not separable from the geometry and the other stiffnesses with these "
                          "loads: lambda_4, B_h,6")
     assert "--stiffness" not in lost
+
+
+def test_serial_identifiability_of_loaded_data_is_the_calibrations(tmp_path, capsys):
+    """A serial robot's ``identifiability`` under load analyses the problem ``calibrate`` solves: the
+    same identifiable parameters, the six compliances among them (it used to leave the loads out),
+    and the summary names the joints; a file without loads has no stiffness entry."""
+    from cli_run import ok
+
+    ok(capsys, "simulate", "--robot", "ur5", "--out", tmp_path / "sim", "--poses", "50", "--loads", "300,30",
+       "--seed", "3")
+    data = tmp_path / "sim" / "identification.csv"
+    d = json.loads(ok(capsys, "identifiability", data, "--robot", "ur5", "--json"))
+    ok(capsys, "calibrate", data, "--robot", "ur5", "--out", tmp_path / "cal.json")
+    cal = json.loads((tmp_path / "cal.json").read_text())
+    assert set(d["identifiable"]) == set(cal["identifiable"])
+    joints = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
+              "wrist_3_joint"]
+    assert [f"{j}.compliance" for j in joints] == [n for n in d["identifiable"] if n.endswith(".compliance")]
+    assert d["stiffness"] == {"determined": joints, "not_determined": []}
+    text = ok(capsys, "identifiability", data, "--robot", "ur5")
+    assert "stiffness: the loads determine shoulder_pan_joint, shoulder_lift_joint, elbow_joint" in text
+    ok(capsys, "simulate", "--robot", "ur5", "--out", tmp_path / "plain", "--poses", "30", "--seed", "3")
+    plain = json.loads(ok(capsys, "identifiability", tmp_path / "plain" / "identification.csv", "--robot", "ur5",
+                          "--json"))
+    assert "stiffness" not in plain and not any(n.endswith(".compliance") for n in plain["identifiable"])
+
+
+def test_stiffness_summary_splits_the_compliances_by_identifiability():
+    from types import SimpleNamespace
+
+    from iwr_calib.calibrate.parameters import Parameter
+    from iwr_calib.jobs.identifiability import stiffness_summary
+
+    params = (Parameter("q1", "offset"), Parameter("q1", "compliance"), Parameter("l1", "compliance"),
+              Parameter("l2", "compliance"))
+    got = stiffness_summary(SimpleNamespace(parameters=params, identifiable=[0, 2]))
+    assert got == {"determined": ["l1"], "not_determined": ["q1", "l2"]}
+    assert stiffness_summary(SimpleNamespace(parameters=params[:1], identifiable=[0])) is None

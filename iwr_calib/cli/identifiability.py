@@ -40,6 +40,10 @@ def run(args) -> int:
     if d["joints_never_moved"]:
         print(f"joints never moved in these data: {', '.join(d['joints_never_moved'])}")
     print("observability: " + ", ".join(f"{k} = {v:.3g}" for k, v in ident.observability.items()))
+    if "stiffness" in d:
+        s = d["stiffness"]
+        print("stiffness: the loads determine " + (", ".join(s["determined"]) or "no joint's compliance")
+              + (f"; not separable from the geometry: {', '.join(s['not_determined'])}" if s["not_determined"] else ""))
     if ident.dropped:
         print(f"{len(ident.dropped)} unidentifiable direction(s):")
         for s in ident.descriptions():

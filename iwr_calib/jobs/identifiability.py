@@ -21,7 +21,8 @@ def identifiability_file(data_path: str, *, robot: str | None = None, units: str
 
     The dict is the JSON of ``iwr-calib identifiability --json`` (rank, condition number,
     identifiable parameters, lost directions in words, observability indices O1-O5, joints that
-    never moved, rows left out because the robot could not be evaluated there).
+    never moved, rows left out because the robot could not be evaluated there; for data under load
+    (``fx..mz``) ``stiffness``: the joints whose compliance the loads determine and those they do not).
     """
     fam = family_of(family, robot)
     fam.check_model(model)
@@ -35,4 +36,18 @@ def identifiability_file(data_path: str, *, robot: str | None = None, units: str
               "robot": rob.name, **fam.describe(rob),
               "joints_never_moved": idle_readings(fam.reading_names(rob), data.readings[used]),
               "unclosed_rows": list(unclosed)})
+    stiffness = stiffness_summary(ident)
+    if stiffness is not None:
+        d["stiffness"] = stiffness
     return ident, d
+
+
+def stiffness_summary(ident) -> dict | None:
+    """Which joint compliances (parameters of kind ``compliance``: data under load) the data determine:
+    ``{"determined": [joints], "not_determined": [joints]}``, None without any."""
+    comp = [i for i, p in enumerate(ident.parameters) if p.kind == "compliance"]
+    if not comp:
+        return None
+    ok = set(int(i) for i in ident.identifiable)
+    return {"determined": [ident.parameters[i].element for i in comp if i in ok],
+            "not_determined": [ident.parameters[i].element for i in comp if i not in ok]}

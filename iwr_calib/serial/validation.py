@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from iwr_calib.calibrate.loads import has_loads
+from iwr_calib.calibrate.target_objective import TargetProblem
 from iwr_calib.errors import UserError
 from iwr_calib.model import se3
 from iwr_calib.serial.calibration import SerialCalibration, register_serial_base
@@ -129,7 +131,6 @@ def before_after(rob: SerialRobot, cal, data, data_path) -> dict:
     (:func:`target_before_after`; a serial chain always evaluates, so no row is unclosed).  Under load
     (``data.wrench``) the joints yield (nominal stiffness before, the calibrated one after); rows of
     several stations are carried into M (the calibration's frames after, closed-form frames before)."""
-    from iwr_calib.calibrate.loads import has_loads
     from iwr_calib.calibrate.stations import has_stations
     from iwr_calib.errors import ConfigError
 
@@ -150,7 +151,6 @@ def before_after(rob: SerialRobot, cal, data, data_path) -> dict:
 
 def _loaded_or_stations(rob: SerialRobot, cal, data, R) -> dict:
     """Before/after statistics of data under load and/or from several stations (see :func:`before_after`)."""
-    from iwr_calib.calibrate.loads import has_loads
     from iwr_calib.calibrate.stations import closed_form_frames, express_in_m, has_stations, station_names
     from iwr_calib.serial.loads import loaded_joint_readings
 
@@ -187,7 +187,8 @@ def _loaded_or_stations(rob: SerialRobot, cal, data, R) -> dict:
     return out
 
 def analyse(rob: SerialRobot, data, *, model, objective, noise):
-    """``(Identifiability, "forward", [], robot)`` of a serial robot's error model on ``data``."""
+    """``(Identifiability, "forward", [], robot)`` of a serial robot's error model on ``data`` (under load,
+    ``fx..mz``: with the joints' compliances, as ``calibrate`` fits them)."""
     from iwr_calib.serial.calibration import model_parameters
     from iwr_calib.serial.objective import SerialObjective, analyse_serial
     from iwr_calib.serial.workflow import robot_with_targets
@@ -199,5 +200,16 @@ def analyse(rob: SerialRobot, data, *, model, objective, noise):
     B = register_serial_base(rob, data.q, td.position)
     obj = SerialObjective(rob, data.q, noise=noise, base=B, p_targets=td.position, R_targets=R)
     active = np.setdiff1d(model_parameters(rob, model or "full"), fixed)
-    ident = analyse_serial(obj.jacobian(rob.zero())[:, active], tuple(rob.parameters[i] for i in active))
+    problem: TargetProblem = obj
+    if has_loads(data.wrench):      # the problem calibrate solves: the joints' compliances too
+        from iwr_calib.calibrate.loads import LoadedPoseModel
+        from iwr_calib.serial.loads import SerialCompliance
+        from iwr_calib.serial.objective import SerialPoseModel
+
+        loaded = LoadedPoseModel(SerialPoseModel(rob, data.q, B), np.asarray(data.wrench, dtype=float),
+                                 SerialCompliance(rob))
+        problem = TargetProblem(loaded, obj.targets, noise)
+        active = np.concatenate([active, rob.n_parameters + np.arange(rob.n_joints)])
+    J = problem.jacobian(np.zeros(len(problem.parameters)))[:, active]
+    ident = analyse_serial(J, tuple(problem.parameters[i] for i in active))
     return ident, "forward", [], rob
