@@ -1,0 +1,187 @@
+"""A third robot family (a planar two-link arm, ``tests/planar_family``) through the shared commands.
+
+The family is registered from here (``family.registry.register``), nothing in ``iwr_calib`` names it;
+its data are simulated with known true errors (seeded) and checked against closed forms: calibrate
+recovers the truth within its stated standard deviations, predict matches the true robot's forward
+kinematics, compensate's commands put the TRUE robot on the desired points (closed-form inverse
+kinematics), plan's predicted accuracy beats random poses and agrees with an independent
+computation from the family's Jacobian, validate improves on the registered nominal.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from cli_run import ok, run
+from iwr_calib.family import registry
+from planar_family import kinematics as K
+
+SIGMA = 2e-5                    # m, the measurement noise (x, y, z)
+#: The secret truth: base (m), offsets (rad), link length errors (m).
+TRUTH = np.array([0.12, -0.05, 0.010, -0.020, 1.5e-3, -0.8e-3])
+ROB = K.PlanarRobot()
+
+
+@pytest.fixture(autouse=True)
+def planar():
+    registry.register("planar", "planar_family.family:FAMILY")
+    yield registry.family_named("planar")
+    registry.unregister("planar")
+
+
+def write_csv(path, header, rows):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows([[repr(float(v)) for v in r] for r in rows])
+    return path
+
+
+def read_csv(path) -> dict:
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def measured(q, rng):
+    """The true robot's tip positions of readings ``q`` with noise SIGMA on x, y, z (z = 0 exactly in truth)."""
+    return K.tip_poses(ROB, TRUTH, q)[:, :3, 3] + rng.normal(0.0, SIGMA, (len(q), 3))
+
+
+@pytest.fixture(scope="module")
+def data_file(tmp_path_factory):
+    rng = np.random.default_rng(24)
+    q = K.sample_readings(ROB, 60, rng)
+    return write_csv(tmp_path_factory.mktemp("planar") / "data.csv", ["q1", "q2", "x", "y", "z"],
+                     np.column_stack([q, measured(q, rng)]))
+
+
+@pytest.fixture
+def cal_file(tmp_path, capsys, data_file):
+    out = tmp_path / "cal.json"
+    ok(capsys, "calibrate", data_file, "--robot", "planar2", "--noise", str(SIGMA), "--out", out)
+    return out
+
+
+def test_registry_resolves_the_new_family(planar):
+    assert registry.resolve("planar2") is planar
+    assert registry.resolve("iwr").name == "iwr"
+    assert "planar" in registry.known_families()
+
+
+def test_jacobian_matches_finite_differences():
+    """The analytic local twists against central differences of the closed-form poses (log of T^-1 T')."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(3)
+    q, theta, h = K.sample_readings(ROB, 8, rng), TRUTH, 1e-6
+    T, G = K.tip_jacobian(ROB, theta, q)
+    for j in range(K.N_PAR):
+        d = np.zeros(K.N_PAR)
+        d[j] = h
+        Tp, Tm = K.tip_poses(ROB, theta + d, q), K.tip_poses(ROB, theta - d, q)
+        fd = np.array([pin.log6(np.linalg.inv(a) @ b).vector for a, b in zip(Tm, Tp)]) / (2 * h)
+        assert np.abs(fd - G[:, :, j]).max() < 1e-8, K.PARAMETERS[j].name
+
+
+def test_inverse_kinematics_both_branches():
+    rng = np.random.default_rng(4)
+    q = K.sample_readings(ROB, 50, rng, {"q2": (0.1, 2.8)})
+    for sign in (1, -1):
+        qs = q * [1, sign]
+        p = K.tip_poses(ROB, TRUTH, qs)[:, :3, 3]
+        qi, reach = K.inverse(ROB, TRUTH, p, np.sign(qs[:, 1] + TRUTH[3]))
+        assert reach.all()
+        assert np.abs(K.tip_poses(ROB, TRUTH, qi)[:, :3, 3] - p).max() < 1e-12
+
+
+def test_calibrate_recovers_the_truth(cal_file):
+    cal = json.loads(cal_file.read_text())
+    assert cal["robot"] == "planar"
+    par = {p["name"]: p for p in cal["parameters"]}
+    names = [p.name for p in K.PARAMETERS]
+    value = np.array([par[n]["value"] for n in names])
+    std = np.array([par[n]["std"] for n in names])
+    assert all(par[n]["identifiable"] for n in names)
+    assert np.all(std > 0) and np.all(std[[0, 1, 4, 5]] < SIGMA) and np.all(std[2:4] < SIGMA / 0.3)
+    z = (value - TRUTH) / std
+    assert np.all(np.abs(z) < 3.5), dict(zip(names, z))
+    # the noise was stated right: the reduced chi-square of 3 * 60 residuals less 6 parameters is near 1
+    assert 0.7 < cal["fit"]["reduced_chi2"] < 1.35
+
+
+def test_predict_matches_the_true_robot(tmp_path, capsys, cal_file):
+    rng = np.random.default_rng(5)
+    q = K.sample_readings(ROB, 40, rng)
+    src = write_csv(tmp_path / "q.csv", ["q1", "q2", "label"], np.column_stack([q, np.arange(40)]))
+    out = tmp_path / "pred.csv"
+    ok(capsys, "predict", src, "--calibration", cal_file, "--uncertainty", "--out", out)
+    pred = read_csv(out)
+    true = K.tip_poses(ROB, TRUTH, q)
+    e = np.column_stack([pred["x"], pred["y"], pred["z"]]) - true[:, :3, 3]
+    assert np.abs(e).max() < SIGMA                         # below the noise of one measurement
+    sd = np.sqrt(pred["cov_xx"] + pred["cov_yy"])
+    assert np.all(np.linalg.norm(e, axis=1) < 4 * sd)      # within the predicted uncertainty
+    assert np.all(pred["cov_zz"] == 0.0)                    # planar: z carries no parameter
+    yaw = 2 * np.arctan2(pred["qz"], pred["qw"])
+    assert np.abs(np.angle(np.exp(1j * (yaw - np.arctan2(true[:, 1, 0], true[:, 0, 0]))))).max() < 1e-4
+    np.testing.assert_array_equal(pred["label"], np.arange(40))
+    nominal = tmp_path / "nominal.csv"
+    ok(capsys, "predict", src, "--robot", "planar2", "--out", nominal)
+    np.testing.assert_allclose(read_csv(nominal)["x"], K.tip_poses(ROB, np.zeros(6), q)[:, 0, 3], rtol=0, atol=1e-15)
+
+
+def test_compensate_puts_the_true_robot_on_the_desired_points(tmp_path, capsys, cal_file):
+    rng = np.random.default_rng(6)
+    p = K.tip_poses(ROB, TRUTH, K.sample_readings(ROB, 30, rng, {"q2": (0.2, 2.6)}))[:, :3, 3]
+    poses = write_csv(tmp_path / "poses.csv", ["x", "y", "z"], np.vstack([p, [[2.0, 0.0, 0.0], [0.5, 0.3, 0.1]]]))
+    out = tmp_path / "cmd.csv"
+    rc, _, err = run(capsys, "compensate", poses, "--calibration", cal_file, "--out", out)
+    assert rc == 3 and "row 31" in err and "row 32" in err and "z = 0" in err
+    cmd = read_csv(out)
+    np.testing.assert_array_equal(cmd["poses_row"], np.arange(1, 31))
+    reached = K.tip_poses(ROB, TRUTH, np.column_stack([cmd["q1"], cmd["q2"]]))[:, :3, 3]
+    miss = np.linalg.norm(reached - p, axis=1)
+    nominal_out = tmp_path / "nominal_cmd.csv"
+    run(capsys, "compensate", poses, "--robot", "planar2", "--out", nominal_out)
+    nom = read_csv(nominal_out)                    # the nominal robot (base at M's origin) misses, or cannot reach
+    at = nom["poses_row"].astype(int) - 1
+    assert 10 < len(at) < 30
+    miss_nominal = np.linalg.norm(K.tip_poses(ROB, TRUTH, np.column_stack([nom["q1"], nom["q2"]]))[:, :3, 3] - p[at],
+                                  axis=1)
+    assert miss.max() < SIGMA and miss_nominal.min() > 100 * miss.max()
+    # the desired points' own branch (elbow +, model angle 2 >= 0 of the calibration)
+    assert np.all(cmd["q2"] + json.loads(cal_file.read_text())["parameters"][3]["value"] >= 0)
+
+
+def test_plan_beats_random_and_agrees_with_the_family_jacobian(tmp_path, capsys):
+    out = tmp_path / "plan.csv"
+    ok(capsys, "plan", "--robot", "planar2", "--poses", "8", "--candidates", "400", "--noise", str(SIGMA),
+       "--curve-points", "0", "--out", out, "--seed", "2")
+    res = json.loads((tmp_path / "plan.json").read_text())
+    assert res["family"] == "planar" and res["n_identifiable"] == 6
+    assert res["predicted_rms_m"] < res["random_rms_m"]["median"]
+    plan = read_csv(out)
+    q = np.column_stack([plan["q1"], plan["q2"]])
+    # independent: the covariance of a fit on these poses, sigma^2 (J^T J)^-1 of the tip's positions, and
+    # its mean squared error over the workspace (many uniform readings, the planner's held-out distribution)
+    _, G = K.tip_jacobian(ROB, np.zeros(6), q)
+    J = G[:, :3].reshape(-1, 6)                              # tip frame = rotation only: norms as in M
+    Sigma = SIGMA ** 2 * np.linalg.inv(J.T @ J)
+    Th, Gh = K.tip_jacobian(ROB, np.zeros(6), K.sample_readings(ROB, 20000, np.random.default_rng(9)))
+    A = Th[:, :3, :3] @ Gh[:, :3]
+    rms = np.sqrt(np.einsum("nij,jk,nik->", A, Sigma, A) / len(A))
+    assert res["predicted_rms_m"] == pytest.approx(rms, rel=0.1)
+
+
+def test_validate_improves_on_the_registered_nominal(tmp_path, capsys, cal_file):
+    rng = np.random.default_rng(7)
+    q = K.sample_readings(ROB, 30, rng)
+    src = write_csv(tmp_path / "held.csv", ["q1", "q2", "x", "y", "z"], np.column_stack([q, measured(q, rng)]))
+    res = json.loads(ok(capsys, "validate", src, "--calibration", cal_file, "--json"))
+    assert res["after"]["pos_rms_m"] < 2 * SIGMA < 0.01 * res["before"]["pos_rms_m"]
+    assert res["coverage"]["n"] == 30
