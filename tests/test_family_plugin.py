@@ -185,3 +185,31 @@ def test_validate_improves_on_the_registered_nominal(tmp_path, capsys, cal_file)
     res = json.loads(ok(capsys, "validate", src, "--calibration", cal_file, "--json"))
     assert res["after"]["pos_rms_m"] < 2 * SIGMA < 0.01 * res["before"]["pos_rms_m"]
     assert res["coverage"]["n"] == 30
+
+
+def test_simulate_then_calibrate_recovers_the_simulated_truth(tmp_path, capsys):
+    """The shared simulate job with the family's simulate block: the tip pose (yaw measured too), then calibrate."""
+    sim = tmp_path / "sim"
+    ok(capsys, "simulate", "--robot", "planar2", "--poses", "50", "--noise", "2e-5,1e-5", "--seed", "3", "--out", sim)
+    truth = json.loads((sim / "truth.json").read_text())
+    assert truth["family"] == "planar"
+    true = np.array([p["value"] for p in truth["parameters"]])
+    ok(capsys, "calibrate", sim / "identification.csv", "--robot", "planar2", "--noise", "2e-5,1e-5",
+       "--out", tmp_path / "cal.json")
+    par = json.loads((tmp_path / "cal.json").read_text())["parameters"]
+    z = (np.array([p["value"] for p in par]) - true) / np.array([p["std"] for p in par])
+    assert np.all(np.abs(z) < 3.5), z
+    # the simulated true tip poses are the closed form of the truth
+    d = read_csv(sim / "identification.csv")
+    T = K.tip_poses(ROB, true, np.column_stack([d["q1"], d["q2"]]))
+    xyz = np.array([t["xyz"] for t in truth["identification_true_poses"]])
+    np.testing.assert_allclose(xyz, T[:, :3, 3], rtol=0, atol=1e-12)
+    assert np.abs(np.column_stack([d["x"], d["y"], d["z"]]) - xyz).max() < 6 * 2e-5    # the noise only
+
+
+def test_identifiability_and_export(tmp_path, capsys, data_file, cal_file):
+    res = json.loads(ok(capsys, "identifiability", data_file, "--robot", "planar2", "--noise", str(SIGMA), "--json"))
+    assert res["rank"] == 6 and res["model"] == "full" and not res["joints_never_moved"]
+    ok(capsys, "export", cal_file, "--out", tmp_path / "exp")
+    exp = json.loads((tmp_path / "exp" / "planar2.json").read_text())
+    assert exp["a1_m"] == pytest.approx(K.A1 + TRUTH[4], abs=3e-5) and exp["a2_m"] == pytest.approx(K.A2 + TRUTH[5], abs=3e-5)

@@ -32,22 +32,25 @@ def _columns():
 
 
 def _read(path: str, units: str, need_targets: bool):
-    """The readings and the tip's measured positions (N, 1, 3) (NaN without them) of a CSV."""
+    """The readings, the tip's measured position (N, 3) and rotation (N, 3, 3) (None without
+    them; a measured rotation is about z, the yaw, for this robot) and the other columns of a CSV."""
     from iwr_calib.measure.csv_read import read_measurements
     from iwr_calib.measure.target_columns import is_target_column, read_targets, target_groups
 
     meas = read_measurements(path, units=units, columns=_columns())
     scale = 1e-3 if units == "mm-deg" else 1.0
-    cols = {k: np.asarray(v, dtype=float) * scale for k, v in meas.extra.items() if is_target_column(k)}
+    cols = {k: np.asarray(v, dtype=float) * (scale if k.startswith(("x", "y", "z")) else 1.0)
+            for k, v in meas.extra.items() if is_target_column(k)}
     extra = {k: v for k, v in meas.extra.items() if k not in cols}
     if not cols:
         if need_targets:
             raise InputError(f"{path}: header: the tip's measured position x,y,z is missing")
-        return meas, None, extra
+        return meas, None, None, extra
     tc = read_targets(str(path), target_groups(str(path), cols), cols, np.asarray(meas.rows))
-    if tuple(tc.numbers) != (1,) or tuple(tc.kinds) != ("point",):
-        raise InputError(f"{path}: header: the planar arm measures one point, its tip (x,y,z); no other targets")
-    return meas, tc.position, extra
+    if tuple(tc.numbers) != (1,):
+        raise InputError(f"{path}: header: the planar arm measures its tip (x,y,z[,qx..qw]), no other targets")
+    R = tc.rotation()[:, 0] if tc.kinds[0] == "frame" else None
+    return meas, tc.position[:, 0], R, extra
 
 
 def _no_loads(wrench, what: str) -> None:
@@ -98,15 +101,19 @@ class PlanarFamily:
 
         if targets is not None:
             raise ConfigError("--targets: the planar arm measures its tip only")
-        meas, p, extra = _read(path, units, need_measurements)
+        meas, p, R, extra = _read(path, units, need_measurements)
         n = len(meas.q)
-        td = None if p is None else TargetData((default_target(1, "point"),), p, np.full((n, 1, 3, 3), np.nan))
+        td = None
+        if p is not None:
+            kind = "point" if R is None else "frame"
+            td = TargetData((default_target(1, kind),), p[:, None],
+                            np.full((n, 1, 3, 3), np.nan) if R is None else R[:, None])
         return Dataset(q=np.asarray(meas.q), legs=np.zeros((n, 0)), rows=np.asarray(meas.rows), source=str(path),
-                       sha256=file_sha256(path), extra=extra, targets=td,
-                       position=None if p is None else p[:, 0], wrench=meas.wrench, station=meas.station)
+                       sha256=file_sha256(path), extra=extra, targets=td, position=p, wrench=meas.wrench,
+                       station=meas.station)
 
     def read_readings(self, rob, path, *, units="si"):
-        meas, _, extra = _read(path, units, need_targets=False)
+        meas, _, _, extra = _read(path, units, need_targets=False)
         return Readings(readings=np.asarray(meas.q), rows=np.asarray(meas.rows), extra=extra, source=str(path),
                         wrench=meas.wrench, station=meas.station)
 
@@ -160,6 +167,17 @@ class PlanarFamily:
 
     def describe(self, rob) -> dict:
         return {}
+
+    def analyse(self, rob, data, *, model, objective, noise):
+        """The shared analysis of the data's Jacobian at the registered nominal robot."""
+        from iwr_calib.calibrate.identifiability import analyse
+
+        self.check_model(model)
+        if objective not in ("auto", "forward"):
+            raise ConfigError(f"--objective {objective}: the planar arm has the forward objective only")
+        theta = K.register_base(rob, data.q, data.targets.position[:, 0])
+        J = C.problem(rob, data.q, data.targets, noise).jacobian(theta)
+        return analyse(J, K.PARAMETERS), "forward", [], rob
 
     # ---- validate
     def validation_targets(self, cal, targets):
@@ -217,6 +235,40 @@ class PlanarFamily:
         path = Path(out_dir) / f"{name or rob.name}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
         return [atomic_write_text(path, json.dumps(d, indent=1) + "\n", force=force)]
+
+    # ---- simulate
+    def simulation_model(self, rob, opts) -> str:
+        self.check_model(opts.model)
+        if opts.errors not in ("random", "none") or opts.targets or opts.reading_noise:
+            raise ConfigError("simulate: the planar arm takes --errors random|none, its tip as the measured point, no "
+                              "reading noise")
+        return "full"
+
+    def true_robot(self, rob, opts, rng):
+        """Random errors: the base within +/-0.2 m, offsets +/-0.02 rad, lengths +/-2 mm (uniform)."""
+        from iwr_calib.family.records import TrueRobot
+
+        tol = np.array([0.2, 0.2, 0.02, 0.02, 2e-3, 2e-3])
+        theta = np.zeros(K.N_PAR) if opts.errors == "none" else rng.uniform(-1, 1, K.N_PAR) * tol
+        return TrueRobot(robot=rob, model="full", theta=theta, parameters=K.PARAMETERS)
+
+    def sample_readings(self, rob, truth, n, rng):
+        return K.sample_readings(rob, n, rng), None
+
+    def true_poses(self, rob, truth, readings, *, tool=None, wrench=None, stiffness=None):
+        _no_loads(wrench, "simulate")
+        T = K.tip_poses(rob, truth.theta, readings)
+        return Prediction(tool=T, targets=T[:, None], converged=np.ones(len(T), dtype=bool))
+
+    def add_reading_noise(self, rob, readings, sigma, rng):
+        raise ConfigError("--noise: the planar arm's readings are exact; give SIGMA[,SIGMA_ROT]")
+
+    def true_stiffness(self, rob, rng):
+        raise ConfigError("--loads: the planar arm has no stiffness model")
+
+    def truth_block(self, rob, truth) -> dict:
+        return {"robot": self.name, "robot_name": rob.name,
+                "parameters": [dict(p.to_dict(), value=float(v)) for p, v in zip(K.PARAMETERS, truth.theta)]}
 
     # ---- compensate
     def held_readings(self, keep) -> tuple[str, ...]:
@@ -288,7 +340,7 @@ class PlanarFamily:
         return self._candidates(rob, K.sample_readings(rob, n, rng, region))
 
     def plan_fixed(self, rob, path, units="si"):
-        meas, _, _ = _read(path, units, need_targets=False)
+        meas, _, _, _ = _read(path, units, need_targets=False)
         return self._candidates(rob, np.asarray(meas.q))
 
     def plan_model(self, rob, opts):
