@@ -135,6 +135,22 @@ def test_predict_matches_the_true_robot(tmp_path, capsys, cal_file):
     np.testing.assert_allclose(read_csv(nominal)["x"], K.tip_poses(ROB, np.zeros(6), q)[:, 0, 3], rtol=0, atol=1e-15)
 
 
+def test_predict_asks_the_family_for_its_stations(tmp_path, capsys, cal_file, planar, monkeypatch):
+    """``--station``: the frames are the family's answer (``station_frames``), not an attribute of its calibration."""
+    q = K.sample_readings(ROB, 5, np.random.default_rng(8))
+    src = write_csv(tmp_path / "q.csv", ["q1", "q2"], q)
+    rc, _, err = run(capsys, "predict", src, "--calibration", cal_file, "--station", "A", "--out", tmp_path / "a.csv")
+    assert rc == 2 and "several tracker stations" in err
+    T_M_A = np.eye(4)
+    T_M_A[:3, 3] = [0.5, -0.25, 0.0]
+    monkeypatch.setattr(planar, "station_frames", lambda cal: {"A": T_M_A}, raising=False)
+    ok(capsys, "predict", src, "--calibration", cal_file, "--station", "A", "--out", tmp_path / "b.csv")
+    ok(capsys, "predict", src, "--calibration", cal_file, "--out", tmp_path / "m.csv")
+    a, m = read_csv(tmp_path / "b.csv"), read_csv(tmp_path / "m.csv")
+    np.testing.assert_allclose(a["x"], m["x"] - 0.5, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(a["y"], m["y"] + 0.25, rtol=0, atol=1e-15)
+
+
 def test_compensate_puts_the_true_robot_on_the_desired_points(tmp_path, capsys, cal_file):
     rng = np.random.default_rng(6)
     p = K.tip_poses(ROB, TRUTH, K.sample_readings(ROB, 30, rng, {"q2": (0.2, 2.6)}))[:, :3, 3]

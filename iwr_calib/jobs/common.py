@@ -66,12 +66,13 @@ def idle_readings(names, readings: np.ndarray) -> list[str]:
     return [n for n, col in zip(names, readings.T) if np.ptp(col) == 0]
 
 
-def station_frame(cal, station: str | None, option: str = "--station") -> np.ndarray | None:
-    """``T_M_station`` of ``--station S`` from a multi-station calibration (None without ``station``);
-    a one-line :class:`ConfigError` when there is no such calibration or station."""
+def station_frame(fam: RobotFamily, cal, station: str | None, option: str = "--station") -> np.ndarray | None:
+    """``T_M_station`` of ``--station S`` from a multi-station calibration (None without ``station``), as the
+    family gives its stations (``fam.station_frames``); a one-line :class:`ConfigError` when there is no such
+    calibration or station."""
     if station is None:
         return None
-    frames = None if cal is None else getattr(cal, "station_frames", None)
+    frames = None if cal is None else fam.station_frames(cal)
     if not frames:
         raise ConfigError(f"{option} {station}: needs a calibration made from several tracker stations (a station "
                           "column); this one has " + ("none" if cal is None else "a single station"))

@@ -87,7 +87,7 @@ def predict_file(input_path: str, out: str, *, calibration: str | None = None, r
     if joints and not supports(fam, "joint_columns"):
         raise UserError(f"--joints: the {fam.name} family has no passive joints to add (the IWR's 25-DOF model has)")
     cal = load_calibration(fam, calibration)
-    frame = station_frame(cal, station)
+    frame = station_frame(fam, cal, station)
     rob = fam.robot_for(robot, tip, cal)
     inputs = input_files(fam, rob, input_path, calibration)
     check_output_path(out, inputs=inputs, force=force)

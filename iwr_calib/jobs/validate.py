@@ -22,7 +22,7 @@ def validate_file(data_path: str, calibration: str | None = None, *, robot: str 
     multi-station calibration; its rows are carried into M by the station's calibrated frame."""
     fam = family_of(family, robot, calibration)
     cal = load_calibration(fam, calibration)
-    station_frame(cal, station)                      # refuse an unknown station before reading
+    station_frame(fam, cal, station)                      # refuse an unknown station before reading
     rob = fam.robot_for(robot, tip, cal)
     data = fam.read_data(rob, data_path, units=units, targets=fam.validation_targets(cal, targets))
     if station is not None:

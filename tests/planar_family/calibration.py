@@ -76,7 +76,6 @@ class PlanarCalibration:
     data: dict = field(default_factory=dict)      # the CAL.json object (a loaded file, or the one written)
     path: Path | None = None
     parameters: tuple = K.PARAMETERS
-    station_frames: dict | None = None
 
 
 def problem(rob: K.PlanarRobot, q: np.ndarray, targets, noise):
