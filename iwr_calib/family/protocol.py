@@ -319,6 +319,11 @@ class RobotFamily(Protocol):
         identified, and each in words; a choice the family has not is refused (one line).  Its plan
         model then also has ``pose_model(candidates)`` and ``target_kinds`` (:mod:`iwr_calib.plan.loads`)."""
         ...
+    # ---- what the jobs read of a calibration (the planar test family: nothing of its object directly)
+    def calibration_record(self, cal: Any) -> dict:
+        """A loaded calibration's CAL.json object (format ``iwr-calib/calibration``): the jobs read its shared
+        keys (``noise``, ``covariance``) from here, never from the family's calibration object."""
+        ...
 
 
 def supports(family: object, capability: str) -> bool:

@@ -335,5 +335,9 @@ class IWRFamily:
 
         return prediction_joint_covariance(rob, cal, readings)
 
+    # ---- what the jobs read of a calibration
+    def calibration_record(self, cal) -> dict:
+        return cal.data
+
 
 FAMILY = IWRFamily()

@@ -36,7 +36,8 @@ def validate_file(data_path: str, calibration: str | None = None, *, robot: str 
         data.station = np.full(data.n, str(station), dtype=object).astype(str)
     with about(data_path):
         ba = fam.before_after(rob, cal, data, data_path)
-        cov = prediction_coverage(fam, rob, cal, data) if cal is not None and cal.data.get("covariance") else None
+        record = None if cal is None else fam.calibration_record(cal)
+        cov = prediction_coverage(fam, rob, cal, data) if record is not None and record.get("covariance") else None
     return dict(ba, n_poses=data.n, robot=rob.name, family=fam.name, coverage=cov)
 
 
@@ -50,7 +51,8 @@ def prediction_coverage(fam, rob, cal, data) -> dict | None:
     from iwr_calib.calibrate.stations import has_stations
     from iwr_calib.calibrate.uncertainty import coverage, mahalanobis2, measurement_covariance, noise_from_dict
 
-    noise = noise_from_dict(cal.data.get("noise"))
+    record = fam.calibration_record(cal)
+    noise = noise_from_dict(record.get("noise"))
     if noise is None or has_stations(data):
         return None
     from iwr_calib.jobs.predict import covariances_where
@@ -66,6 +68,6 @@ def prediction_coverage(fam, rob, cal, data) -> dict | None:
     ok = pred.converged[:, None] & np.all(np.isfinite(measured), axis=-1)
     d2 = mahalanobis2((predicted - measured)[ok], (S + measurement_covariance(noise, measured))[ok])
     out = coverage(d2)
-    rec = cal.data["covariance"]
+    rec = record["covariance"]
     out.update(scaled_by_reduced_chi2=rec.get("scaled_by_reduced_chi2"), measurement_noise_added=True)
     return out

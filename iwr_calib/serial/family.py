@@ -354,5 +354,9 @@ class SerialFamily:
 
         return prediction_joint_covariance(rob, cal, readings)
 
+    # ---- what the jobs read of a calibration
+    def calibration_record(self, cal) -> dict:
+        return cal.data
+
 
 FAMILY = SerialFamily()

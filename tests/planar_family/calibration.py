@@ -73,7 +73,7 @@ class PlanarCalibration:
     fit: dict = field(default_factory=dict)
     noise: object = None
     covariance: dict | None = None
-    data: dict = field(default_factory=dict)      # the CAL.json object (a loaded file, or the one written)
+    document: dict = field(default_factory=dict)  # the CAL.json object (a loaded file, or the one written)
     path: Path | None = None
     parameters: tuple = K.PARAMETERS
 
@@ -123,8 +123,8 @@ def _jsonable(d):
 def save(cal: PlanarCalibration, path, *, force: bool, inputs, provenance: dict) -> Path:
     from iwr_calib.files import atomic_write_text
 
-    cal.data = to_dict(cal, provenance)
-    return atomic_write_text(path, json.dumps(cal.data, indent=1) + "\n", force=force, inputs=inputs)
+    cal.document = to_dict(cal, provenance)
+    return atomic_write_text(path, json.dumps(cal.document, indent=1) + "\n", force=force, inputs=inputs)
 
 
 def load(path) -> PlanarCalibration:
@@ -142,5 +142,5 @@ def load(path) -> PlanarCalibration:
     theta = np.array([by_name[p.name]["value"] for p in K.PARAMETERS], dtype=float)
     std = np.array([np.nan if by_name[p.name].get("std") is None else by_name[p.name]["std"] for p in K.PARAMETERS])
     rob = K.PlanarRobot(d["robot_name"], float(d["links"]["a1"]), float(d["links"]["a2"]))
-    return PlanarCalibration(robot=rob, theta=theta, std=std, fit=d.get("fit") or {}, data=d, path=Path(path),
+    return PlanarCalibration(robot=rob, theta=theta, std=std, fit=d.get("fit") or {}, document=d, path=Path(path),
                              covariance=d.get("covariance"))

@@ -211,16 +211,21 @@ class PlanarFamily:
         return list(K.READINGS) + ["x", "y", "z", "qx", "qy", "qz", "qw"], values
 
     def prediction_covariances(self, rob, cal, readings, wrench=None) -> dict:
-        from iwr_calib.calibrate.uncertainty import pose_covariances, read_covariance, stored_covariance
+        from iwr_calib.calibrate.uncertainty import pose_covariances, read_covariance
 
         _no_loads(wrench, "predict")
-        Cov = read_covariance(stored_covariance(cal), [p.name for p in K.PARAMETERS])
+        if not cal.covariance:
+            raise ConfigError(f"{cal.path}: --uncertainty needs the calibration's parameter covariance")
+        Cov = read_covariance(cal.covariance, [p.name for p in K.PARAMETERS])
         T, G = K.tip_jacobian(rob, cal.theta, readings)
         pos, _ = pose_covariances(T, G, Cov)
         return {"tool_position": pos, "tool_rotation": None, "target_position": pos[:, None], "target_rotation": None}
 
     def station_frames(self, cal):
         return None
+
+    def calibration_record(self, cal) -> dict:
+        return cal.document
 
     # ---- export
     def export(self, rob, cal, out_dir, *, name=None, force=False, targets=None) -> list[Path]:
