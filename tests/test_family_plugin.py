@@ -114,6 +114,15 @@ def test_calibrate_recovers_the_truth(cal_file):
     assert 0.7 < cal["fit"]["reduced_chi2"] < 1.35
 
 
+def test_calibrate_names_unevaluated_rows_in_the_family_words(tmp_path, capsys, data_file, planar, monkeypatch, caplog):
+    """Rows a family's fit left out are named with ITS reason (``unevaluated``), not the IWR's loops."""
+    fit = planar.fit_statistics
+    monkeypatch.setattr(planar, "fit_statistics", lambda cal: dict(fit(cal), unclosed_rows=[3]))
+    ok(capsys, "calibrate", data_file, "--robot", "planar2", "--noise", str(SIGMA), "--out", tmp_path / "c.json")
+    text = caplog.text
+    assert "row 3" in text and planar.unevaluated in text and "loops" not in text
+
+
 def test_predict_matches_the_true_robot(tmp_path, capsys, cal_file):
     rng = np.random.default_rng(5)
     q = K.sample_readings(ROB, 40, rng)

@@ -21,9 +21,6 @@ from iwr_calib.jobs.common import family_of, idle_readings, input_files, noise_m
 from iwr_calib.measure.dataset import LASER_TRACKER, AnyNoise
 from iwr_calib.messages import warn, warn_rows
 
-UNCLOSED = "loops could not be closed (outside the workspace or at a singularity?)"
-
-
 @dataclass
 class CalibrationRun:
     """What :func:`calibrate_file` did: the calibration, the data, where it was written."""
@@ -94,7 +91,7 @@ def calibrate_file(data_path: str, out: str, *, robot: str | None = None, units:
     if mismatch:
         warn(f"{data_path}: {mismatch}")
     if fit.get("unclosed_rows"):
-        warn_rows(data_path, fit["unclosed_rows"], f"{UNCLOSED}; pose left out of the calibration")
+        warn_rows(data_path, fit["unclosed_rows"], f"{fam.unevaluated}; pose left out of the calibration")
     saved = fam.save_calibration(cal, path, force=force, inputs=inputs, provenance=dict(provenance or {}, seed=seed, data=str(data_path), units=units))
     idle = idle_readings(fam.reading_names(rob), data.readings)
     return CalibrationRun(calibration=cal, data=data, robot=rob, path=Path(saved), idle_joints=idle, family=fam,
