@@ -123,6 +123,20 @@ def test_calibrate_names_unevaluated_rows_in_the_family_words(tmp_path, capsys, 
     assert "row 3" in text and planar.unevaluated in text and "loops" not in text
 
 
+def test_calibrate_holds_what_the_data_cannot_determine(tmp_path, capsys):
+    """q2 never moves: the tip is b + exp(i (q1 + dq1)) w with w = (a1 + da1) + (a2 + da2) exp(i (q2 + dq2)) one
+    complex number, so of dq1, dq2, da1, da2 two directions are lost; the shared job says so through the
+    family (held_at_nominal)."""
+    rng = np.random.default_rng(11)
+    q = np.column_stack([K.sample_readings(ROB, 30, rng)[:, 0], np.full(30, 0.9)])
+    src = write_csv(tmp_path / "d.csv", ["q1", "q2", "x", "y", "z"], np.column_stack([q, measured(q, rng)]))
+    out = ok(capsys, "calibrate", src, "--robot", "planar2", "--noise", str(SIGMA), "--out", tmp_path / "c.json")
+    assert "joints never moved in these data: q2" in out and "2 unidentifiable direction(s) held at nominal" in out
+    cal = json.loads((tmp_path / "c.json").read_text())
+    assert [p["name"] for p in cal["parameters"] if not p["identifiable"]] == ["q1.offset", "q2.offset"]
+    assert len(cal["unidentifiable"]) == 2
+
+
 def test_predict_matches_the_true_robot(tmp_path, capsys, cal_file):
     rng = np.random.default_rng(5)
     q = K.sample_readings(ROB, 40, rng)

@@ -325,6 +325,11 @@ class RobotFamily(Protocol):
         keys (``noise``, ``covariance``) from here, never from the family's calibration object."""
         ...
 
+    def held_at_nominal(self, cal: Any) -> list[str]:
+        """Names of the parameters a fresh calibration held at nominal (its data cannot determine them: one
+        per unidentifiable direction, as CAL.json's ``unidentifiable`` lists them)."""
+        ...
+
 
 def supports(family: object, capability: str) -> bool:
     """Whether a family offers an optional capability (a method of that name, e.g. ``joint_columns``)."""

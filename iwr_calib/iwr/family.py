@@ -339,5 +339,9 @@ class IWRFamily:
     def calibration_record(self, cal) -> dict:
         return cal.data
 
+    def held_at_nominal(self, cal) -> list[str]:
+        ident = cal.identifiability
+        return [ident.parameters[i].name for i in ident.dropped]
+
 
 FAMILY = IWRFamily()

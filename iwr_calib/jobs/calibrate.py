@@ -38,9 +38,9 @@ class CalibrationRun:
         out = list(self.summary)
         if self.idle_joints:
             out.append(f"  joints never moved in these data: {', '.join(self.idle_joints)}")
-        ident = self.calibration.identifiability
-        if ident.dropped:
-            out.append(f"  {len(ident.dropped)} unidentifiable direction(s) held at nominal (listed under "
+        held = self.family.held_at_nominal(self.calibration)
+        if held:
+            out.append(f"  {len(held)} unidentifiable direction(s) held at nominal (listed under "
                        f"'unidentifiable' in {self.path.name}; 'iwr-calib identifiability' explains them)")
         out.append(f"wrote {self.path}")
         return out

@@ -358,5 +358,9 @@ class SerialFamily:
     def calibration_record(self, cal) -> dict:
         return cal.data
 
+    def held_at_nominal(self, cal) -> list[str]:
+        ident = cal.identifiability
+        return [ident.parameters[i].name for i in ident.dropped]
+
 
 FAMILY = SerialFamily()

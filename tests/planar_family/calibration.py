@@ -32,7 +32,7 @@ SCHEMA = Record(
               "links": Record(required={"a1": Number(minimum=0.0, unit="m"), "a2": Number(minimum=0.0, unit="m")}),
               "parameters": ListOf(PARAMETER, min_length=K.N_PAR)},
     optional={"format": String(), "version": Integer(), "robot": String(), "noise": NOISE, "fit": FIT,
-              "identifiability": IDENTIFIABILITY, "provenance": Record(nullable=True),
+              "identifiability": IDENTIFIABILITY, "unidentifiable": ListOf(String()), "provenance": Record(nullable=True),
               "covariance": Record(required={"parameters": ListOf(String()), "matrix": ListOf(ListOf(Number()))},
                                    nullable=True)},
 )
@@ -69,7 +69,7 @@ class PlanarCalibration:
     robot: K.PlanarRobot
     theta: np.ndarray
     std: np.ndarray
-    identifiability: object = None
+    ident: object = None                           # the shared Identifiability of the fit
     fit: dict = field(default_factory=dict)
     noise: object = None
     covariance: dict | None = None
@@ -101,19 +101,19 @@ def calibrate(rob: K.PlanarRobot, data, opts) -> PlanarCalibration:
     fit["outliers"] = [int(data.rows[o["pose"]]) for o in out.outliers if o["rejected"]]
     cov = covariance_record([K.PARAMETERS[i].name for i in out.idx], out.covariance, out.stats["reduced_chi2"],
                             "the planar arm's parameters")
-    return PlanarCalibration(robot=rob, theta=out.theta, std=out.std, identifiability=ident, fit=fit,
+    return PlanarCalibration(robot=rob, theta=out.theta, std=out.std, ident=ident, fit=fit,
                              noise=opts.noise, covariance=cov)
 
 
 def to_dict(cal: PlanarCalibration, provenance: dict) -> dict:
     from iwr_calib.calibrate.calfile import FORMAT, VERSION, parameters_json
 
-    ident = cal.identifiability
+    ident = cal.ident
     return {"format": FORMAT, "version": VERSION, "robot": FAMILY_NAME, "robot_name": cal.robot.name,
             "links": {"a1": cal.robot.a1, "a2": cal.robot.a2},
             "parameters": parameters_json(K.PARAMETERS, cal.theta, cal.std, ident.identifiable),
             "noise": cal.noise.to_dict() if cal.noise is not None else None, "fit": _jsonable(cal.fit),
-            "identifiability": ident.to_dict(), "covariance": cal.covariance, "provenance": _jsonable(provenance)}
+            "identifiability": ident.to_dict(), "unidentifiable": ident.descriptions(), "covariance": cal.covariance, "provenance": _jsonable(provenance)}
 
 
 def _jsonable(d):

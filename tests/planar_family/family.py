@@ -158,7 +158,7 @@ class PlanarFamily:
         return C.save(cal, path, force=force, inputs=inputs, provenance=provenance)
 
     def calibration_summary(self, rob, cal, data, filename):
-        lines = [f"calibrated the planar arm {rob.name}: {len(cal.identifiability.identifiable)} of {K.N_PAR} "
+        lines = [f"calibrated the planar arm {rob.name}: {len(cal.ident.identifiable)} of {K.N_PAR} "
                  f"parameters, {cal.fit['n_used']}/{cal.fit['n_poses']} poses"]
         for p, v, s in zip(K.PARAMETERS, cal.theta, cal.std):
             scale, unit = (1e3, "mm") if p.unit == "m" else (1e3, "mrad")
@@ -226,6 +226,9 @@ class PlanarFamily:
 
     def calibration_record(self, cal) -> dict:
         return cal.document
+
+    def held_at_nominal(self, cal) -> list[str]:
+        return [K.PARAMETERS[i].name for i in cal.ident.dropped]
 
     # ---- export
     def export(self, rob, cal, out_dir, *, name=None, force=False, targets=None) -> list[Path]:
