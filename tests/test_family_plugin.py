@@ -137,6 +137,18 @@ def test_calibrate_holds_what_the_data_cannot_determine(tmp_path, capsys):
     assert len(cal["unidentifiable"]) == 2
 
 
+def test_the_family_owns_its_error_models(tmp_path, capsys, data_file):
+    """``--model`` names are the family's (``check_model``), not a list in the command line."""
+    out = ok(capsys, "calibrate", data_file, "--robot", "planar2", "--model", "lengths", "--noise", str(SIGMA),
+             "--out", tmp_path / "c.json")
+    assert "4 of 6 parameters" in out
+    par = {p["name"]: p for p in json.loads((tmp_path / "c.json").read_text())["parameters"]}
+    assert par["q1.offset"]["value"] == par["q2.offset"]["value"] == 0.0
+    assert not par["q1.offset"]["identifiable"] and par["tool.placement.x"]["identifiable"]
+    rc, _, err = run(capsys, "calibrate", data_file, "--robot", "planar2", "--model", "dh54", "--out", tmp_path / "d.json")
+    assert rc == 2 and "the planar arm has the error models full, lengths" in err
+
+
 def test_predict_matches_the_true_robot(tmp_path, capsys, cal_file):
     rng = np.random.default_rng(5)
     q = K.sample_readings(ROB, 40, rng)

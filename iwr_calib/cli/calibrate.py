@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from iwr_calib.cli.common import MODELS, add_common, count
+from iwr_calib.cli.common import add_common, count
 from iwr_calib.measure.dataset import NOISE_HELP_TRACKER
 
 
@@ -14,8 +14,9 @@ def add(sub) -> None:
     s.add_argument("data")
     s.add_argument("--targets", help="YAML of the measured targets (reflectors, probes) on the platform")
     s.add_argument("--out", required=True)
-    s.add_argument("--model", choices=MODELS, default="full",
-                   help="error model: full, dh54, dh36, poe60, dh54-linear (the thesis' first-order DH model) (IWR); full or offsets (serial robots)")
+    s.add_argument("--model", default=None,
+                   help="error model (default: the family's, full): full, dh54, dh36, poe60, dh54-linear (the thesis' "
+                        "first-order DH model) (IWR); full or offsets (serial robots)")
     s.add_argument("--prior", default=None,
                    help="serial robots: Gaussian prior on the joint parameters (MAP): cv (default: scales of "
                         "translations, rotations and offsets chosen by 5-fold cross-validation, no prior unless "

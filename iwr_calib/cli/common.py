@@ -33,7 +33,9 @@ def count(low: int, what: str = "number", high: int | None = None):
     return parse
 
 
-#: ``--model`` choices: the hybrid error models, and ``offsets`` of serial robots (``full`` is both's).
+#: ``--model`` values of the built-in families, for help texts only: the option takes any name and the robot's
+#: family refuses one it has not (``check_model``, one line), so a family added by ``family.registry.register``
+#: keeps its own error models.
 MODELS = ("full", "dh54", "dh36", "poe60", "dh54-linear", "offsets")
 
 

@@ -10,7 +10,7 @@ def add(sub) -> None:
     add_common(s, force=False, tip=True)
     s.add_argument("data")
     s.add_argument("--targets", help="YAML of the measured targets (reflectors, probes) on the platform")
-    s.add_argument("--model", choices=MODELS, default="full")
+    s.add_argument("--model", default=None, help="error model (default: the family's, full): " + ", ".join(MODELS))
     s.add_argument("--objective", choices=("auto", "inverse", "forward"), default="auto")
     s.add_argument("--noise", default="laser-tracker")
     s.add_argument("--json", action="store_true")
@@ -35,7 +35,7 @@ def run(args) -> int:
             d.pop("singular_values", None)
         print(json.dumps(d, indent=1))
         return 0
-    print(f"model {args.model}, {d['objective']} objective, {d['n_poses']} poses: rank {ident.rank} of "
+    print(f"model {d['model']}, {d['objective']} objective, {d['n_poses']} poses: rank {ident.rank} of "
           f"{ident.n_parameters} (condition number {ident.condition_number:.3g})")
     if d["joints_never_moved"]:
         print(f"joints never moved in these data: {', '.join(d['joints_never_moved'])}")

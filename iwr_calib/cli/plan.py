@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from iwr_calib.cli.common import MODELS, add_common, count, out_path
+from iwr_calib.cli.common import add_common, count, out_path
 
 
 def _positive(text: str) -> float:
@@ -37,7 +37,7 @@ def add(sub) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--fixed", default=None, help="measurement CSV whose configurations stay in the plan")
     s.add_argument("--exclude", default=None, help=f"limit the planned readings: {REGION_HELP}")
-    s.add_argument("--model", choices=MODELS, default=None,
+    s.add_argument("--model", default=None,
                    help="error model: full (default), dh54, dh36, poe60 (IWR); full or offsets (serial robots)")
     s.add_argument("--position-only", action="store_true", help="plan for measured positions (no orientation)")
     s.add_argument("--noise", default="laser-tracker",

@@ -26,6 +26,8 @@ from iwr_calib.schema import Number, ListOf, Record, String, Integer, check
 from planar_family import kinematics as K
 
 FAMILY_NAME = "planar"
+#: Error models: ``full`` (all six parameters), ``lengths`` (the base and the link lengths; offsets held at 0).
+MODELS = ("full", "lengths")
 
 SCHEMA = Record(
     required={"robot_name": String(choices=("planar2",)),
@@ -94,7 +96,10 @@ def calibrate(rob: K.PlanarRobot, data, opts) -> PlanarCalibration:
     td = data.targets
     pb = problem(rob, data.q, td, opts.noise)
     theta0 = K.register_base(rob, data.q, td.position[:, 0])
-    ident = analyse(pb.jacobian(theta0), K.PARAMETERS)
+    held = [2, 3] if opts.model == "lengths" else []
+    if held:
+        theta0[2] = 0.0                   # the registered yaw is an offset: held at nominal too
+    ident = analyse(pb.jacobian(theta0), K.PARAMETERS, fixed=held)
     idx = np.asarray(ident.identifiable, dtype=int)
     out = fit_problem(pb, idx, theta0=theta0, reject_outliers=opts.reject_outliers)
     fit = dict(out.stats, n_poses=int(data.n), n_used=int(out.keep.sum()), unclosed_rows=[])

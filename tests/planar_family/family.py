@@ -122,8 +122,8 @@ class PlanarFamily:
 
     # ---- calibrate
     def check_model(self, model) -> None:
-        if model not in (None, "full"):
-            raise ConfigError(f"--model {model}: the planar arm has the error model full")
+        if model not in (None,) + C.MODELS:
+            raise ConfigError(f"--model {model}: the planar arm has the error models {', '.join(C.MODELS)}")
 
     def check_calibrate_options(self, opts, tip=None) -> None:
         self.check_model(opts.model)
@@ -172,7 +172,8 @@ class PlanarFamily:
         """The shared analysis of the data's Jacobian at the registered nominal robot."""
         from iwr_calib.calibrate.identifiability import analyse
 
-        self.check_model(model)
+        if model not in (None, "full"):
+            raise ConfigError(f"--model {model}: the planar arm's identifiability is of the error model full")
         if objective not in ("auto", "forward"):
             raise ConfigError(f"--objective {objective}: the planar arm has the forward objective only")
         theta = K.register_base(rob, data.q, data.targets.position[:, 0])
@@ -326,7 +327,8 @@ class PlanarFamily:
 
     # ---- plan
     def check_plan_options(self, opts) -> None:
-        self.check_model(opts.model)
+        if opts.model not in (None, "full"):
+            raise ConfigError(f"--model {opts.model}: the planar arm plans for the error model full")
         if opts.max_condition is not None or opts.limits is not None or opts.leg_noise > 0 or opts.targets:
             raise ConfigError("plan: the planar arm has no --max-condition, limits, leg noise or --targets")
         if opts.objective not in ("auto", "forward") or opts.loaded:
