@@ -320,6 +320,16 @@ class RobotFamily(Protocol):
         identified, and each in words; a choice the family has not is refused (one line).  Its plan
         model then also has ``pose_model(candidates)`` and ``target_kinds`` (:mod:`iwr_calib.plan.loads`)."""
         ...
+    # ---- what the jobs read of a calibration (the planar test family: nothing of its object directly)
+    def calibration_record(self, cal: Any) -> dict:
+        """A loaded calibration's CAL.json object (format ``iwr-calib/calibration``): the jobs read its shared
+        keys (``noise``, ``covariance``) from here, never from the family's calibration object."""
+        ...
+
+    def held_at_nominal(self, cal: Any) -> list[str]:
+        """Names of the parameters a fresh calibration held at nominal (its data cannot determine them: one
+        per unidentifiable direction, as CAL.json's ``unidentifiable`` lists them)."""
+        ...
 
     # ---- report (iwr_calib.present.report: one page for every family; records in iwr_calib.family.report_records)
     #: The ids of the report's sections, in order (the shared ones and the family's own).

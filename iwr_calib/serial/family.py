@@ -336,5 +336,13 @@ class SerialFamily:
 
         return draw_report_robots(scene, rob, cal, view, idx, numbers)
 
+    # ---- what the jobs read of a calibration
+    def calibration_record(self, cal) -> dict:
+        return cal.data
+
+    def held_at_nominal(self, cal) -> list[str]:
+        ident = cal.identifiability
+        return [ident.parameters[i].name for i in ident.dropped]
+
 
 FAMILY = SerialFamily()
