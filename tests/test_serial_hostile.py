@@ -948,3 +948,50 @@ def test_a_default_tip_on_the_base_names_the_tips_to_give(capsys):
     assert rc == 2 and len(err.splitlines()) == 1
     assert f"tip frame {last!r} of 'tiago' is not moved by any joint (the default tip is the URDF's last frame)" in err
     assert f"give --tip, e.g. arm_tool_link ({arm} joints)" in err and arm == 8
+
+
+def test_mm_deg_scales_target_positions_not_quaternions(tmp_path, capsys):
+    """A UR5 file with frame targets written in mm and degrees (positions x 1000, joint angles in
+    degrees, quaternions as they are) reads as the SI file does, and validate gives the same
+    numbers (the quaternions were once divided by 1000 too: "quaternion norm 0.001 is not 1")."""
+    import csv
+    import math
+
+    import numpy as np
+
+    from cli_run import ok
+    from iwr_calib.family.registry import resolve
+    from iwr_calib.serial.csvdata import read_serial_csv
+
+    ok(capsys, "simulate", "--robot", "ur5", "--out", tmp_path / "sim", "--poses", "30", "--seed", "4")
+    si = tmp_path / "sim" / "validation.csv"
+    with open(si, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    names = list(rows[0])
+    assert {"qx1", "qw1", "x1"} <= set(names) or {"qx", "qw", "x"} <= set(names)
+    fam = resolve("ur5")
+    rob = fam.load_robot("ur5")
+    joints = set(rob.joint_names)
+
+    def convert(name, text):
+        if name in joints:
+            return repr(math.degrees(float(text)))
+        if name.rstrip("0123456789") in ("x", "y", "z"):
+            return repr(float(text) * 1e3)
+        return text
+
+    mm = tmp_path / "validation_mm.csv"
+    with open(mm, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for r in rows:
+            w.writerow([convert(n, r[n]) for n in names])
+    a, b = read_serial_csv(si, rob), read_serial_csv(mm, rob, units="mm-deg")
+    np.testing.assert_allclose(b.q, a.q, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(b.p, a.p, rtol=1e-14, atol=1e-15)
+    assert a.R is not None and b.R is not None
+    np.testing.assert_allclose(b.R, a.R, rtol=0, atol=1e-15)
+    ok(capsys, "calibrate", tmp_path / "sim" / "identification.csv", "--robot", "ur5", "--out", tmp_path / "cal.json")
+    v_si = ok(capsys, "validate", si, "--calibration", tmp_path / "cal.json")
+    v_mm = ok(capsys, "validate", mm, "--calibration", tmp_path / "cal.json", "--units", "mm-deg")
+    assert v_si.splitlines()[-4:] == v_mm.splitlines()[-4:]

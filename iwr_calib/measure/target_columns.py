@@ -36,6 +36,13 @@ def is_target_column(name: str) -> bool:
     return _ANY.fullmatch(name) is not None
 
 
+def is_target_position(name: str) -> bool:
+    """True for a target's position column (``x``, ``y``, ``z``, ``x2``, ...: a length, mm under
+    ``--units mm-deg``), False for its quaternion (``qx..qw``, ``qx2``: unitless) and for other columns."""
+    m = _ANY.fullmatch(name)
+    return bool(m) and m.group(1) in _POS
+
+
 def target1_copy(names: Iterable[str]) -> dict[str, str]:
     """``{indexed: plain}`` when target 1 is written both ways with the same columns (``x,y,z[,qx..qw]``
     and ``x1,y1,z1[,qx1..qw1]``, as ``predict`` writes a plain measured point), else ``{}``.

@@ -31,7 +31,7 @@ from iwr_calib.errors import ConfigError, InputError
 from iwr_calib.measure.csv_columns import MEASUREMENT_COLUMNS_TEXT, UNITS, is_measurement_column
 from iwr_calib.measure.csv_read import MAX_BYTES, MAX_ROWS, read_measurements
 from iwr_calib.measure.reading_columns import READING_SLACK, ReadingColumns, ReadingGroup, ReadingLimit
-from iwr_calib.measure.target_columns import is_target_column, read_targets, target_groups
+from iwr_calib.measure.target_columns import is_target_column, is_target_position, read_targets, target_groups
 from iwr_calib.model import se3
 from iwr_calib.serial.robot import SerialRobot
 
@@ -127,8 +127,9 @@ def read_serial_csv(path, robot: SerialRobot, units: str = "si", need_targets: b
         raise InputError(f"{src}: unknown units {units!r} (si or mm-deg)")
     meas = read_measurements(path, units=units, columns=serial_columns(robot), max_bytes=max_bytes,
                              max_rows=max_rows)
-    scale = 1e-3 if units == "mm-deg" else 1.0
-    cols = {name: np.asarray(v, dtype=float) * scale for name, v in meas.extra.items() if is_target_column(name)}
+    mm = 1e-3 if units == "mm-deg" else 1.0       # positions in mm; quaternions have no unit
+    cols = {name: np.asarray(v, dtype=float) * (mm if is_target_position(name) else 1.0)
+            for name, v in meas.extra.items() if is_target_column(name)}
     if need_targets and not cols:
         raise InputError(f"{src}: header: no measured target columns (x1,y1,z1 or x,y,z; see the serial CSV format)")
     rows = np.asarray(meas.rows)
