@@ -264,3 +264,12 @@ def test_identifiability_and_export(tmp_path, capsys, data_file, cal_file):
     ok(capsys, "export", cal_file, "--out", tmp_path / "exp")
     exp = json.loads((tmp_path / "exp" / "planar2.json").read_text())
     assert exp["a1_m"] == pytest.approx(K.A1 + TRUTH[4], abs=3e-5) and exp["a2_m"] == pytest.approx(K.A2 + TRUTH[5], abs=3e-5)
+
+
+def test_a_family_without_the_report_block_is_told_so(tmp_path, capsys, cal_file):
+    """The report is an optional block of the interface: the planar family has none, so ``report``
+    refuses in one line (exit 2) naming what is missing, and writes nothing."""
+    rc, _, err = run(capsys, "report", cal_file, "--out", tmp_path / "rep")
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "the planar robot family has no report page (it offers none of report_data, report_errors" in err
+    assert not (tmp_path / "rep").exists()

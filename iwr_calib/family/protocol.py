@@ -361,8 +361,3 @@ class RobotFamily(Protocol):
 def supports(family: object, capability: str) -> bool:
     """Whether a family offers an optional capability (a method of that name, e.g. ``joint_columns``)."""
     return callable(getattr(family, capability, None))
-
-
-
-
-# ---- simulate

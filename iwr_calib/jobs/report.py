@@ -12,6 +12,9 @@ from pathlib import Path
 from iwr_calib.errors import ConfigError
 from iwr_calib.family.registry import family_of
 
+#: What a family must offer for a report page (:class:`~iwr_calib.family.protocol.RobotFamily`'s report block).
+REPORT_METHODS = ("report_data", "report_errors", "report_section", "draw_report_robots")
+
 
 def report_file(calibration: str | Path, *, data: str | Path | None = None, out_dir: str | Path, force: bool = False,
                 units: str = "si", truth=None, view: bool = True, family=None) -> Path:
@@ -25,5 +28,10 @@ def report_file(calibration: str | Path, *, data: str | Path | None = None, out_
     from iwr_calib.present.report import write_report
 
     fam = family_of(family, None, calibration)
+    from iwr_calib.family.protocol import supports
+
+    if not all(supports(fam, m) for m in REPORT_METHODS):      # the report block is optional
+        raise ConfigError(f"{calibration}: the {fam.name} robot family has no report page (it offers none of "
+                          f"{', '.join(m for m in REPORT_METHODS if not supports(fam, m))}); use validate and predict")
     return write_report(calibration, data=data, out_dir=out_dir, force=force, units=units, truth=truth, view=view,
                         family=fam)
