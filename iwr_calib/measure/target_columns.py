@@ -40,7 +40,7 @@ def is_target_position(name: str) -> bool:
     """True for a target's position column (``x``, ``y``, ``z``, ``x2``, ...: a length, mm under
     ``--units mm-deg``), False for its quaternion (``qx..qw``, ``qx2``: unitless) and for other columns."""
     m = _ANY.fullmatch(name)
-    return bool(m) and m.group(1) in _POS
+    return m is not None and m.group(1) in _POS
 
 
 def target1_copy(names: Iterable[str]) -> dict[str, str]:
