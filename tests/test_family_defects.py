@@ -99,8 +99,24 @@ def test_l_serial_nominal_export_and_show(tmp_path, capsys):
     exported = load_serial(str(urdf), rob.tool_frame)
     np.testing.assert_allclose(exported.tool_poses(q), rob.tool_poses(q), atol=1e-9)
     assert m.nq >= 6
-    assert main(["show", "--robot", "ur5", "--out", str(tmp_path / "v.html")]) == 2
-    assert "the view of readings (q1..q4, l1..l6) is the IWR's" in capsys.readouterr().err
+    # show draws a serial robot too (it refused one): the tip pose printed is plain Pinocchio's
+    capsys.readouterr()
+    qs = [0.3, -1.2, 1.0, -0.4, 0.7, 0.2]
+    assert main(["show", "--robot", "ur5", "--readings", ",".join(map(str, qs)), "--out", str(tmp_path / "v.html")]) == 0
+    text = capsys.readouterr().out
+    data = m.createData()
+    qn = pin.neutral(m)
+    for name, v in zip(rob.joint_names, qs):
+        qn[m.joints[m.getJointId(name)].idx_q] = v
+    pin.framesForwardKinematics(m, data, qn)
+    xyz = data.oMf[m.getFrameId(rob.tool_frame)].translation
+    assert f"tip tool0 in the URDF world frame: xyz [{xyz[0]:.6f}, {xyz[1]:.6f}, {xyz[2]:.6f}] m" in text, text
+    assert "<title>iwr-calib: ur5 (tip tool0)</title>" in (tmp_path / "v.html").read_text()
+    assert main(["show", "--robot", "ur5", "--readings", "1,2", "--out", str(tmp_path / "w.html")]) == 2
+    assert "--readings takes 6 numbers for 'ur5'" in capsys.readouterr().err
+    assert main(["show", "--robot", "ur5", "--readings", "0,0,9,0,0,0", "--out", str(tmp_path / "w.html")]) == 2
+    assert "elbow_joint = 9 rad is outside its range" in capsys.readouterr().err
+    assert not (tmp_path / "w.html").exists()
 
 
 def test_m_a_serial_calibration_is_not_an_iwr(tmp_path, capsys):

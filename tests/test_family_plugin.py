@@ -273,3 +273,9 @@ def test_a_family_without_the_report_block_is_told_so(tmp_path, capsys, cal_file
     assert rc == 2 and len(err.strip().splitlines()) == 1
     assert "the planar robot family has no report page (it offers none of report_data, report_errors" in err
     assert not (tmp_path / "rep").exists()
+
+
+def test_show_is_refused_for_a_family_without_a_view_of_readings(tmp_path, capsys):
+    rc, _, err = run(capsys, "show", "--robot", "planar2", "--out", tmp_path / "v.html")
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "the planar robot family has no view of readings" in err and not (tmp_path / "v.html").exists()

@@ -171,3 +171,18 @@ def test_plan_command_refuses_the_iwr_options_for_a_serial_robot(tmp_path, capsy
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("iwr-calib: error:") and words in err[0], err
     assert not (tmp_path / "plan.csv").exists()
+
+
+def test_show_draws_the_skeleton_at_the_readings(ur10, tmp_path):
+    """``show`` for a serial robot: the skeleton of the nominal robot at the given readings (one sphere
+    per root and moving joint, the tip's triad) and the tip pose the robot's kinematics give."""
+    from iwr_calib.serial.show import show_serial_readings
+
+    q = np.array([0.2, -0.9, 1.1, -0.3, 0.5, 0.1])
+    shown = show_serial_readings(ur10, ",".join(map(repr, q.tolist())), tmp_path / "s.html")
+    np.testing.assert_allclose(shown.T_W_tip, ur10.tool_poses(q[None])[0], rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(shown.readings, q)
+    home = show_serial_readings(ur10, None, tmp_path / "h.html")
+    lo, hi = ur10.model.lowerPositionLimit[ur10.idx_q], ur10.model.upperPositionLimit[ur10.idx_q]
+    np.testing.assert_array_equal(home.readings, np.clip(np.zeros(6), lo, hi))
+    assert shown.lines()[-1] == f"wrote {tmp_path / 's.html'}"

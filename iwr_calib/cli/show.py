@@ -7,23 +7,19 @@ from iwr_calib.cli.common import add_common
 
 def add(sub) -> None:
     s = sub.add_parser("show", help="write an HTML (meshcat) view of the robot")
-    add_common(s, units=False)
+    add_common(s, units=False, tip=True)
     s.add_argument("--out", default="robot.html")
-    s.add_argument("--readings", help="q1..q4,l1..l6 comma-separated (m, rad); default home")
+    s.add_argument("--readings", help="comma-separated, SI (m, rad): the IWR's q1..q4,l1..l6 (default home), a serial "
+                                      "robot's moving joints in URDF order (default zeros)")
     s.set_defaults(func=run)
 
 
 def run(args) -> int:
     from iwr_calib.cli.common import out_path
-    from iwr_calib.errors import ConfigError
     from iwr_calib.family.registry import resolve
-    from iwr_calib.present.show import show_readings
+    from iwr_calib.jobs.show import show_robot_file
 
-    family = resolve(args.robot)
-    if family.name != "iwr":
-        raise ConfigError(f"show --robot {args.robot}: the view of readings (q1..q4, l1..l6) is the IWR's; a "
-                          f"{family.name} robot is drawn in the 3-D view of 'iwr-calib report'")
-
-    shown = show_readings(args.robot, args.readings, out_path(args.out), force=args.force)
+    shown = show_robot_file(args.robot, args.readings, out_path(args.out), force=args.force, tip=args.tip,
+                            family=resolve(args.robot))
     print("\n".join(shown.lines()))
     return 0

@@ -357,6 +357,13 @@ class RobotFamily(Protocol):
         :class:`~iwr_calib.present.scene.RobotScene` (frames in M)."""
         ...
 
+    # ---- show (optional: ``supports(fam, "show_readings")``)
+    def show_readings(self, robot: str | None, readings: str | None, out: str | Path, *, force: bool = False,
+                      tip: str | None = None) -> Any:
+        """Write ``out``: the nominal robot ``robot`` at ``readings`` (comma-separated, SI; None: home);
+        an object whose ``lines()`` are the console report (readings, the tool's pose)."""
+        ...
+
 
 def supports(family: object, capability: str) -> bool:
     """Whether a family offers an optional capability (a method of that name, e.g. ``joint_columns``)."""

@@ -344,5 +344,12 @@ class SerialFamily:
         ident = cal.identifiability
         return [ident.parameters[i].name for i in ident.dropped]
 
+    # ---- show
+    def show_readings(self, robot, readings, out, *, force: bool = False, tip: str | None = None):
+        from iwr_calib.serial.show import show_serial_readings
+
+        rob = self.load_robot(robot, tip=tip)
+        return show_serial_readings(rob, readings, out, force=force, inputs=self.robot_inputs(rob))
+
 
 FAMILY = SerialFamily()
