@@ -31,8 +31,8 @@ MOVED = {
     "measure.simulate": "iwr.simulation",
     # release-0.3: the ISO 9283 jobs joined the other jobs
     "metrology.iso_job": "jobs.iso9283", "metrology.iso_plan_job": "jobs.iso_plan",
-    # release-0.4: one report for every family; a serial robot's parts joined its family
-    "present.serial_report": "serial.report", "present.serial_view": "serial.view",
+    # release-0.4: one report and one show for every family; each family's parts joined its folder
+    "present.serial_report": "serial.report", "present.serial_view": "serial.view", "present.show": "iwr.show",
 }
 
 

@@ -262,7 +262,7 @@ def test_show_range_slack_is_one_micrometre():
     and refuses one further out; the unit in the message is rad for q3, q4 and m otherwise."""
     from iwr_calib.errors import UserError
     from iwr_calib.model.config import ACTUATED_JOINTS
-    from iwr_calib.present.show import check_ranges
+    from iwr_calib.iwr.show import check_ranges
 
     ranges = {n: (0.0, 1.0) for n in ACTUATED_JOINTS}
     for k, name in enumerate(ACTUATED_JOINTS):

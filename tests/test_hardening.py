@@ -454,7 +454,7 @@ def test_show_default_readings_valid_for_every_builtin_robot(tmp_path, name):
     a few um of the geometric home, and their tool pose is the forward kinematics of them."""
     from iwr_calib.model import kinematics as K
     from iwr_calib.model.config import builtin_configs
-    from iwr_calib.present.show import check_ranges, default_readings
+    from iwr_calib.iwr.show import check_ranges, default_readings
 
     assert name in builtin_configs()
     robot = load_robot(name)

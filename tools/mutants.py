@@ -78,7 +78,7 @@ TARGETS: dict[str, list[str]] = {
     "iwr_calib/deploy/poses.py": ["tests/test_compensate.py", "tests/test_carriage.py", "tests/test_serial_hostile.py"],
     "iwr_calib/plan/engine.py": ["tests/test_plan.py", "tests/test_plan_serial.py"],
     "iwr_calib/iwr/carriage.py": ["tests/test_carriage.py"],
-    "iwr_calib/present/show.py": ["tests/test_cli.py"],
+    "iwr_calib/iwr/show.py": ["tests/test_cli.py"],
 }
 
 COMPARE_SWAP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt, ast.Eq: ast.NotEq,

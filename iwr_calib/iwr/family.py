@@ -371,7 +371,7 @@ class IWRFamily:
     def show_readings(self, robot, readings, out, *, force: bool = False, tip: str | None = None):
         if tip is not None:
             raise ConfigError("--tip: only for serial robots (--robot <example-robot-data name> or <file.urdf>)")
-        from iwr_calib.present.show import show_readings
+        from iwr_calib.iwr.show import show_readings
 
         return show_readings(robot, readings, str(out), force=force)
 

@@ -1,4 +1,4 @@
-"""The job of ``iwr-calib show``: one robot configuration as an offline meshcat HTML page."""
+"""The IWR's part of ``iwr-calib show`` (:mod:`iwr_calib.jobs.show`): one configuration as an offline meshcat HTML page."""
 
 from __future__ import annotations
 
