@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from iwr_calib.present.report import write_report
+from report_tables import section_rows
 from test_report import robot, small  # noqa: F401  (fixtures: a small IWR calibration)
 
 pytest.importorskip("example_robot_data")
@@ -33,16 +34,6 @@ from test_serial_report import sim  # noqa: E402,F401  (fixture: a ur5 calibrati
 def _rows(path) -> list[dict]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
-
-
-def _table(text: str, section: str) -> list[list[str]]:
-    body = re.search(rf'<section id="{section}">(.*?)</section>', text, re.S).group(1)
-    out = []
-    for tr in re.findall(r"<tr[^>]*>(.*?)</tr>", body, re.S):
-        cells = [html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", tr, re.S)]
-        if cells:
-            out.append(cells)
-    return out
 
 
 @pytest.fixture(params=["iwr", "serial"])
@@ -68,7 +59,7 @@ def test_each_family_s_page_its_sections_and_numbers(case, tmp_path):
     assert ("stiffness" in fam.report_sections) == ("uncertainty" in fam.report_sections) == (fam.name == "iwr")
     # before/after: validate's statistics (mm)
     res = validate_file(str(valid), str(cal_path))
-    ba = {r[0]: r for r in _table(text, "validation")}
+    ba = {r[0]: r for r in section_rows(text, "validation")}
     for label, key in (("RMS position (mm)", "pos_rms_m"), ("Max. position (mm)", "pos_max_m")):
         assert ba[label][1:3] == [f"{res['before'][key] * 1e3:.4f}", f"{res['after'][key] * 1e3:.4f}"]
     assert ("RMS leg error (mm)" in ba) == (fam.name == "iwr")
@@ -81,12 +72,12 @@ def test_each_family_s_page_its_sections_and_numbers(case, tmp_path):
     pred = fam.predict(rob, cal, readings)
     P = pred.targets[:, 0, :3, 3] if pred.targets.shape[1] else pred.tool[:, :3, 3]
     e = np.linalg.norm(P - measured, axis=1)
-    per_pose = [r for r in _table(text, "pose-errors") if len(r) == 5]
+    per_pose = [r for r in section_rows(text, "pose-errors") if len(r) == 5]
     assert [r[0] for r in per_pose] == [str(i) for i in range(1, len(rows) + 1)]
     assert [r[2] for r in per_pose] == [f"{x * 1e3:.4f}" for x in e]
     # parameters: CAL.json's values in mm or mdeg
     d = json.loads(cal_path.read_text())
-    params = {r[0]: r for r in _table(text, "parameters")}
+    params = {r[0]: r for r in section_rows(text, "parameters")}
     checked = 0
     for p in d["parameters"]:
         if p["unit"] in ("m", "rad"):
@@ -94,7 +85,7 @@ def test_each_family_s_page_its_sections_and_numbers(case, tmp_path):
             assert params[p["name"]][3] == f"{p['value'] * f:.5f}", p["name"]
             checked += 1
     assert checked > 20
-    summary = {r[0]: r[1] for r in _table(text, "summary")}
+    summary = {r[0]: r[1] for r in section_rows(text, "summary")}
     assert summary["poses used"].startswith(f"{d['fit']['n_used']} of {d['fit']['n_poses']}")
 
 
@@ -129,7 +120,7 @@ class StubFamily:
             data = json.loads(Path(path).read_text())
         return Cal()
 
-    def robot_for(self, robot, tip, cal):
+    def robot_for(self, robot_name, tip, cal):
         return "stub robot"
 
     def report_data(self, rob, cal, path, units="si"):
@@ -158,7 +149,7 @@ def test_a_third_family_gets_the_same_page(tmp_path):
     text = html.unescape(write_report(path, out_dir=tmp_path / "rep", family=stub).read_text())
     assert re.findall(r'<section id="([^"]+)">', text) == list(StubFamily.report_sections)
     assert "stub planar" in text and "No data given" in text
-    assert _table(text, "parameters")[0][3] == "1.50000" and "the stub's base frame" in text
+    assert section_rows(text, "parameters")[0][3] == "1.50000" and "the stub's base frame" in text
     assert (tmp_path / "rep" / "view.html").is_file()
     assert any(p.startswith("/meshcat/stub/base") for p in stub.scene.object_paths())
     assert stub.scene.recorder.label == "no data"

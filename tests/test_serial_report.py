@@ -30,6 +30,7 @@ pytest.importorskip("example_robot_data")
 from cli_run import ok, run  # noqa: E402  (the CLI helpers)
 from test_serial_cli import Chain  # noqa: E402  (the independent forward kinematics)
 from test_serial_cli import read_csv as rows_of  # noqa: E402
+from report_tables import section_rows
 
 SIGMA, SIGMA_ROT = 20e-6, 40e-6
 URL = re.compile(r"(?:https?|ftp|wss?):|(?:src|href)\s*=\s*[\"']?//", re.IGNORECASE)
@@ -151,16 +152,6 @@ def test_validate_prints_the_rows_of_the_family(sim, capsys, tmp_path):
 
 
 # ----------------------------------------------------------------------------- report
-def _table_rows(text: str, section: str) -> list[list[str]]:
-    body = re.search(rf'<section id="{section}">(.*?)</section>', text, re.S).group(1)
-    out = []
-    for tr in re.findall(r"<tr[^>]*>(.*?)</tr>", body, re.S):
-        cells = [html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", tr, re.S)]
-        if cells:
-            out.append(cells)
-    return out
-
-
 def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
     from iwr_calib.serial.family import FAMILY
 
@@ -174,7 +165,7 @@ def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
     assert "leg error" not in text.lower() and "Leg errors" not in text
     cal = json.loads((d / "cal.json").read_text())
     # parameters: every one of CAL.json's, value and std in mm (m) or mdeg (rad), identifiable or held
-    table = {r[0]: r for r in _table_rows(text, "parameters")}
+    table = {r[0]: r for r in section_rows(text, "parameters")}
     assert len(cal["parameters"]) == 54
     for p in cal["parameters"]:
         f = 1e3 if p["unit"] == "m" else 1e3 * 180 / math.pi
@@ -189,17 +180,17 @@ def test_report_of_a_serial_calibration(sim, capsys, tmp_path):
     pred = np.array([[float(r[c]) for c in ("x1", "y1", "z1")] for r in rows_of(tmp_path / "pred.csv")])
     meas = np.array([[float(r[c]) for c in ("x1", "y1", "z1")] for r in rows_of(va)])
     e = np.linalg.norm(pred - meas, axis=1)
-    ba = {r[0]: r for r in _table_rows(text, "validation")}
+    ba = {r[0]: r for r in section_rows(text, "validation")}
     assert ba["RMS position (mm)"][2] == f"{np.sqrt(np.mean(e ** 2)) * 1e3:.4f}"
     assert ba["Max. position (mm)"][2] == f"{e.max() * 1e3:.4f}"
     res = json.loads(ok(capsys, "validate", va, "--calibration", d / "cal.json", "--json"))
     assert ba["RMS position (mm)"][1] == f"{res['before']['pos_rms_m'] * 1e3:.4f}"
     assert ba["RMS orientation (deg)"][2] == f"{math.degrees(res['after']['rot_rms_rad']):.5f}"
     assert list(ba) == ["RMS position (mm)", "Max. position (mm)", "RMS orientation (deg)", "Max. orientation (deg)"]
-    pose_rows = _table_rows(text, "pose-errors")
+    pose_rows = section_rows(text, "pose-errors")
     assert [r[2] for r in pose_rows if len(r) == 5] == [f"{x * 1e3:.4f}" for x in e]
     assert "No prior (--prior none)" in text
-    summary = {r[0]: r[1] for r in _table_rows(text, "summary")}
+    summary = {r[0]: r[1] for r in section_rows(text, "summary")}
     assert summary["tip frame"] == "tool0" and summary["poses used"] == "40 of 40"
     assert summary["prior"] == "none (--prior none)"
     check_compensation_page(d, text, capsys)
@@ -223,7 +214,7 @@ def test_report_prior_cross_validation_identification_data_and_view(sim, tmp_pat
     # no --data: the identification data named in the provenance (same SHA-256) are found
     text = write_report(path, out_dir=tmp_path / "r", view=False).read_text()
     assert "Fit on the 40 identification poses of identification.csv (not a validation)" in html.unescape(text)
-    cv = _table_rows(text, "prior")
+    cv = section_rows(text, "prior")
     assert ["none (least squares)", "0.0393", ""] in cv and ["1.0", "0.0375", "chosen"] in cv and \
         ["0.1", "0.0410", ""] in cv
     assert ["1 parameter(s) in m", "1", "mm"] in cv and ["1 parameter(s) in rad", "1", "mrad"] in cv
@@ -278,7 +269,7 @@ def check_compensation_page(d, text: str, capsys) -> None:
     assert table["n_poses"] == data.n == 15 and table["n_solved"] >= 14
     missed = 15 - table["n_solved"]
     assert (f"{missed} pose(s) had no inverse kinematics solution within the limits" in page) == (missed > 0)
-    rows = {r[0]: r for r in _table_rows(text, "compensation")}
+    rows = {r[0]: r for r in section_rows(text, "compensation")}
     row = rows["position error of sending nominal commands (mm)"]
     assert row[1:] == [f"{table['nominal_commands_pos_rms_m'] * 1e3:.4f}",
                        f"{table['nominal_commands_pos_max_m'] * 1e3:.4f}"]

@@ -12,12 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from iwr_calib.errors import ConfigError
+from iwr_calib.family.defaults import CalibrationRecord
 
 #: The reading columns of every IWR file, in order.
 READINGS = ("q1", "q2", "q3", "q4", "l1", "l2", "l3", "l4", "l5", "l6")
 
 
-class IWRFamily:
+class IWRFamily(CalibrationRecord):
     """The IWR hybrid robot family (see the module docstring)."""
 
     name = "iwr"
@@ -358,14 +359,6 @@ class IWRFamily:
         from iwr_calib.iwr.report import draw_report_robots
 
         return draw_report_robots(scene, rob, cal, view, idx, numbers)
-
-    # ---- what the jobs read of a calibration
-    def calibration_record(self, cal) -> dict:
-        return cal.data
-
-    def held_at_nominal(self, cal) -> list[str]:
-        ident = cal.identifiability
-        return [ident.parameters[i].name for i in ident.dropped]
 
     # ---- show
     def show_readings(self, robot, readings, out, *, force: bool = False, tip: str | None = None):

@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from iwr_calib.errors import ConfigError
+from iwr_calib.family.defaults import CalibrationRecord
 from iwr_calib.serial.sources import ERD_PREFIX
 
 
@@ -22,7 +23,7 @@ def _erd_has(name: str) -> bool:
     return name in ROBOTS
 
 
-class SerialFamily:
+class SerialFamily(CalibrationRecord):
     """Plain serial chains of a URDF (example-robot-data names or URDF paths) for the shared jobs.
 
     Its robots are :class:`~iwr_calib.serial.robot.SerialRobot` s (tip frame, targets, moving
@@ -335,14 +336,6 @@ class SerialFamily:
         from iwr_calib.serial.view import draw_report_robots
 
         return draw_report_robots(scene, rob, cal, view, idx, numbers)
-
-    # ---- what the jobs read of a calibration
-    def calibration_record(self, cal) -> dict:
-        return cal.data
-
-    def held_at_nominal(self, cal) -> list[str]:
-        ident = cal.identifiability
-        return [ident.parameters[i].name for i in ident.dropped]
 
     # ---- show
     def show_readings(self, robot, readings, out, *, force: bool = False, tip: str | None = None):
