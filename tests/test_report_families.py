@@ -56,7 +56,8 @@ def test_each_family_s_page_its_sections_and_numbers(case, tmp_path):
     text = report_file(cal_path, data=valid, out_dir=tmp_path / "rep", view=False).read_text()
     assert re.findall(r'<section id="([^"]+)">', text) == list(fam.report_sections)
     assert ("prior" in fam.report_sections) == (fam.name == "serial")
-    assert ("stiffness" in fam.report_sections) == ("uncertainty" in fam.report_sections) == (fam.name == "iwr")
+    assert {"stiffness", "uncertainty"} <= set(fam.report_sections)         # shared sections, both families
+    assert ("convergence" in fam.report_sections) == (fam.name == "iwr")    # DE: the IWR only
     # before/after: validate's statistics (mm)
     res = validate_file(str(valid), str(cal_path))
     ba = {r[0]: r for r in section_rows(text, "validation")}

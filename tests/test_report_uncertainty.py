@@ -51,3 +51,37 @@ def test_report_map_matches_predict_uncertainty(tmp_path):
     assert 0.2 < np.median(r_pred) / float(table["median"]) < 5.0
     assert float(table["median"]) <= float(table["95th percentile"]) <= float(table["max"])
     assert "95 % radius map" in body
+
+
+def test_serial_report_map_is_predict_uncertainty_over_its_workspace(tmp_path, capsys):
+    """The same section for a serial robot: the table's median / 95th percentile / max are those of
+    the radii that ``predict --uncertainty`` gives at the family's 200 workspace readings (seed 0)."""
+    from cli_run import ok
+    from iwr_calib.family.registry import resolve
+
+    ok(capsys, "simulate", "--robot", "ur5", "--out", tmp_path / "s", "--poses", "40", "--validation-poses", "4",
+       "--seed", "5")
+    ok(capsys, "calibrate", tmp_path / "s" / "identification.csv", "--robot", "ur5", "--out", tmp_path / "c.json")
+    ok(capsys, "report", tmp_path / "c.json", "--out", tmp_path / "rep")
+    html = (tmp_path / "rep" / "report.html").read_text()
+    body = re.search(r'<section id="uncertainty">(.*?)</section>', html, re.S).group(1)
+    table = dict(re.findall(r'<td class="l">(median|95th percentile|max)</td><td>([0-9.]+)</td>', body))
+    fam = resolve("ur5")
+    cal = fam.load_calibration(tmp_path / "c.json")
+    rob = fam.robot_for(None, None, cal)
+    q = fam.report_workspace(rob, cal, 200, 0)
+    with open(tmp_path / "w.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(rob.joint_names)
+        w.writerows(q.tolist())
+    ok(capsys, "predict", tmp_path / "w.csv", "--calibration", tmp_path / "c.json", "--out", tmp_path / "p.csv",
+       "--uncertainty")
+    rows = list(csv.DictReader(open(tmp_path / "p.csv", newline="")))
+    assert len(rows) == 200
+    S = np.array([[[float(r["cov_xx"]), float(r["cov_xy"]), float(r["cov_xz"])],
+                   [float(r["cov_xy"]), float(r["cov_yy"]), float(r["cov_yz"])],
+                   [float(r["cov_xz"]), float(r["cov_yz"]), float(r["cov_zz"])]] for r in rows])
+    r = radius95(S) * 1e6
+    assert table == {"median": f"{np.median(r):.2f}", "95th percentile": f"{np.percentile(r, 95):.2f}",
+                     "max": f"{np.max(r):.2f}"}
+    assert "95 % radius map" in body

@@ -335,6 +335,11 @@ class RobotFamily(Protocol):
     #: The ids of the report's sections, in order (the shared ones and the family's own).
     report_sections: tuple[str, ...]
 
+    def report_workspace(self, rob: Any, cal: Any, n: int, seed: int) -> np.ndarray:
+        """``n`` readings ``(n, n_readings)`` (SI) spread over the calibrated robot's workspace, seeded (the
+        report's uncertainty map)."""
+        ...
+
     def report_data(self, rob: Any, cal: Any, path: str | Path, units: str = "si") -> Any:
         """The measurement CSV ``path`` (``units`` si | mm-deg) read for the report of ``cal`` (its targets
         must be the calibration's; one line naming the file otherwise)."""

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from iwr_calib.errors import ConfigError
 from iwr_calib.family.defaults import CalibrationRecord
 
@@ -339,6 +341,12 @@ class IWRFamily(CalibrationRecord):
     # ---- report (iwr_calib.present.report: the one page of every family; the IWR's parts in iwr/report.py)
     report_sections = ("summary", "validation", "pose-errors", "compensation", "parameters", "stiffness",
                        "uncertainty", "identifiability", "outliers", "convergence", "posterior", "view", "provenance")
+
+    def report_workspace(self, rob, cal, n: int, seed: int):
+        from iwr_calib.model.workspace import sample_configurations
+
+        cfg = sample_configurations(cal.geometry, rob.ranges, n, seed)
+        return np.hstack([cfg.q, cfg.legs])
 
     def report_data(self, rob, cal, path, units: str = "si"):
         from iwr_calib.iwr.report import report_data

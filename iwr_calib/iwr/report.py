@@ -226,14 +226,11 @@ def report_section(sid: str, page: ReportPage) -> tuple[str, str] | None:
         return "Compensation (commands for the measured poses)", compensation(page.family, page.rob, page.cal, page.data)
     if sid == "parameters":       # the carriage joints' kinds tell a twist's units
         return "Identified parameters", S.parameters(d, page.truth, kinds)
-    if sid == "stiffness":
-        from iwr_calib.present.report_stiffness import stiffness_section
+    if sid == "stiffness":        # the shared table and Publication 4's deflection map
+        from iwr_calib.present.report_stiffness import deflection_section, stiffness_section
 
-        return "Stiffness (the robot under load)", stiffness_section(d, _drawn_calibrated(page))
-    if sid == "uncertainty":
-        from iwr_calib.present.report_uncertainty import uncertainty_section
-
-        return "Predicted uncertainty over the workspace", uncertainty_section(page.cal, _drawn_calibrated(page))
+        body = [stiffness_section(d), deflection_section(d, _drawn_calibrated(page))]
+        return "Stiffness (the robot under load)", "\n".join(b for b in body if b)
     if sid == "outliers":
         return "Outliers", outliers(d)
     if sid == "posterior":

@@ -48,6 +48,8 @@ from iwr_calib.present import report_sections as S
 from iwr_calib.present.animation import Target
 from iwr_calib.present.report_files import REPORT_NAME, VIEW_NAME, heading, identification_data, prepare_outputs, view_section
 from iwr_calib.family.report_records import ReportPage
+from iwr_calib.present.report_stiffness import stiffness_section
+from iwr_calib.present.report_uncertainty import uncertainty_section
 from iwr_calib.present.report_view import MAX_VIEW_POSES, pose_view_html
 from iwr_calib.present.scene import DEFAULT_ERROR_SCALE
 
@@ -99,6 +101,9 @@ SHARED_SECTIONS: dict[str, Callable[[ReportPage], tuple[str, str]]] = {
     "outliers": lambda page: ("Outliers", S.outliers(page.d)),
     "convergence": lambda page: ("Convergence (differential evolution)", S.convergence(page.d)),
     "posterior": _posterior,
+    "stiffness": lambda page: ("Stiffness (the robot under load)", stiffness_section(page.d)),
+    "uncertainty": lambda page: ("Predicted uncertainty over the workspace",
+                                 uncertainty_section(page.family, page.rob, page.cal)),
 }
 
 

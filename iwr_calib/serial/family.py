@@ -314,8 +314,13 @@ class SerialFamily(CalibrationRecord):
         return prediction_joint_covariance(rob, cal, readings)
 
     # ---- report (iwr_calib.present.report: the one page of every family; the serial parts in serial/report.py)
-    report_sections = ("summary", "validation", "pose-errors", "compensation", "parameters", "prior",
-                       "identifiability", "outliers", "view", "provenance")
+    report_sections = ("summary", "validation", "pose-errors", "compensation", "parameters", "stiffness",
+                       "uncertainty", "prior", "identifiability", "outliers", "view", "provenance")
+
+    def report_workspace(self, rob, cal, n: int, seed: int):
+        import numpy as np
+
+        return rob.random_configurations(n, np.random.default_rng(seed))
 
     def report_data(self, rob, cal, path, units: str = "si"):
         from iwr_calib.serial.report import report_data
