@@ -55,7 +55,9 @@ class RobotFamily(Protocol):
     """A kind of robot (module docstring).  ``rob`` is one of the family's own robot objects (from
     :meth:`load_robot`), ``cal`` one of its calibrations (fresh from :meth:`calibrate` or read by
     :meth:`load_calibration`), ``data`` a :class:`~iwr_calib.measure.dataset.Dataset` from
-    :meth:`read_data`; the jobs pass them back untouched."""
+    :meth:`read_data`; the jobs pass them back untouched, reading of them only ``rob.name`` (the
+    robot's name in messages and file headers) and the shared fields of the ``Dataset`` (``n``, ``rows``,
+    ``readings``, ``wrench``, ``station``, ``position``, ``targets``)."""
 
     #: The family's name: ``robot`` in its CAL.json files (``iwr``, ``serial``).
     name: str
