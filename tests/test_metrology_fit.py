@@ -216,3 +216,50 @@ def test_cli_stations_uncertainty_round_trip(three_stations, tmp_path):
     assert np.all(tr_m > 0) and np.sqrt(np.mean(tr_m)) < 1e-4
     assert main(["predict", str(tmp_path / "r.csv"), "--calibration", str(tmp_path / "cal.json"), "--out",
                  str(tmp_path / "px.csv"), "--station", "Z"]) == 2
+
+
+def test_identifiability_of_station_data_is_the_calibrations(three_stations):
+    """``identifiability`` on data of several stations (and the tracker noise model) analyses the
+    problem ``calibrate`` solves: the stations' twists among the parameters and the same identifiable
+    set (it used to analyse the one-frame problem, which has fewer unknowns than the fit)."""
+    from iwr_calib.calibrate.identify import analyse_data
+
+    cal = three_stations["cal"]
+    ident, kind, unclosed = analyse_data(ROBOT, three_stations["data"], model="full", noise=three_stations["noise"])
+    assert kind == "forward" and unclosed == []
+    assert [p.name for p in ident.parameters] == [p.name for p in cal.parameters]
+    assert ident.identifiable == cal.identifiability.identifiable
+    assert sum(p.element.startswith("station") for p in ident.parameters) == 12     # B and C: 6 each
+    from dataclasses import replace
+
+    one_frame = replace(three_stations["data"], station=None)       # what was analysed before
+    plain, _, _ = analyse_data(ROBOT, one_frame, model="full", noise=three_stations["noise"])
+    assert len(plain.parameters) == len(ident.parameters) - 12 and plain.rank == ident.rank - 12
+
+
+def test_serial_identifiability_of_station_data_is_the_calibrations(tmp_path, capsys):
+    """The same for a serial robot: a UR5 file whose rows 2, 4, ... are seen from a second station
+    (their points expressed in its frame): ``identifiability`` lists that station's six twist parameters
+    and the identifiable set ``calibrate`` then reports."""
+    import csv
+
+    from cli_run import ok
+
+    ok(capsys, "simulate", "--robot", "ur5", "--out", tmp_path / "s", "--poses", "40", "--seed", "6")
+    rows = list(csv.DictReader(open(tmp_path / "s" / "identification.csv", newline="")))
+    joints = [c for c in rows[0] if c.rstrip("0123456789") not in ("x", "y", "z", "qx", "qy", "qz", "qw")]
+    T_B = STATIONS[1]
+    with open(tmp_path / "st.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(joints + ["x1", "y1", "z1", "station"])
+        for i, r in enumerate(rows):
+            p = np.array([float(r[c]) for c in ("x1", "y1", "z1")])
+            if i % 2:
+                p = se3.transform_points(se3.inv(T_B), p[None])[0]
+            w.writerow([r[c] for c in joints] + [repr(float(v)) for v in p] + ["A" if i % 2 == 0 else "B"])
+    d = json.loads(ok(capsys, "identifiability", tmp_path / "st.csv", "--robot", "ur5", "--json"))
+    twists = [n for n in d["identifiable"] if n.startswith("station")]
+    assert twists == [f"station:B.placement.{a}" for a in ("tx", "ty", "tz", "rx", "ry", "rz")], twists
+    ok(capsys, "calibrate", tmp_path / "st.csv", "--robot", "ur5", "--out", tmp_path / "c.json")
+    cal = json.loads((tmp_path / "c.json").read_text())
+    assert set(d["identifiable"]) == set(cal["identifiable"])

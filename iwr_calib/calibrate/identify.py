@@ -70,6 +70,22 @@ def _poses_needed(robot, data: Dataset, em: EM.ErrorModel, kind: str, noise: Noi
     return rank, per_pose, rank // per_pose + 1
 
 
+def forward_only(data: Dataset, noise, objective: str = "auto") -> str | None:
+    """What makes ``data`` a forward problem only (the one :func:`calibrate` solves and
+    :func:`analyse_data` analyses, :mod:`~iwr_calib.calibrate.identify_forward`), in words, or None:
+    loads (``fx..mz``), several tracker stations, or the tracker noise model (unless ``objective``
+    is ``inverse``)."""
+    from iwr_calib.calibrate.loads import has_loads
+
+    if has_loads(data.wrench):
+        return "data under load (columns fx..mz)"
+    if data.station is not None and len(set(map(str, data.station))) > 1:
+        return "data of several stations"
+    if callable(getattr(noise, "whitening", None)) and objective != "inverse":
+        return "the tracker noise model"
+    return None
+
+
 def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = "auto",
                  noise: Noise = LASER_TRACKER, register: str | bool = "auto", rtol: float = 1e-8):
     """Identifiability of ``model`` on ``data`` at the (registered) nominal geometry.
@@ -79,12 +95,10 @@ def analyse_data(robot, data: Dataset, *, model: str = "full", objective: str = 
     (the forward objective, the ten compliances with the geometry;
     :func:`~iwr_calib.calibrate.identify_forward.analyse_forward`).
     """
-    from iwr_calib.calibrate.loads import has_loads
-
-    if has_loads(data.wrench):           # the problem calibrate solves: forward, with the compliances
+    what = forward_only(data, noise, objective)
+    if what is not None:                 # the problem calibrate solves: forward, compliances, station frames
         if objective == "inverse":
-            raise UserError("data under load (columns fx..mz): analysed with the forward objective (--objective "
-                            "auto or forward)")
+            raise UserError(f"{what}: analysed with the forward objective (--objective auto or forward)")
         return analyse_forward(robot, data, model=model, noise=noise, register=register, rtol=rtol)
     kind = objective if objective != "auto" else ("inverse" if data.has_pose and not data.has_targets else "forward")
     data, unclosed = closable_subset(robot.geometry, data, kind)
@@ -112,13 +126,8 @@ def calibrate(robot, data: Dataset, *, model: str = "full", objective: str = "au
     """
     if method not in METHODS[:3]:
         raise UserError(f"unknown method {method!r}; choose lm, de or de+lm (mcmc: iwr_calib.bayes.pipeline)")
-    from iwr_calib.calibrate.loads import has_loads
-
-    stations = data.station is not None and len(set(map(str, data.station))) > 1
-    tracker = callable(getattr(noise, "whitening", None))
-    if has_loads(data.wrench) or stations or (tracker and objective != "inverse"):
-        what = "data under load (columns fx..mz)" if has_loads(data.wrench) else \
-            "data of several stations" if stations else "the tracker noise model"
+    what = forward_only(data, noise, objective)
+    if what is not None:
         if method != "lm" or objective == "inverse" or loss != "linear":
             raise UserError(f"{what}: calibrated with --method lm, the forward objective and the linear loss")
         return calibrate_forward(robot, data, model=model, noise=noise, register=register,

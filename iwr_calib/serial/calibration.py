@@ -149,6 +149,63 @@ def register_serial_base(robot: SerialRobot, q, p_meas: np.ndarray) -> np.ndarra
     return kabsch(p_nom[seen].reshape(-1, 3), p_meas[seen].reshape(-1, 3))
 
 
+@dataclass
+class SerialProblem:
+    """The calibration problem of a serial robot on its data (what :func:`calibrate_serial` fits and the
+    identifiability analysis analyses): the weighted target ``problem`` (under load with the joints'
+    compliances, with several stations their twists), the ``active`` parameter indices, the start
+    ``base`` ``T_M_W``, the station ``layout`` (None for one station) and ``n_before``, the number of
+    parameters ahead of the stations' twists."""
+
+    problem: TargetProblem
+    active: np.ndarray
+    base: np.ndarray
+    layout: object | None = None
+    n_before: int = 0
+
+
+def serial_problem(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_meas: np.ndarray | None = None, *,
+                   noise: Noise = LASER_TRACKER, base: np.ndarray | None = None, register: bool = True,
+                   model: str = "full", p_targets: np.ndarray | None = None, R_targets: np.ndarray | None = None,
+                   fixed=None, wrench: np.ndarray | None = None, stiffness: str = "all", station=None,
+                   reference_station: str | None = None) -> SerialProblem:
+    """The :class:`SerialProblem` of readings ``q`` and measured targets (arguments as :func:`calibrate_serial`)."""
+    from iwr_calib.calibrate.loads import has_loads
+    from iwr_calib.calibrate.stations import several_stations
+
+    q = robot.check_q(q)
+    given = SerialObjective(robot, q, T_meas, p_meas, noise, None, p_targets, R_targets)
+    active = model_parameters(robot, model)
+    if fixed is not None and len(fixed):
+        active = np.setdiff1d(active, np.asarray(fixed, dtype=int))
+    layout, n_before = None, 0
+    if base is not None:
+        B0 = np.asarray(base, dtype=float)
+    elif several_stations(station):
+        B0, layout = _station_start(robot, q, given.p_targets, station, reference_station)
+    else:
+        B0 = register_serial_base(robot, q, given.p_targets) if register else np.eye(4)
+    plain = SerialObjective(robot, q, noise=noise, base=B0, p_targets=given.p_targets, R_targets=given.R_targets)
+    problem: TargetProblem = plain
+    if has_loads(wrench):
+        from iwr_calib.calibrate.loads import LoadedPoseModel
+        from iwr_calib.serial.loads import SerialCompliance
+
+        if stiffness not in ("all", "none"):
+            raise ConfigError(f"--stiffness {stiffness}: serial robots take all or none")
+        loaded = LoadedPoseModel(SerialPoseModel(robot, q, B0), np.asarray(wrench, dtype=float), SerialCompliance(robot))
+        problem = TargetProblem(loaded, plain.targets, noise)
+        if stiffness == "all":
+            active = np.concatenate([active, robot.n_parameters + np.arange(robot.n_joints)])
+    if layout is not None:
+        from iwr_calib.calibrate.station_model import StationPoseModel
+
+        n_before = len(problem.parameters)       # the stations' twists follow the robot's (and s)
+        problem = TargetProblem(StationPoseModel(problem.model, layout), plain.targets, noise)
+        active = np.concatenate([active, n_before + np.arange(6 * (layout.n_stations - 1))])
+    return SerialProblem(problem, np.asarray(active, dtype=int), B0, layout, n_before)
+
+
 def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_meas: np.ndarray | None = None, *,
                      noise: Noise = LASER_TRACKER, base: np.ndarray | None = None, register: bool = True,
                      reject_outliers: bool = True, outlier_threshold: float = 6.0, rtol: float = 1e-8,
@@ -172,45 +229,13 @@ def calibrate_serial(robot: SerialRobot, q, T_meas: np.ndarray | None = None, p_
     """
     t0 = time.perf_counter()
     q = robot.check_q(q)
-    given = SerialObjective(robot, q, T_meas, p_meas, noise, None, p_targets, R_targets)
-    active = model_parameters(robot, model)
-    if fixed is not None and len(fixed):
-        active = np.setdiff1d(active, np.asarray(fixed, dtype=int))
-    from iwr_calib.calibrate.stations import several_stations
-
-    layout, n_before = None, 0
-    several = several_stations(station)
-    if base is not None:
-        B0 = np.asarray(base, dtype=float)
-    elif several:
-        B0, layout = _station_start(robot, q, given.p_targets, station, reference_station)
-    else:
-        B0 = register_serial_base(robot, q, given.p_targets) if register else np.eye(4)
-    plain = SerialObjective(robot, q, noise=noise, base=B0, p_targets=given.p_targets, R_targets=given.R_targets)
-    problem: TargetProblem = plain
-    from iwr_calib.calibrate.loads import has_loads
-
-    if has_loads(wrench):
-        from iwr_calib.calibrate.loads import LoadedPoseModel
-        from iwr_calib.serial.loads import SerialCompliance
-
-        if stiffness not in ("all", "none"):
-            raise ConfigError(f"--stiffness {stiffness}: serial robots take all or none")
-        loaded = LoadedPoseModel(SerialPoseModel(robot, q, B0), np.asarray(wrench, dtype=float), SerialCompliance(robot))
-        problem = TargetProblem(loaded, plain.targets, noise)
-        if stiffness == "all":
-            active = np.concatenate([active, robot.n_parameters + np.arange(robot.n_joints)])
-        if prior_std is not None:
-            prior_std = np.concatenate([np.asarray(prior_std, dtype=float), np.full(robot.n_joints, np.inf)])
-    if layout is not None:
-        from iwr_calib.calibrate.station_model import StationPoseModel
-
-        n_before = len(problem.parameters)       # the stations' twists follow the robot's (and s)
-        problem = TargetProblem(StationPoseModel(problem.model, layout), plain.targets, noise)
-        active = np.concatenate([active, n_before + np.arange(6 * (layout.n_stations - 1))])
-        if prior_std is not None:
-            prior_std = np.concatenate([np.asarray(prior_std, dtype=float), np.full(6 * (layout.n_stations - 1), np.inf)])
-    obj = problem
+    sp = serial_problem(robot, q, T_meas, p_meas, noise=noise, base=base, register=register, model=model,
+                        p_targets=p_targets, R_targets=R_targets, fixed=fixed, wrench=wrench, stiffness=stiffness,
+                        station=station, reference_station=reference_station)
+    obj, active, B0, layout, n_before = sp.problem, sp.active, sp.base, sp.layout, sp.n_before
+    if prior_std is not None:        # no prior on the compliances and the stations' twists
+        extra = len(obj.parameters) - len(prior_std)
+        prior_std = np.concatenate([np.asarray(prior_std, dtype=float), np.full(extra, np.inf)])
     J0 = obj.jacobian(np.zeros(len(obj.parameters)))[:, active]
     if prior_std is not None:        # MAP: a parameter with a prior is determined; only prior-free ones can drop
         w = 1.0 / np.asarray(prior_std, dtype=float)[active]

@@ -11,7 +11,6 @@ import numpy as np
 import pinocchio as pin
 
 from iwr_calib.calibrate.loads import has_loads
-from iwr_calib.calibrate.target_objective import TargetProblem
 from iwr_calib.errors import UserError
 from iwr_calib.model import se3
 from iwr_calib.serial.calibration import SerialCalibration, register_serial_base
@@ -187,29 +186,19 @@ def _loaded_or_stations(rob: SerialRobot, cal, data, R) -> dict:
     return out
 
 def analyse(rob: SerialRobot, data, *, model, objective, noise):
-    """``(Identifiability, "forward", [], robot)`` of a serial robot's error model on ``data`` (under load,
-    ``fx..mz``: with the joints' compliances, as ``calibrate`` fits them)."""
-    from iwr_calib.serial.calibration import model_parameters
-    from iwr_calib.serial.objective import SerialObjective, analyse_serial
+    """``(Identifiability, "forward", [], robot)`` of the problem ``calibrate`` solves on ``data``
+    (:func:`~iwr_calib.serial.calibration.serial_problem`: under load, ``fx..mz``, with the joints'
+    compliances; with several stations, their frames)."""
+    from iwr_calib.serial.calibration import serial_problem
+    from iwr_calib.serial.objective import analyse_serial
     from iwr_calib.serial.workflow import robot_with_targets
 
     td = data.targets
     rob = robot_with_targets(rob.source or rob.name, rob.tool_frame, data)
     fixed = [i for k, t in enumerate(td.targets) if t.known for i in np.arange(rob.n_parameters)[rob.s_targets[k]]]
     R = td.rotation if np.isfinite(td.rotation).any() else None
-    B = register_serial_base(rob, data.q, td.position)
-    obj = SerialObjective(rob, data.q, noise=noise, base=B, p_targets=td.position, R_targets=R)
-    active = np.setdiff1d(model_parameters(rob, model or "full"), fixed)
-    problem: TargetProblem = obj
-    if has_loads(data.wrench):      # the problem calibrate solves: the joints' compliances too
-        from iwr_calib.calibrate.loads import LoadedPoseModel
-        from iwr_calib.serial.loads import SerialCompliance
-        from iwr_calib.serial.objective import SerialPoseModel
-
-        loaded = LoadedPoseModel(SerialPoseModel(rob, data.q, B), np.asarray(data.wrench, dtype=float),
-                                 SerialCompliance(rob))
-        problem = TargetProblem(loaded, obj.targets, noise)
-        active = np.concatenate([active, rob.n_parameters + np.arange(rob.n_joints)])
-    J = problem.jacobian(np.zeros(len(problem.parameters)))[:, active]
-    ident = analyse_serial(J, tuple(problem.parameters[i] for i in active))
+    sp = serial_problem(rob, data.q, noise=noise, model=model or "full", p_targets=td.position, R_targets=R,
+                        fixed=fixed, wrench=data.wrench, station=data.station)
+    J = sp.problem.jacobian(np.zeros(len(sp.problem.parameters)))[:, sp.active]
+    ident = analyse_serial(J, tuple(sp.problem.parameters[i] for i in sp.active))
     return ident, "forward", [], rob
