@@ -278,15 +278,9 @@ def sim_csv(tmp_path_factory, dh36):
 
 
 def _cli(capsys, *argv):
-    from iwr_calib.cli.app import main
+    from cli_run import run
 
-    capsys.readouterr()
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
+    return run(capsys, *argv)
 
 
 def test_cli_samples_not_above_chains_is_a_one_line_error(sim_csv, tmp_path, capsys) -> None:

@@ -398,16 +398,21 @@ def _cal_case(w, tmp_path, change) -> Path:
     return p
 
 
-@pytest.mark.parametrize("command", ["predict", "validate", "export", "report", "compensate"])
-@pytest.mark.parametrize("name,change,needle", CAL_CASES, ids=[c[0] for c in CAL_CASES])
-def test_bad_calibration(w, tmp_path, command, name, change, needle):
-    cal = _cal_case(w, tmp_path, change)
+def _calibration_command(w, tmp_path, command: str, cal) -> list:
+    """The command line of ``command`` on the calibration file ``cal`` (outputs under ``tmp_path/out``)."""
     out = tmp_path / "out" / "o.csv"
-    argv = {"predict": ["predict", w / "q.csv", "--calibration", cal, "--out", out],
+    return {"predict": ["predict", w / "q.csv", "--calibration", cal, "--out", out],
             "validate": ["validate", w / "sim" / "validation.csv", "--calibration", cal],
             "export": ["export", cal, "--out", tmp_path / "out"],
             "report": ["report", cal, "--out", tmp_path / "out"],
             "compensate": ["compensate", w / "poses.csv", "--calibration", cal, "--out", out]}[command]
+
+
+@pytest.mark.parametrize("command", ["predict", "validate", "export", "report", "compensate"])
+@pytest.mark.parametrize("name,change,needle", CAL_CASES, ids=[c[0] for c in CAL_CASES])
+def test_bad_calibration(w, tmp_path, command, name, change, needle):
+    cal = _cal_case(w, tmp_path, change)
+    argv = _calibration_command(w, tmp_path, command, cal)
     rc, _, err = call(*argv)
     assert_one_line(rc, err, cal, needle)
     assert not (tmp_path / "out").exists()
@@ -915,12 +920,7 @@ def test_deeply_nested_serial_calibration_refused(w, tmp_path, command):
     """A serial CAL.json nested 100 000 deep: one line naming the file (it was an internal RecursionError)."""
     cal = tmp_path / "deep.json"
     cal.write_text('{"robot": "serial", "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
-    out = tmp_path / "out" / "o.csv"
-    argv = {"predict": ["predict", w / "q.csv", "--calibration", cal, "--out", out],
-            "validate": ["validate", w / "sim" / "validation.csv", "--calibration", cal],
-            "export": ["export", cal, "--out", tmp_path / "out"],
-            "report": ["report", cal, "--out", tmp_path / "out"],
-            "compensate": ["compensate", w / "poses.csv", "--calibration", cal, "--out", out]}[command]
+    argv = _calibration_command(w, tmp_path, command, cal)
     rc, _, err = call(*argv)
     assert_one_line(rc, err, cal, "nested")
     assert not (tmp_path / "out").exists()
