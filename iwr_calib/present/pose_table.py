@@ -25,6 +25,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from iwr_calib.present.scene_html import rename_uuids, uuid_names
+
 
 @dataclass
 class Channel:
@@ -109,27 +111,7 @@ def _canonical(packed: bytes):
     """A command without its path and with its uuids renamed in order of appearance (``u0``, ``u1``...)."""
     d = _unpack(packed)
     d.pop("path", None)
-    names: dict[str, str] = {}
-
-    def collect(x):
-        if isinstance(x, dict):
-            for k, v in x.items():
-                if k == "uuid" and isinstance(v, str):
-                    names.setdefault(v, f"u{len(names)}")
-                collect(v)
-        elif isinstance(x, list):
-            for v in x:
-                collect(v)
-
-    def rename(x):
-        if isinstance(x, dict):
-            return {k: rename(v) for k, v in x.items()}
-        if isinstance(x, list):
-            return [rename(v) for v in x]
-        return names.get(x, x) if isinstance(x, str) else x
-
-    collect(d)
-    return rename(d)
+    return rename_uuids(d, uuid_names(d))
 
 
 #: relative difference below which two numbers of an object count as the same (a skeleton's link

@@ -22,6 +22,36 @@ _VIEWER_JS: str | None = None  # cached text of meshcat's main.min.js
 _VIEWER_GZ: str | None = None  # ... gzip-compressed, in base64
 
 
+def uuid_names(obj, start: int = 0) -> dict[str, str]:
+    """The uuids of a meshcat command tree (the values of its ``uuid`` keys), in order of appearance,
+    each with a short name ``u<start>``, ``u<start + 1>``, ..."""
+    names: dict[str, str] = {}
+
+    def collect(x):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                if k == "uuid" and isinstance(v, str) and v not in names:
+                    names[v] = f"u{start + len(names)}"
+                collect(v)
+        elif isinstance(x, list):
+            for v in x:
+                collect(v)
+
+    collect(obj)
+    return names
+
+
+def rename_uuids(x, names: dict[str, str]):
+    """Replace, in place, every string value of the dicts and lists of ``x`` that ``names`` maps; ``x``."""
+    if isinstance(x, dict):
+        for k, v in x.items():
+            x[k] = names.get(v, v) if isinstance(v, str) else rename_uuids(v, names)
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            x[i] = names.get(v, v) if isinstance(v, str) else rename_uuids(v, names)
+    return x
+
+
 def import_meshcat():
     """``import meshcat``, without the DeprecationWarning its server module's pyzmq import gives."""
     with warnings.catch_warnings():
@@ -92,30 +122,9 @@ class SceneRecorder:
     def _short_uuids(self, obj: dict) -> None:
         """Replace the 36-character uuids meshcat gives each geometry, material and object by short
         ones unique in the page (``u17``): a third of a small object's bytes."""
-        names: dict[str, str] = {}
-
-        def collect(x):
-            if isinstance(x, dict):
-                for k, v in x.items():
-                    if k == "uuid" and isinstance(v, str) and v not in names:
-                        self._n_uuids += 1
-                        names[v] = f"u{self._n_uuids}"
-                    collect(v)
-            elif isinstance(x, list):
-                for v in x:
-                    collect(v)
-
-        def rename(x):
-            if isinstance(x, dict):
-                for k, v in x.items():
-                    x[k] = names.get(v, v) if isinstance(v, str) else rename(v)
-            elif isinstance(x, list):
-                for i, v in enumerate(x):
-                    x[i] = names.get(v, v) if isinstance(v, str) else rename(v)
-            return x
-
-        collect(obj)
-        rename(obj)
+        names = uuid_names(obj, self._n_uuids + 1)
+        self._n_uuids += len(names)
+        rename_uuids(obj, names)
 
     def get_scene(self) -> str:
         return scene_html(self.commands(), title=self.title, legend=self.legend, label=self.label,
@@ -289,4 +298,5 @@ def scene_html(commands: Iterable[bytes], *, title: str = "iwr-calib", legend: S
                         viewer_gz=viewer_gzip_base64(), commands=cmds, extra_js=extra_js, data=blocks)
 
 
-__all__ = ["SceneRecorder", "scene_html", "viewer_js", "viewer_gzip_base64", "import_meshcat"]
+__all__ = ["SceneRecorder", "scene_html", "viewer_js", "viewer_gzip_base64", "import_meshcat", "uuid_names",
+           "rename_uuids"]
