@@ -207,6 +207,18 @@ def write_json(path: PathLike, obj, *, force: bool = False, inputs: Iterable[Pat
     return atomic_write_text(path, json.dumps(json_ready(obj), indent=1) + "\n", force=force, inputs=inputs)
 
 
+def unreadable(src: str, exc: OSError, what: str = "") -> InputError:
+    """The one-line :class:`InputError` of an input file that could not be opened or read (``exc``):
+    missing, a directory (``what`` it should have been), no permission, or another OS error."""
+    if isinstance(exc, FileNotFoundError):
+        return InputError(f"{src}: no such file")
+    if isinstance(exc, IsADirectoryError):
+        return InputError(f"{src}: is a directory" + (f", not {what}" if what else ""))
+    if isinstance(exc, PermissionError):
+        return InputError(f"{src}: permission denied")
+    return InputError(f"{src}: cannot read ({exc.strerror or exc})")
+
+
 def file_sha256(path: PathLike) -> str:
     """SHA-256 (hex) of a file's bytes; :class:`InputError` if it cannot be read."""
     src = os.fspath(path)
@@ -215,12 +227,8 @@ def file_sha256(path: PathLike) -> str:
         with open(src, "rb") as fh:
             for chunk in iter(lambda: fh.read(1 << 20), b""):
                 h.update(chunk)
-    except FileNotFoundError:
-        raise InputError(f"{src}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{src}: is a directory") from None
     except OSError as exc:
-        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
+        raise unreadable(src, exc) from None
     return h.hexdigest()
 
 
@@ -233,12 +241,8 @@ def read_input_text(src: str, *, limit: int | None = None, what: str = "a CSV fi
     try:
         with open(src, "rb") as fh:
             data = fh.read() if limit is None else fh.read(limit + 1)
-    except FileNotFoundError:
-        raise InputError(f"{src}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{src}: is a directory, not {what}") from None
     except OSError as exc:
-        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
+        raise unreadable(src, exc, what) from None
     if limit is not None and len(data) > limit:
         raise InputError(f"{src}: larger than {limit >> 20} MiB, the limit for this input; split the file")
     try:

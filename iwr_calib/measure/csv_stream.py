@@ -18,6 +18,7 @@ import stat
 from collections.abc import Container, Iterable, Iterator
 
 from iwr_calib.errors import InputError
+from iwr_calib.files import unreadable
 
 __all__ = ["MAX_BYTES", "MAX_ROWS", "HashingReader", "open_measurement_file", "records", "sniff_delimiter"]
 
@@ -65,14 +66,8 @@ def open_measurement_file(src: str, max_bytes: int) -> HashingReader:
     directory, no permission, or a regular file larger than ``max_bytes``."""
     try:
         raw = open(src, "rb", buffering=0)  # noqa: SIM115 (closed by the caller)
-    except FileNotFoundError:
-        raise InputError(f"{src}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{src}: is a directory, not a CSV file") from None
-    except PermissionError:
-        raise InputError(f"{src}: permission denied") from None
     except OSError as exc:
-        raise InputError(f"{src}: cannot read ({exc.strerror or exc})") from None
+        raise unreadable(src, exc, "a CSV file") from None
     st = os.fstat(raw.fileno())
     if stat.S_ISDIR(st.st_mode):
         raw.close()
