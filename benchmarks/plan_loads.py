@@ -23,48 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from iwr_calib.family.protocol import CalibrateOptions, SimulateOptions
 from iwr_calib.family.registry import resolve
-from iwr_calib.measure.csv_columns import WRENCH
-from iwr_calib.measure.csv_write import write_measurement_csv
-from iwr_calib.measure.dataset import LASER_TRACKER
-from iwr_calib.measure.observation import add_noise
+from iwr_calib.jobs.plan_check import achieved_rms
 from iwr_calib.plan.campaign import plan_poses
-from iwr_calib.plan.loads import wrench_of
-
-
-def load_list(F: float, M: float) -> np.ndarray:
-    """No load, +F along x, y, -F along z, +M about x, y, z of the tool frame (N, N m)."""
-    L = np.zeros((7, 6))
-    for j in range(3):
-        L[1 + j, j] = F if j < 2 else -F
-        L[4 + j, 3 + j] = M
-    return L
+from iwr_calib.plan.loads import axis_loads
 
 
 def achieved(fam, rob, poses, heldout, seed: int, tmp: Path) -> float:
     """Held-out loaded-pose rms position error (m) of a calibration of a simulated robot on ``poses``."""
-    rng = np.random.default_rng(seed)
-    opts = SimulateOptions()
-    opts.model = fam.simulation_model(rob, opts)
-    true = fam.true_robot(rob, opts, rng)
-    s_true = fam.true_stiffness(true.robot, rng)
-    W = wrench_of(poses)
-    pose = fam.true_poses(rob, true, poses.readings, wrench=W, stiffness=s_true)
-    frames = pose.targets if true.targets else pose.tool[:, None]
-    labels = [str(t.index) for t in true.targets] or [""]
-    kinds = [t.kind for t in true.targets] or ["frame"]
-    T = add_noise(frames[:, 0], LASER_TRACKER, rng)[:, None]
-    path = tmp / f"m{seed}.csv"
-    write_measurement_csv(path, fam.reading_names(rob), poses.readings, T[..., :3, 3], T[..., :3, :3], labels, kinds,
-                          extra={c: W[:, j] for j, c in enumerate(WRENCH)}, force=True)
-    cal = fam.calibrate(rob, fam.read_data(rob, str(path)), CalibrateOptions(noise=LASER_TRACKER, reject_outliers=False))
-    cal = fam.load_calibration(fam.save_calibration(cal, tmp / f"c{seed}.json", force=True, inputs=[path],
-                                                    provenance={}))
-    Wh = wrench_of(heldout)
-    p_true = fam.true_poses(rob, true, heldout.readings, wrench=Wh, stiffness=s_true).tool[:, :3, 3]
-    p_cal = fam.predict(rob, cal, heldout.readings, wrench=Wh).tool[:, :3, 3]
-    return float(np.sqrt(np.mean(np.sum((p_true - p_cal) ** 2, axis=1))))
+    return achieved_rms(fam, rob, poses, heldout, seed, tmp, force=True)
 
 
 def run(name: str, loads: np.ndarray, args, tmp: Path) -> dict:
@@ -109,7 +76,7 @@ def main() -> None:
     ap.add_argument("--heldout", type=int, default=100)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        for name, loads in (("iwr", load_list(3000.0, 300.0)), ("ur5", load_list(200.0, 20.0))):
+        for name, loads in (("iwr", axis_loads(3000.0, 300.0)), ("ur5", axis_loads(200.0, 20.0))):
             t0 = time.perf_counter()
             r = run(name, loads, args, Path(d))
             print(f"{r['robot']}: N = {args.poses}, {args.seeds} seeds x (plan + {args.random_sets} random sets): "

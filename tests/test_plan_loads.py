@@ -21,14 +21,13 @@ import numpy as np
 import pytest
 
 from iwr_calib.cli.app import main
-from iwr_calib.family.protocol import CalibrateOptions, SimulateOptions
 from iwr_calib.family.registry import resolve
 from iwr_calib.measure.csv_columns import WRENCH
 from iwr_calib.measure.dataset import LASER_TRACKER
 from iwr_calib.measure.targets import Target
 from iwr_calib.model import se3
 from iwr_calib.plan.campaign import PlanOptions, plan_poses
-from iwr_calib.plan.loads import ComplianceColumns, load_rows, with_wrench, wrench_of
+from iwr_calib.plan.loads import ComplianceColumns, axis_loads, load_rows, with_wrench, wrench_of
 
 
 @dataclass
@@ -47,14 +46,6 @@ class Case:
     loaded_pose: Callable                # (readings, W, s) -> nominal loaded tool poses (n, 4, 4) in M
 
 
-def _loads(F: float, M: float) -> np.ndarray:
-    L = np.zeros((7, 6))
-    for j in range(3):
-        L[1 + j, j] = F if j < 2 else -F
-        L[4 + j, 3 + j] = M
-    return L
-
-
 @pytest.fixture(scope="module", params=["iwr", "serial"])
 def family(request) -> Case:
     if request.param == "iwr":
@@ -66,7 +57,7 @@ def family(request) -> Case:
         def iwr_pose(r, W, s):
             return loaded_tool_poses(rob.geometry, r[:, :4], r[:, 4:], W, s, rob.stiffness).T_M_T
 
-        return Case("iwr", [], fam, rob, _loads(3000.0, 300.0), 10, "lambda_1", "carriage", 4, iwr_pose)
+        return Case("iwr", [], fam, rob, axis_loads(3000.0, 300.0), 10, "lambda_1", "carriage", 4, iwr_pose)
     from iwr_calib.serial.loads import loaded_joint_readings
 
     fam = resolve("ur5")
@@ -76,7 +67,7 @@ def family(request) -> Case:
     def serial_pose(r, W, s):
         return rob.tool_poses(loaded_joint_readings(rob, m0, r, W, s), model=m0)
 
-    return Case("serial", ["--robot", "ur5"], fam, rob, _loads(200.0, 20.0), 6, "k_shoulder_pan_joint", "none", 0,
+    return Case("serial", ["--robot", "ur5"], fam, rob, axis_loads(200.0, 20.0), 6, "k_shoulder_pan_joint", "none", 0,
                 serial_pose)
 
 
@@ -203,35 +194,14 @@ def test_planned_loads_make_the_stiffnesses_identifiable_and_the_zero_load_does_
 
 # ----------------------------------------------------------------------------- (c) end to end
 def _achieved(fam, rob, poses, heldout, seed: int, tmp_path) -> float:
-    """Held-out loaded-pose RMS position error (m) after calibrating a simulated robot (random errors, secret
-    stiffnesses) measured with laser-tracker noise on ``poses`` under their loads: the measurement CSV
-    (readings, measured tool, fx..mz) read back, calibrated under load, saved and loaded, predicted."""
-    from iwr_calib.measure.csv_write import write_measurement_csv
-    from iwr_calib.measure.observation import add_noise
+    """:func:`iwr_calib.jobs.plan_check.achieved_rms` (the measurement CSV read back, calibrated under load,
+    saved and loaded, predicted), and the loads of the CSV it wrote are the planned ones."""
+    from iwr_calib.jobs.plan_check import achieved_rms
 
-    rng = np.random.default_rng(seed)
-    opts = SimulateOptions()
-    opts.model = fam.simulation_model(rob, opts)
-    true = fam.true_robot(rob, opts, rng)
-    s_true = fam.true_stiffness(true.robot, rng)
-    W = wrench_of(poses)
-    pose = fam.true_poses(rob, true, poses.readings, wrench=W, stiffness=s_true)
-    frames = pose.targets if true.targets else pose.tool[:, None]
-    labels = [str(t.index) for t in true.targets] or [""]
-    kinds = [t.kind for t in true.targets] or ["frame"]
-    T = add_noise(frames[:, 0], LASER_TRACKER, rng)[:, None]
-    path = tmp_path / f"measured{seed}.csv"
-    write_measurement_csv(path, fam.reading_names(rob), poses.readings, T[..., :3, 3], T[..., :3, :3], labels, kinds,
-                          extra={c: W[:, j] for j, c in enumerate(WRENCH)})
-    data = fam.read_data(rob, str(path))
-    assert data.wrench is not None and np.array_equal(data.wrench, W)        # the loads reach the calibration
-    cal = fam.calibrate(rob, data, CalibrateOptions(noise=LASER_TRACKER, reject_outliers=False))
-    cal = fam.load_calibration(fam.save_calibration(cal, tmp_path / f"cal{seed}.json", force=False, inputs=[path],
-                                                    provenance={}))
-    Wh = wrench_of(heldout)
-    p_true = fam.true_poses(rob, true, heldout.readings, wrench=Wh, stiffness=s_true).tool[:, :3, 3]
-    p_cal = fam.predict(rob, cal, heldout.readings, wrench=Wh).tool[:, :3, 3]
-    return float(np.sqrt(np.mean(np.sum((p_true - p_cal) ** 2, axis=1))))
+    rms = achieved_rms(fam, rob, poses, heldout, seed, tmp_path)
+    data = fam.read_data(rob, str(tmp_path / f"measured{seed}.csv"))
+    assert data.wrench is not None and np.array_equal(data.wrench, wrench_of(poses))   # the loads reach the calibration
+    return rms
 
 
 def test_calibrations_on_planned_loads_reach_the_predicted_loaded_accuracy(family, tmp_path):
@@ -331,3 +301,9 @@ def test_plan_option_mistakes_under_load(family, tmp_path, capsys):
     if family.name == "iwr":
         with pytest.raises(Exception, match="forward objective"):
             plan_poses(family.fam, family.rob, 12, objective="inverse", loads=np.zeros((1, 6)), candidates=50)
+
+
+def test_axis_loads_are_none_then_each_force_and_moment_axis():
+    expected = np.array([[0, 0, 0, 0, 0, 0], [3, 0, 0, 0, 0, 0], [0, 3, 0, 0, 0, 0], [0, 0, -3, 0, 0, 0],
+                         [0, 0, 0, 2, 0, 0], [0, 0, 0, 0, 2, 0], [0, 0, 0, 0, 0, 2]], dtype=float)
+    np.testing.assert_array_equal(axis_loads(3.0, 2.0), expected)

@@ -77,6 +77,16 @@ class LoadablePlanModel(Protocol):
         ...
 
 
+def axis_loads(force: float, moment: float) -> np.ndarray:
+    """Seven loads ``(7, 6)`` on the tool frame (N, N m): none, ``force`` along +x, +y and -z, ``moment``
+    about +x, +y, +z (a load list that separates every joint stiffness of the IWR and a UR5)."""
+    L = np.zeros((7, 6))
+    for j in range(3):
+        L[1 + j, j] = force if j < 2 else -force
+        L[4 + j, 3 + j] = moment
+    return L
+
+
 def wrench_of(c: Candidates) -> np.ndarray:
     """The per-pose wrench ``(n, 6)`` of ``c`` (N, N m on the tool frame; zeros when none is carried)."""
     W = c.extra.get(WRENCH)
