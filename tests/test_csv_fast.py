@@ -16,11 +16,11 @@ import io
 import numpy as np
 import pytest
 
-from iwr_calib.errors import InputError
 from iwr_calib.measure import csv_read
 from iwr_calib.measure.csv_table import csv_cell, write_table
 from iwr_calib.measure.csv_write import _format_value
 from iwr_calib.measure.csvio import read_measurements
+from csv_paths import fast_and_careful
 
 HEADER = "q1,q2,q3,q4,l1,l2,l3,l4,l5,l6"
 
@@ -33,23 +33,9 @@ def _lines(n: int, seed: int = 0) -> list[str]:
 
 def _both(monkeypatch, path, **kw):
     """(fast result or error text, careful result or error text)."""
-    out = []
-    real = csv_read._fast_block
-    used = []
-
-    def spy(*a):
-        block = real(*a)
-        used.append(block is not None)
-        return block
-    for fast in (True, False):
-        with monkeypatch.context() as m:
-            m.setattr(csv_read, "_fast_block", spy if fast else (lambda *a: None))
-            try:
-                out.append(read_measurements(path, require_legs=True, **kw))
-            except InputError as exc:
-                out.append(str(exc))
-    _both.fast_blocks = sum(used)   # blocks the fast path took in the first read
-    return out
+    fast, careful, blocks = fast_and_careful(monkeypatch, lambda: read_measurements(path, require_legs=True, **kw))
+    _both.fast_blocks = blocks   # blocks the fast path took in the first read
+    return [fast, careful]
 
 
 def _same(a, b):

@@ -362,19 +362,9 @@ def test_a_range_joint_keeps_its_five_percent_margin(tiny, tmp_path):
 # ----------------------------------------------------------------------------- fast path = careful path
 def _both(monkeypatch, read):
     """(fast result or error text, careful result or error text, blocks the fast path took)."""
-    out, used = [], []
-    real = csv_read._fast_block
+    from csv_paths import fast_and_careful
 
-    def spy(*a):
-        block = real(*a)
-        used.append(block is not None)
-        return block
-    for fast in (True, False):
-        with monkeypatch.context() as m:
-            m.setattr(csv_read, "_fast_block", spy if fast else (lambda *a: None))
-            m.setattr(csv_read, "FAST_LINES", 7)
-            out.append(_outcome(read, None))
-    return out[0], out[1], sum(used)
+    return fast_and_careful(monkeypatch, lambda: read(None), fast_lines=7)
 
 
 def _serial_lines(n: int, seed: int = 0, empty: float = 0.2) -> list[str]:
